@@ -1,0 +1,14 @@
+// Bakes libtorch's folder into the rpath of the gsg binary and its tests, so they run with no
+// LD_LIBRARY_PATH (torch-sys reports the folder as DEP_TCH_LIBTORCH_LIB), and keeps
+// libtorch.so linked so that its CUDA backend loads where the wheel has one (`--as-needed`
+// would drop it; tch-rs issues #907, #980).
+fn main() {
+    println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
+    if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
+        if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
+            println!("cargo:rustc-link-arg=-Wl,--no-as-needed");
+            println!("cargo:rustc-link-arg=-ltorch");
+        }
+    }
+}

@@ -1,0 +1,4 @@
+//! Learning for gsg, on libtorch through tch.
+
+pub mod qnet;
+pub use tch;

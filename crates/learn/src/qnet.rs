@@ -1,0 +1,299 @@
+//! The patrolling Q-network of CombSGPO: the network described in the supplementary material of
+//! "Reinforcement Learning for Unified Allocation and Patrolling in Signaling Games with
+//! Uncertainty" (AAMAS 2021). It maps one defender's observation, 9 channels on an N x N grid,
+//! to one Q-value per patrol action (15 for a drone, 5 for a ranger): two 3x3 convolutions
+//! without padding (9 -> 10 -> 20 channels), then fully connected layers 128 -> 64 -> actions,
+//! with ReLU between all layers and none after the last.
+
+use serde::{Deserialize, Serialize};
+use tch::Tensor;
+use tch::nn::{self, Module};
+
+/// Observation channels per grid cell.
+pub const OBS_CHANNELS: usize = 9;
+/// Patrol actions of a drone.
+pub const DRONE_ACTIONS: usize = 15;
+/// Patrol actions of a ranger.
+pub const RANGER_ACTIONS: usize = 5;
+/// Smallest grid the two unpadded 3x3 convolutions accept (N - 4 >= 1).
+pub const MIN_GRID: usize = 5;
+
+const CONV1_OUT: i64 = 10;
+const CONV2_OUT: i64 = 20;
+const KERNEL: i64 = 3;
+const FC1_OUT: i64 = 128;
+const FC2_OUT: i64 = 64;
+
+/// Shape of a Q-network: the grid side N and the number of actions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct QNetConfig {
+    /// Side N of the N x N observation grid.
+    pub grid: usize,
+    /// Number of Q-values out, one per action.
+    pub n_actions: usize,
+}
+
+impl QNetConfig {
+    /// A drone's network on an N x N grid (15 actions).
+    pub fn drone(grid: usize) -> Self {
+        Self { grid, n_actions: DRONE_ACTIONS }
+    }
+
+    /// A ranger's network on an N x N grid (5 actions).
+    pub fn ranger(grid: usize) -> Self {
+        Self { grid, n_actions: RANGER_ACTIONS }
+    }
+
+    /// Checks the configuration without building anything.
+    pub fn validate(&self) -> Result<(), QNetError> {
+        if self.grid < MIN_GRID {
+            return Err(QNetError::GridTooSmall { grid: self.grid, min: MIN_GRID });
+        }
+        if self.n_actions == 0 {
+            return Err(QNetError::NoActions);
+        }
+        // Both must fit the i64 sizes libtorch takes.
+        let side = i64::try_from(self.grid - 4).map_err(|_| QNetError::TooLarge(*self))?;
+        side.checked_mul(side).and_then(|s| s.checked_mul(CONV2_OUT)).ok_or(QNetError::TooLarge(*self))?;
+        i64::try_from(self.n_actions).map_err(|_| QNetError::TooLarge(*self))?;
+        Ok(())
+    }
+
+    /// Inputs of the first linear layer: 20 * (N - 4)^2. Assumes a valid configuration.
+    fn flat_features(&self) -> i64 {
+        let side = self.grid as i64 - 4;
+        CONV2_OUT * side * side
+    }
+}
+
+/// Why a Q-network could not be built or run.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum QNetError {
+    #[error("grid side {grid} is too small: the two unpadded 3x3 convolutions need at least {min}")]
+    GridTooSmall { grid: usize, min: usize },
+    #[error("a Q-network needs at least one action")]
+    NoActions,
+    #[error("configuration {0:?} is too large for libtorch's sizes")]
+    TooLarge(QNetConfig),
+    #[error("observation shape {got:?} does not match [B, {channels}, {grid}, {grid}]")]
+    BadInput { got: Vec<i64>, channels: usize, grid: usize },
+}
+
+/// The patrolling Q-network; its variables live under the `nn::Path` it was built on.
+#[derive(Debug)]
+pub struct QNetwork {
+    config: QNetConfig,
+    conv1: nn::Conv2D,
+    conv2: nn::Conv2D,
+    fc1: nn::Linear,
+    fc2: nn::Linear,
+    fc3: nn::Linear,
+}
+
+impl QNetwork {
+    /// Builds the network's variables under `path` (names `conv1`, `conv2`, `fc1`, `fc2`,
+    /// `fc3`, each with `weight` and `bias`), with tch's default (PyTorch-like) initialisation.
+    pub fn new(path: &nn::Path, config: QNetConfig) -> Result<Self, QNetError> {
+        config.validate()?;
+        let conv = nn::ConvConfig { stride: 1, padding: 0, ..Default::default() };
+        let obs_channels = OBS_CHANNELS as i64;
+        Ok(Self {
+            config,
+            conv1: nn::conv2d(path / "conv1", obs_channels, CONV1_OUT, KERNEL, conv),
+            conv2: nn::conv2d(path / "conv2", CONV1_OUT, CONV2_OUT, KERNEL, conv),
+            fc1: nn::linear(path / "fc1", config.flat_features(), FC1_OUT, Default::default()),
+            fc2: nn::linear(path / "fc2", FC1_OUT, FC2_OUT, Default::default()),
+            fc3: nn::linear(path / "fc3", FC2_OUT, config.n_actions as i64, Default::default()),
+        })
+    }
+
+    /// The configuration the network was built with.
+    pub fn config(&self) -> QNetConfig {
+        self.config
+    }
+
+    /// Q-values `[B, n_actions]` for float observations `[B, 9, N, N]`.
+    ///
+    /// Panics, as tch does, if the shape or kind is wrong; see [`QNetwork::try_forward`].
+    pub fn forward(&self, obs: &Tensor) -> Tensor {
+        obs.apply(&self.conv1)
+            .relu()
+            .apply(&self.conv2)
+            .relu()
+            .flatten(1, -1)
+            .apply(&self.fc1)
+            .relu()
+            .apply(&self.fc2)
+            .relu()
+            .apply(&self.fc3)
+    }
+
+    /// [`QNetwork::forward`] after checking the observation's shape.
+    pub fn try_forward(&self, obs: &Tensor) -> Result<Tensor, QNetError> {
+        let got = obs.size();
+        let n = self.config.grid as i64;
+        if got.len() != 4 || got[1] != OBS_CHANNELS as i64 || got[2] != n || got[3] != n {
+            return Err(QNetError::BadInput { got, channels: OBS_CHANNELS, grid: self.config.grid });
+        }
+        Ok(self.forward(obs))
+    }
+
+    /// The network's parameters (weights and biases, in layer order).
+    pub fn parameters(&self) -> Vec<&Tensor> {
+        let mut out = Vec::with_capacity(10);
+        for (ws, bs) in [
+            (&self.conv1.ws, self.conv1.bs.as_ref()),
+            (&self.conv2.ws, self.conv2.bs.as_ref()),
+            (&self.fc1.ws, self.fc1.bs.as_ref()),
+            (&self.fc2.ws, self.fc2.bs.as_ref()),
+            (&self.fc3.ws, self.fc3.bs.as_ref()),
+        ] {
+            out.push(ws);
+            out.extend(bs);
+        }
+        out
+    }
+
+    /// Number of scalar parameters of this network (not of the whole `VarStore`).
+    pub fn parameter_count(&self) -> usize {
+        self.parameters().iter().map(|t| t.numel()).sum()
+    }
+}
+
+impl Module for QNetwork {
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        QNetwork::forward(self, xs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::nn::OptimizerConfig;
+    use tch::{Device, Kind, Reduction};
+
+    fn build(config: QNetConfig) -> (nn::VarStore, QNetwork) {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = QNetwork::new(&vs.root(), config).expect("valid config");
+        (vs, net)
+    }
+
+    fn obs(batch: i64, grid: usize) -> Tensor {
+        let n = grid as i64;
+        Tensor::randn([batch, OBS_CHANNELS as i64, n, n], (Kind::Float, Device::Cpu))
+    }
+
+    #[test]
+    fn forward_shapes_drone_and_ranger() {
+        tch::manual_seed(1);
+        for grid in [15, 10] {
+            for (config, actions) in [(QNetConfig::drone(grid), 15), (QNetConfig::ranger(grid), 5)] {
+                let (_vs, net) = build(config);
+                let q = net.forward(&obs(4, grid));
+                assert_eq!(q.size(), vec![4, actions], "{config:?}");
+                assert_eq!(q.kind(), Kind::Float);
+                assert!(bool::try_from(q.isfinite().all()).unwrap(), "{config:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn smallest_grid_works() {
+        let (_vs, net) = build(QNetConfig::ranger(MIN_GRID));
+        assert_eq!(net.forward(&obs(2, MIN_GRID)).size(), vec![2, 5]);
+    }
+
+    #[test]
+    fn parameter_count_matches_hand_count() {
+        let (vs, net) = build(QNetConfig::drone(15));
+        let conv1 = 9 * 10 * 9 + 10;
+        let conv2 = 10 * 20 * 9 + 20;
+        let fc1 = 20 * 11 * 11 * 128 + 128;
+        let fc2 = 128 * 64 + 64;
+        let fc3 = 64 * 15 + 15;
+        let expected = conv1 + conv2 + fc1 + fc2 + fc3;
+        assert_eq!(expected, 321_759);
+        assert_eq!(net.parameter_count(), expected);
+        // Alone on its VarStore, the network owns every variable there.
+        let in_store: usize = vs.trainable_variables().iter().map(Tensor::numel).sum();
+        assert_eq!(in_store, expected);
+        assert_eq!(vs.variables().len(), 10);
+    }
+
+    #[test]
+    fn adam_reduces_mse_and_reaches_every_parameter() {
+        tch::manual_seed(7);
+        let config = QNetConfig::drone(10);
+        let (vs, net) = build(config);
+        let x = obs(8, config.grid);
+        let target = Tensor::randn([8, config.n_actions as i64], (Kind::Float, Device::Cpu));
+        let mut opt = nn::Adam::default().build(&vs, 1e-2).unwrap();
+
+        let loss_of = |net: &QNetwork| net.forward(&x).mse_loss(&target, Reduction::Mean);
+        let first = loss_of(&net);
+        let initial = first.double_value(&[]);
+        opt.zero_grad();
+        first.backward();
+        for (i, p) in net.parameters().into_iter().enumerate() {
+            let g = p.grad();
+            assert!(g.defined(), "parameter {i} has no gradient");
+            let norm = g.abs().sum(Kind::Double).double_value(&[]);
+            assert!(norm > 0.0 && norm.is_finite(), "parameter {i}: |grad| = {norm}");
+        }
+        opt.step();
+
+        for _ in 1..50 {
+            opt.backward_step(&loss_of(&net));
+        }
+        let last = tch::no_grad(|| loss_of(&net)).double_value(&[]);
+        eprintln!("MSE {initial:.4} -> {last:.4} after 50 Adam steps");
+        assert!(last.is_finite());
+        assert!(last * 2.0 <= initial, "loss went {initial} -> {last}, wanted at least halved");
+    }
+
+    #[test]
+    fn bad_configs_are_typed_errors() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let err = QNetwork::new(&vs.root(), QNetConfig::drone(4)).unwrap_err();
+        assert_eq!(err, QNetError::GridTooSmall { grid: 4, min: 5 });
+        assert!(err.to_string().contains("at least 5"));
+        let err = QNetwork::new(&vs.root(), QNetConfig { grid: 15, n_actions: 0 }).unwrap_err();
+        assert_eq!(err, QNetError::NoActions);
+        let err = QNetwork::new(&vs.root(), QNetConfig::ranger(0)).unwrap_err();
+        assert!(matches!(err, QNetError::GridTooSmall { grid: 0, .. }));
+        // A failed build leaves nothing in the store.
+        assert!(vs.variables().is_empty());
+    }
+
+    #[test]
+    fn try_forward_rejects_wrong_shapes() {
+        let (_vs, net) = build(QNetConfig::ranger(10));
+        assert_eq!(net.try_forward(&obs(3, 10)).unwrap().size(), vec![3, 5]);
+        for bad in [
+            obs(3, 11),
+            Tensor::zeros([3, 8, 10, 10], (Kind::Float, Device::Cpu)),
+            Tensor::zeros([9, 10, 10], (Kind::Float, Device::Cpu)),
+        ] {
+            assert!(matches!(net.try_forward(&bad), Err(QNetError::BadInput { .. })));
+        }
+    }
+
+    #[test]
+    fn config_round_trips_through_json() {
+        let config = QNetConfig::drone(15);
+        let json = serde_json::to_string(&config).unwrap();
+        assert_eq!(json, r#"{"grid":15,"n_actions":15}"#);
+        assert_eq!(serde_json::from_str::<QNetConfig>(&json).unwrap(), config);
+    }
+
+    #[test]
+    fn variables_are_named_under_the_path() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let _net = QNetwork::new(&(vs.root() / "online"), QNetConfig::ranger(7)).unwrap();
+        let mut names: Vec<String> = vs.variables().into_keys().collect();
+        names.sort();
+        assert_eq!(names[0], "online.conv1.bias");
+        assert_eq!(names.len(), 10);
+        assert!(names.iter().all(|n| n.starts_with("online.")));
+    }
+}

@@ -1,0 +1,26 @@
+pub mod bench;
+pub mod scenario;
+pub mod simulate;
+
+use anyhow::{Context, Result};
+
+/// Loads a scenario (preset or file) with optional beta/kappa overrides.
+pub fn load_scenario(arg: &str, beta: Option<f64>, kappa: Option<f64>) -> Result<gsg_scenario::Loaded> {
+    let mut src = gsg_scenario::read(arg).with_context(|| format!("loading scenario {arg:?}"))?;
+    if let Some(b) = beta {
+        src.scenario.patrol.beta = b;
+    }
+    if let Some(k) = kappa {
+        src.scenario.patrol.kappa = k;
+    }
+    gsg_scenario::build(src).with_context(|| format!("loading scenario {arg:?}"))
+}
+
+pub fn doctor() -> Result<()> {
+    let t = gsg_learn::tch::Tensor::from_slice(&[1.0f32, 2.0, 3.0]);
+    let sum = f64::try_from(t.sum(gsg_learn::tch::Kind::Double)).context("libtorch tensor sum")?;
+    println!("libtorch: linked and working (1+2+3 = {sum})");
+    println!("cuda available: {}", gsg_learn::tch::Cuda::is_available());
+    println!("threads: {}", gsg_learn::tch::get_num_threads());
+    Ok(())
+}

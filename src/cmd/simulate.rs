@@ -1,0 +1,142 @@
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args as ClapArgs, ValueEnum};
+use gsg_core::{Allocation, Env, PatrolPolicy, RandomPatrol, StayPatrol, rollout};
+use serde::Serialize;
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Defender {
+    /// Uniform random allocation, uniform random patrol actions.
+    Random,
+    /// Uniform random allocation, everyone stays (the allocation alone defends).
+    Stay,
+}
+
+#[derive(ClapArgs)]
+pub struct Args {
+    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    #[arg(long, default_value_t = 10)]
+    episodes: u64,
+    /// Run seed: the same seed gives the same episodes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long, value_enum, default_value = "random")]
+    defender: Defender,
+    /// Override the scenario's detection uncertainty.
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty.
+    #[arg(long)]
+    kappa: Option<f64>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write the episode-by-episode JSON Lines trace here.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct EpisodeRow {
+    episode: u64,
+    steps: usize,
+    defender_utility: f64,
+    captures: usize,
+    fled: usize,
+    damage: f64,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let mut env = Env::new(l.game.clone(), a.seed);
+    let mut policy: Box<dyn PatrolPolicy> = match a.defender {
+        Defender::Random => Box::new(RandomPatrol),
+        Defender::Stay => Box::new(StayPatrol),
+    };
+    let mut trace = match &a.trace {
+        Some(p) => {
+            Some((BufWriter::new(File::create(p).with_context(|| format!("creating trace file {}", p.display()))?), p))
+        }
+        None => None,
+    };
+    let mut rows = Vec::new();
+    let mut write_err: Option<anyhow::Error> = None;
+    for ep in 0..a.episodes {
+        let alloc = Allocation::uniform(&l.game, a.seed, ep);
+        let totals = rollout::play_episode(&mut env, policy.as_mut(), a.seed, ep, &alloc, |line| {
+            if let (Some((w, p)), None) = (trace.as_mut(), write_err.as_ref()) {
+                let r = serde_json::to_writer(&mut *w, &line)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|_| w.write_all(b"\n").map_err(Into::into));
+                if let Err(e) = r {
+                    write_err = Some(e.context(format!("writing trace file {}", p.display())));
+                }
+            }
+        })?;
+        if let Some(e) = write_err.take() {
+            return Err(e);
+        }
+        rows.push(EpisodeRow {
+            episode: ep,
+            steps: totals.steps,
+            defender_utility: totals.defender_utility,
+            captures: totals.captures,
+            fled: totals.fled,
+            damage: totals.damage,
+        });
+    }
+    if let Some((mut w, p)) = trace {
+        w.flush().with_context(|| format!("writing trace file {}", p.display()))?;
+    }
+    let n = rows.len().max(1) as f64;
+    let mean = |f: fn(&EpisodeRow) -> f64| rows.iter().map(f).sum::<f64>() / n;
+    let mean_u = mean(|r| r.defender_utility);
+    let sd_u = (rows.iter().map(|r| (r.defender_utility - mean_u).powi(2)).sum::<f64>() / n).sqrt();
+    if a.json {
+        let out = serde_json::json!({
+            "scenario": l.origin,
+            "defender": policy.name(),
+            "seed": a.seed,
+            "episodes": rows,
+            "mean": {
+                "defender_utility": mean_u,
+                "defender_utility_sd": sd_u,
+                "captures": mean(|r| r.captures as f64),
+                "fled": mean(|r| r.fled as f64),
+                "damage": mean(|r| r.damage),
+                "steps": mean(|r| r.steps as f64),
+            }
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!("scenario {} · defender {} · seed {}", l.origin, policy.name(), a.seed);
+        println!(
+            "{:>7} {:>5} {:>16} {:>8} {:>5} {:>8}",
+            "episode", "steps", "defender_utility", "captures", "fled", "damage"
+        );
+        for r in &rows {
+            println!(
+                "{:>7} {:>5} {:>16.3} {:>8} {:>5} {:>8.3}",
+                r.episode, r.steps, r.defender_utility, r.captures, r.fled, r.damage
+            );
+        }
+        println!(
+            "mean    {:>5.1} {:>16.3} {:>8.2} {:>5.2} {:>8.3}   (utility sd {:.3})",
+            mean(|r| r.steps as f64),
+            mean_u,
+            mean(|r| r.captures as f64),
+            mean(|r| r.fled as f64),
+            mean(|r| r.damage),
+            sd_u
+        );
+    }
+    if let Some(p) = &a.trace {
+        eprintln!("trace written to {}", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,46 @@
+//! `gsg`: the command line of the green security game project.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+#[derive(Parser)]
+#[command(name = "gsg", version, about = "Green security games: drones and rangers vs attackers (CombSGPO)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Show, validate or list scenarios.
+    Scenario(cmd::scenario::Args),
+    /// Play patrolling episodes in-process and print each episode's outcome.
+    Simulate(cmd::simulate::Args),
+    /// Benchmarks (see BENCHMARKS.md).
+    Bench(cmd::bench::Args),
+    /// Print the libtorch this binary is linked with.
+    Doctor,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Scenario(a) => cmd::scenario::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
+        Command::Doctor => cmd::doctor(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

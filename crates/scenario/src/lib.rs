@@ -10,16 +10,16 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum LoadError {
-    #[error("{arg:?} is neither a preset ({presets}) nor a readable file: {source}")]
-    NotFound { arg: String, presets: String, source: std::io::Error },
-    #[error("cannot read {}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{arg:?} is neither a preset ({presets}) nor a readable file: {cause}")]
+    NotFound { arg: String, presets: String, cause: std::io::Error },
+    #[error("cannot read {}: {cause}", path.display())]
+    Io { path: PathBuf, cause: std::io::Error },
     #[error("{}: {message}", path.display())]
     Toml { path: PathBuf, message: String },
-    #[error("{}: {source}", path.display())]
-    Field { path: PathBuf, source: ScenarioError },
-    #[error("density file {}: {source}", path.display())]
-    Density { path: PathBuf, source: DensityError },
+    #[error("{}: {cause}", path.display())]
+    Field { path: PathBuf, cause: ScenarioError },
+    #[error("density file {}: {cause}", path.display())]
+    Density { path: PathBuf, cause: DensityError },
     #[error("density file {}: {message}", path.display())]
     DensityFormat { path: PathBuf, message: String },
 }
@@ -55,10 +55,10 @@ pub fn read(arg: &str) -> Result<Source, LoadError> {
         return Ok(Source { origin: arg.to_string(), scenario: s, base_dir: None });
     }
     let path = PathBuf::from(arg);
-    let text = std::fs::read_to_string(&path).map_err(|source| LoadError::NotFound {
+    let text = std::fs::read_to_string(&path).map_err(|cause| LoadError::NotFound {
         arg: arg.to_string(),
         presets: presets(),
-        source,
+        cause,
     })?;
     let scenario = parse_toml(&text, &path)?;
     Ok(Source {
@@ -77,7 +77,7 @@ pub fn parse_toml(text: &str, path: &Path) -> Result<Scenario, LoadError> {
 /// Validates the scenario and builds its density map and game.
 pub fn build(src: Source) -> Result<Loaded, LoadError> {
     let path_of = || PathBuf::from(&src.origin);
-    src.scenario.validate().map_err(|source| LoadError::Field { path: path_of(), source })?;
+    src.scenario.validate().map_err(|cause| LoadError::Field { path: path_of(), cause })?;
     let s = &src.scenario;
     let n = s.park.grid;
     let (density, terrain) = match s.park.density {
@@ -96,7 +96,7 @@ pub fn build(src: Source) -> Result<Loaded, LoadError> {
         }
     };
     let game = Game::new(src.scenario.clone(), density.clone()).map_err(|e| match e {
-        GameError::Scenario(source) => LoadError::Field { path: path_of(), source },
+        GameError::Scenario(cause) => LoadError::Field { path: path_of(), cause },
         GameError::DensityShape { got, want } => LoadError::DensityFormat {
             path: path_of(),
             message: format!("density is {got}x{got}, the park is {want}x{want}"),
@@ -114,7 +114,7 @@ pub fn load(arg: &str) -> Result<Loaded, LoadError> {
 /// per line, `#` comments) or a PNG (grey levels; colour images use their mean channel).
 /// Values must be finite and non-negative; the map is max-normalised.
 pub fn load_density_file(path: &Path, n: usize) -> Result<DensityMap, LoadError> {
-    let bytes = std::fs::read(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+    let bytes = std::fs::read(path).map_err(|cause| LoadError::Io { path: path.to_path_buf(), cause })?;
     let is_png = bytes.starts_with(b"\x89PNG");
     let rows = if is_png {
         png_rows(&bytes).map_err(|message| LoadError::DensityFormat { path: path.to_path_buf(), message })?
@@ -125,7 +125,7 @@ pub fn load_density_file(path: &Path, n: usize) -> Result<DensityMap, LoadError>
         })?;
         csv_rows(&text).map_err(|message| LoadError::DensityFormat { path: path.to_path_buf(), message })?
     };
-    DensityMap::from_rows(n, &rows).map_err(|source| LoadError::Density { path: path.to_path_buf(), source })
+    DensityMap::from_rows(n, &rows).map_err(|cause| LoadError::Density { path: path.to_path_buf(), cause })
 }
 
 fn csv_rows(text: &str) -> Result<Vec<Vec<f64>>, String> {

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# The test command (README): installs what it needs (the cached PyTorch for tch), then checks
+# formatting, lints with warnings as errors, and runs every test of the workspace (unit,
+# integration, property, determinism, the independent trace checker on every preset).
+# Idempotent; safe to run on a fresh machine or a clean clone.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/torch-env.sh
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy -D warnings"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== trace checker self-test (python, standard library)"
+python3 -m unittest -q tests/test_trace_check_selftest.py
+echo "== cargo test"
+cargo test --workspace --locked

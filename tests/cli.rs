@@ -1,0 +1,170 @@
+//! The `gsg` command line, end to end: traces follow the contract for every preset (checked
+//! by the independent Python checker), are deterministic, and bad input gives clear errors.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use gsg_core::trace::TraceLine;
+
+fn gsg(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gsg")).args(args).output().expect("run gsg")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gsg-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn simulate_trace(scenario: &str, seed: u64, episodes: u64, extra: &[&str], out: &Path) {
+    let mut args = vec![
+        "simulate".to_string(),
+        "--scenario".into(),
+        scenario.into(),
+        "--episodes".into(),
+        episodes.to_string(),
+        "--seed".into(),
+        seed.to_string(),
+        "--json".into(),
+        "--trace".into(),
+        out.display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = gsg(&refs);
+    assert!(o.status.success(), "gsg simulate failed: {}", stderr(&o));
+}
+
+fn check_with_python(traces: &[PathBuf]) {
+    let checker = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/trace_check.py");
+    let o = Command::new("python3").arg(&checker).args(traces).output().expect("python3 on PATH");
+    assert!(
+        o.status.success(),
+        "trace checker rejected the traces:\n{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        stderr(&o)
+    );
+}
+
+#[test]
+fn every_preset_writes_traces_that_follow_the_contract() {
+    let dir = tmpdir("presets");
+    let mut files = Vec::new();
+    for preset in gsg_core::Scenario::PRESETS {
+        for (defender, uncertainty) in [("random", ["0", "0"]), ("random", ["0.25", "0.75"]), ("stay", ["1", "1"])] {
+            let f = dir.join(format!("{preset}-{defender}-{}-{}.jsonl", uncertainty[0], uncertainty[1]));
+            let extra = ["--defender", defender, "--beta", uncertainty[0], "--kappa", uncertainty[1]];
+            simulate_trace(preset, 11, 12, &extra, &f);
+            // Every line is a record of the schema.
+            let text = std::fs::read_to_string(&f).unwrap();
+            let lines: Vec<TraceLine> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+            assert!(matches!(lines.first(), Some(TraceLine::Episode(_))));
+            assert!(matches!(lines.last(), Some(TraceLine::Summary(_))));
+            files.push(f);
+        }
+    }
+    check_with_python(&files);
+}
+
+#[test]
+fn traces_are_deterministic_per_seed() {
+    let dir = tmpdir("determinism");
+    let (a, b, c) = (dir.join("a.jsonl"), dir.join("b.jsonl"), dir.join("c.jsonl"));
+    simulate_trace("mr-10", 5, 8, &["--beta", "0.25", "--kappa", "0.25"], &a);
+    simulate_trace("mr-10", 5, 8, &["--beta", "0.25", "--kappa", "0.25"], &b);
+    simulate_trace("mr-10", 6, 8, &["--beta", "0.25", "--kappa", "0.25"], &c);
+    let (ta, tb, tc) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), std::fs::read(&c).unwrap());
+    assert_eq!(ta, tb, "same seed, same trace, byte for byte");
+    assert_ne!(ta, tc, "another seed, another trace");
+}
+
+#[test]
+fn simulate_json_summary_matches_the_trace() {
+    let dir = tmpdir("summary");
+    let f = dir.join("t.jsonl");
+    let o = gsg(&["simulate", "--scenario", "ss-10", "--episodes", "4", "--seed", "2", "--json", "--trace"]
+        .iter()
+        .copied()
+        .chain([f.to_str().unwrap()])
+        .collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let text = std::fs::read_to_string(&f).unwrap();
+    let summaries: Vec<f64> = text
+        .lines()
+        .filter_map(|l| match serde_json::from_str::<TraceLine>(l).unwrap() {
+            TraceLine::Summary(s) => Some(s.defender_utility),
+            _ => None,
+        })
+        .collect();
+    let printed: Vec<f64> =
+        out["episodes"].as_array().unwrap().iter().map(|e| e["defender_utility"].as_f64().unwrap()).collect();
+    assert_eq!(summaries, printed);
+    assert_eq!(printed.len(), 4);
+}
+
+fn expect_error(file_name: &str, toml: &str, must_contain: &[&str]) {
+    let dir = tmpdir("bad");
+    let p = dir.join(file_name);
+    std::fs::write(&p, toml).unwrap();
+    let o = gsg(&["scenario", "validate", p.to_str().unwrap()]);
+    assert!(!o.status.success(), "{file_name} was accepted");
+    let e = stderr(&o);
+    assert!(e.contains(file_name), "error does not name the file: {e}");
+    for s in must_contain {
+        assert!(e.contains(s), "error for {file_name} lacks {s:?}: {e}");
+    }
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn bad_scenarios_are_clear_errors() {
+    expect_error("malformed.toml", "[park\ngrid = 10\n", &["line 1"]);
+    expect_error("unknown.toml", "[patrol]\nbetta = 0.5\n", &["betta"]);
+    expect_error("beta.toml", "[patrol]\nbeta = 1.25\n", &["patrol.beta", "outside [0, 1]"]);
+    expect_error("kappa.toml", "[patrol]\nkappa = -0.5\n", &["patrol.kappa"]);
+    expect_error("crowded.toml", "[park]\ngrid = 5\n[agents]\ndrones = 20\nrangers = 10\n", &["agents", "25"]);
+    expect_error("tiny.toml", "[park]\ngrid = 4\n", &["park.grid", "N >= 5"]);
+    expect_error("type.toml", "[park]\ngrid = \"ten\"\n", &["grid"]);
+    let dir = tmpdir("bad");
+    std::fs::write(dir.join("shape.csv"), "1,2,3\n4,5,6\n").unwrap();
+    expect_error(
+        "shape.toml",
+        "[park]\ngrid = 5\ndensity = \"file\"\ndensity_file = \"shape.csv\"\n",
+        &["shape.csv", "2 rows"],
+    );
+    std::fs::write(dir.join("negative.csv"), "1 1 1 1 1\n1 1 1 1 1\n1 1 1 -3 1\n1 1 1 1 1\n1 1 1 1 1\n").unwrap();
+    expect_error(
+        "negative.toml",
+        "[park]\ngrid = 5\ndensity = \"file\"\ndensity_file = \"negative.csv\"\n",
+        &["negative.csv", "row 2, column 3", "-3"],
+    );
+}
+
+#[test]
+fn good_scenario_file_validates_and_shows() {
+    let dir = tmpdir("good");
+    std::fs::write(dir.join("park.csv"), "0 1 0 1 0\n1 2 1 2 1\n0 1 4 1 0\n1 2 1 2 1\n0 1 0 1 0\n").unwrap();
+    let p = dir.join("good.toml");
+    std::fs::write(&p, "name = \"tiny\"\n[park]\ngrid = 5\ndensity = \"file\"\ndensity_file = \"park.csv\"\n").unwrap();
+    let o = gsg(&["scenario", "validate", p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = gsg(&["scenario", "show", p.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("steps = 15"), "{text}");
+    assert!(text.contains("# 0.00 0.25 0.00 0.25 0.00"), "{text}");
+}
+
+#[test]
+fn bench_env_prints_json_last() {
+    let o = gsg(&["bench", "env", "--scenario", "ss-10", "--seconds", "0.2", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let last = String::from_utf8_lossy(&o.stdout).lines().last().unwrap().to_string();
+    let v: serde_json::Value = serde_json::from_str(&last).unwrap();
+    assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["scenario"], "ss-10");
+}

@@ -290,6 +290,10 @@ impl VecEnv {
         if rangers.len() != n * nr {
             return Err(StepError::ActionCount { role: "ranger", got: rangers.len(), want: n * nr });
         }
+        // Check every slot first, so an error leaves no slot half-stepped.
+        if let Some(w) = self.slots.iter().map(|s| &s.world).find(|w| w.is_done()) {
+            return Err(StepError::EpisodeOver { t: w.t(), horizon: self.game.horizon() });
+        }
         for i in 0..n {
             let (slot, d, r) = self.buffers(i);
             slot.step(&drones[i * nd..(i + 1) * nd], &rangers[i * nr..(i + 1) * nr], d, r)?;

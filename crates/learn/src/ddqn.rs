@@ -1,0 +1,536 @@
+//! Multi-agent Double DQN for the patrolling stage (CombSGPO, AAMAS 2021, §4.2 and
+//! supplementary; van Hasselt, Guez & Silver 2016, "Deep Reinforcement Learning with Double
+//! Q-learning"). The target of a transition `(s, a, r, s', done)` is
+//!
+//! `y = r + gamma * (1 - done) * Q_target(s', argmax_a Q(s', a))`
+//!
+//! — the online network picks the action, the target network values it. One network is shared
+//! by all drones and one by all rangers: centralised training (every agent's transitions train
+//! its role's network), decentralised execution (each agent acts on its own observation).
+//! Every training episode starts from uniform random allocations of both sides.
+
+use std::sync::Arc;
+
+use gsg_core::rng::{Purpose, RngKey};
+use gsg_core::{CHANNELS, DroneAction, Game, Move, VecEnv};
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, OptimizerConfig};
+use tch::{Device, Kind, Reduction, Tensor};
+
+use crate::qnet::{QNetConfig, QNetError, QNetwork};
+
+/// Every hyper-parameter of patrol training (SPEC §2 defaults). Saved with every run and
+/// every policy file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DdqnConfig {
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Adam's (beta1, beta2).
+    pub adam_betas: (f64, f64),
+    pub batch_size: usize,
+    pub gamma: f64,
+    pub epsilon_start: f64,
+    pub epsilon_end: f64,
+    /// Environment steps (one step of one episode) over which epsilon decays linearly.
+    pub epsilon_decay_steps: u64,
+    /// Gradient updates between target-network copies, per role.
+    pub target_update_drone: u64,
+    pub target_update_ranger: u64,
+    /// Replay capacities in transitions; `None`: the SPEC's size for the grid
+    /// (drone 1.92e5 for N >= 15, 1.92e4 below; ranger 6.4e4 / 6.4e3).
+    pub replay_drone: Option<usize>,
+    pub replay_ranger: Option<usize>,
+    /// Episodes stepped together (one forward per role per step for all of them).
+    pub parallel_episodes: usize,
+    /// Transitions in a role's replay before its updates start.
+    pub learning_starts: usize,
+    /// Gradient updates per role after each vectorised step.
+    pub updates_per_step: usize,
+    /// Huber (smooth L1, delta 1) TD loss; false: squared error.
+    pub huber: bool,
+    /// Gradient-norm clip (0: none).
+    pub grad_clip: f64,
+    /// libtorch threads.
+    pub threads: usize,
+}
+
+impl Default for DdqnConfig {
+    fn default() -> Self {
+        DdqnConfig {
+            lr: 3e-4,
+            adam_betas: (0.9, 0.999),
+            batch_size: 32,
+            gamma: 0.99,
+            epsilon_start: 1.0,
+            epsilon_end: 0.05,
+            epsilon_decay_steps: 25_000,
+            target_update_drone: 20,
+            target_update_ranger: 50,
+            replay_drone: None,
+            replay_ranger: None,
+            parallel_episodes: 8,
+            learning_starts: 1_000,
+            updates_per_step: 1,
+            huber: true,
+            grad_clip: 10.0,
+            threads: 1,
+        }
+    }
+}
+
+impl DdqnConfig {
+    pub fn replay_capacity(&self, role: gsg_core::Role, grid: usize) -> usize {
+        let big = grid >= 15;
+        match role {
+            gsg_core::Role::Drone => self.replay_drone.unwrap_or(if big { 192_000 } else { 19_200 }),
+            _ => self.replay_ranger.unwrap_or(if big { 64_000 } else { 6_400 }),
+        }
+    }
+
+    /// Checks the values a run cannot work with; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let p = |name: &str, x: f64| if (0.0..=1.0).contains(&x) { Ok(()) } else { Err(format!("{name} = {x} is outside [0, 1]")) };
+        p("gamma", self.gamma)?;
+        p("epsilon_start", self.epsilon_start)?;
+        p("epsilon_end", self.epsilon_end)?;
+        if !(self.lr > 0.0 && self.lr.is_finite()) {
+            return Err(format!("lr = {} must be positive", self.lr));
+        }
+        for (name, v) in [("batch_size", self.batch_size), ("parallel_episodes", self.parallel_episodes), ("threads", self.threads)] {
+            if v == 0 {
+                return Err(format!("{name} must be at least 1"));
+            }
+        }
+        if self.target_update_drone == 0 || self.target_update_ranger == 0 {
+            return Err("target_update_drone and target_update_ranger must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// The Double DQN target `r + gamma (1 - done) Q_target(s', argmax_a Q_online(s', a))`.
+/// `q_next_online`, `q_next_target`: `[B, A]`; `rewards`, `dones`: `[B]`.
+pub fn double_dqn_targets(rewards: &Tensor, dones: &Tensor, q_next_online: &Tensor, q_next_target: &Tensor, gamma: f64) -> Tensor {
+    let best = q_next_online.argmax(1, true);
+    let value = q_next_target.gather(1, &best, false).squeeze_dim(1);
+    rewards + (1.0 - dones) * gamma * value
+}
+
+/// Plain DQN's target `r + gamma (1 - done) max_a Q_target(s', a)`, for comparison.
+pub fn dqn_targets(rewards: &Tensor, dones: &Tensor, q_next_target: &Tensor, gamma: f64) -> Tensor {
+    let (value, _) = q_next_target.max_dim(1, false);
+    rewards + (1.0 - dones) * gamma * value
+}
+
+/// A ring buffer of one role's transitions, observations stored as `f32`.
+pub struct Replay {
+    capacity: usize,
+    obs_len: usize,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    actions: Vec<i64>,
+    rewards: Vec<f32>,
+    dones: Vec<f32>,
+    len: usize,
+    pos: usize,
+}
+
+impl Replay {
+    pub fn new(capacity: usize, obs_len: usize) -> Replay {
+        Replay {
+            capacity,
+            obs_len,
+            obs: Vec::new(),
+            next_obs: Vec::new(),
+            actions: vec![0; capacity],
+            rewards: vec![0.0; capacity],
+            dones: vec![0.0; capacity],
+            len: 0,
+            pos: 0,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn push(&mut self, obs: &[f32], action: i64, reward: f32, next_obs: &[f32], done: bool) {
+        let l = self.obs_len;
+        let i = self.pos;
+        if self.obs.len() < (i + 1) * l {
+            // Grow lazily so that small runs never allocate the full capacity.
+            self.obs.extend_from_slice(obs);
+            self.next_obs.extend_from_slice(next_obs);
+        } else {
+            self.obs[i * l..(i + 1) * l].copy_from_slice(obs);
+            self.next_obs[i * l..(i + 1) * l].copy_from_slice(next_obs);
+        }
+        self.actions[i] = action;
+        self.rewards[i] = reward;
+        self.dones[i] = if done { 1.0 } else { 0.0 };
+        self.pos = (i + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
+    }
+
+    /// Gathers the transitions at `idx` into tensors `(obs, actions, rewards, next_obs, dones)`.
+    fn batch(&self, idx: &[usize], grid: i64) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
+        let l = self.obs_len;
+        let mut o = Vec::with_capacity(idx.len() * l);
+        let mut n = Vec::with_capacity(idx.len() * l);
+        for &i in idx {
+            o.extend_from_slice(&self.obs[i * l..(i + 1) * l]);
+            n.extend_from_slice(&self.next_obs[i * l..(i + 1) * l]);
+        }
+        let b = idx.len() as i64;
+        let shape = [b, CHANNELS as i64, grid, grid];
+        (
+            Tensor::from_slice(&o).view(shape),
+            Tensor::from_slice(&idx.iter().map(|&i| self.actions[i]).collect::<Vec<_>>()),
+            Tensor::from_slice(&idx.iter().map(|&i| self.rewards[i]).collect::<Vec<_>>()),
+            Tensor::from_slice(&n).view(shape),
+            Tensor::from_slice(&idx.iter().map(|&i| self.dones[i]).collect::<Vec<_>>()),
+        )
+    }
+}
+
+/// One role's online and target networks, optimiser and replay.
+pub struct RoleLearner {
+    pub vs: nn::VarStore,
+    pub net: QNetwork,
+    target_vs: nn::VarStore,
+    target: QNetwork,
+    opt: nn::Optimizer,
+    pub replay: Replay,
+    pub updates: u64,
+    target_every: u64,
+    role_code: u32,
+}
+
+impl RoleLearner {
+    fn new(cfg: &DdqnConfig, qcfg: QNetConfig, capacity: usize, target_every: u64, role_code: u32) -> Result<Self, TrainError> {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = QNetwork::new(&vs.root(), qcfg)?;
+        let mut target_vs = nn::VarStore::new(Device::Cpu);
+        let target = QNetwork::new(&target_vs.root(), qcfg)?;
+        target_vs.copy(&vs)?;
+        let opt = nn::Adam { beta1: cfg.adam_betas.0, beta2: cfg.adam_betas.1, wd: 0.0, eps: 1e-8, amsgrad: false }.build(&vs, cfg.lr)?;
+        let obs_len = CHANNELS * qcfg.grid * qcfg.grid;
+        Ok(RoleLearner { vs, net, target_vs, target, opt, replay: Replay::new(capacity, obs_len), updates: 0, target_every, role_code })
+    }
+
+    /// Greedy actions for a batch `[B, 9, N, N]`.
+    fn greedy(&self, obs: &[f32], grid: i64) -> Vec<i64> {
+        let b = (obs.len() / (CHANNELS * (grid * grid) as usize)) as i64;
+        let q = tch::no_grad(|| self.net.forward(&Tensor::from_slice(obs).view([b, CHANNELS as i64, grid, grid])));
+        Vec::<i64>::try_from(q.argmax(1, false)).unwrap_or_default()
+    }
+
+    /// One gradient step on a uniform sample; returns the TD loss.
+    fn update(&mut self, cfg: &DdqnConfig, seed: u64, grid: i64) -> Result<f64, TrainError> {
+        let key = RngKey::new(seed, self.updates, 0, None, Purpose::Custom(self.role_code));
+        let mut s = key.stream();
+        let idx: Vec<usize> = (0..cfg.batch_size).map(|_| s.below(self.replay.len())).collect();
+        let (obs, actions, rewards, next_obs, dones) = self.replay.batch(&idx, grid);
+        let q = self.net.forward(&obs).gather(1, &actions.unsqueeze(1), false).squeeze_dim(1);
+        let y = tch::no_grad(|| {
+            let q_next_online = self.net.forward(&next_obs);
+            let q_next_target = self.target.forward(&next_obs);
+            double_dqn_targets(&rewards, &dones, &q_next_online, &q_next_target, cfg.gamma)
+        });
+        let loss = if cfg.huber { q.smooth_l1_loss(&y, Reduction::Mean, 1.0) } else { q.mse_loss(&y, Reduction::Mean) };
+        if cfg.grad_clip > 0.0 {
+            self.opt.backward_step_clip_norm(&loss, cfg.grad_clip);
+        } else {
+            self.opt.backward_step(&loss);
+        }
+        self.updates += 1;
+        if self.updates % self.target_every == 0 {
+            self.target_vs.copy(&self.vs)?;
+        }
+        Ok(loss.double_value(&[]))
+    }
+
+    /// Copies the online weights into the target network (after loading a checkpoint).
+    pub fn sync_target(&mut self) -> Result<(), TrainError> {
+        self.target_vs.copy(&self.vs)?;
+        Ok(())
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Net(#[from] QNetError),
+    #[error("libtorch: {0}")]
+    Torch(#[from] tch::TchError),
+    #[error(transparent)]
+    Step(#[from] gsg_core::StepError),
+    #[error("config: {0}")]
+    Config(String),
+}
+
+/// One finished training episode.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpisodeLog {
+    pub episode: u64,
+    pub env_steps: u64,
+    /// The episode's defender utility `R_d` (exploration included).
+    pub utility: f64,
+    pub captures: usize,
+    pub fled: usize,
+    pub epsilon: f64,
+}
+
+/// Drives a `VecEnv` with epsilon-greedy drones and rangers and trains both networks.
+pub struct PatrolTrainer {
+    pub game: Arc<Game>,
+    pub config: DdqnConfig,
+    pub seed: u64,
+    venv: VecEnv,
+    pub drones: RoleLearner,
+    pub rangers: RoleLearner,
+    /// Environment steps taken (one step of one episode each).
+    pub env_steps: u64,
+    pub episodes: u64,
+    /// Vectorised steps taken.
+    pub iterations: u64,
+    prev_drone_obs: Vec<f32>,
+    prev_ranger_obs: Vec<f32>,
+    drone_actions: Vec<DroneAction>,
+    ranger_moves: Vec<Move>,
+    finished: Vec<EpisodeLog>,
+    loss_sum: f64,
+    loss_n: u64,
+}
+
+impl PatrolTrainer {
+    pub fn new(game: Arc<Game>, config: DdqnConfig, seed: u64) -> Result<Self, TrainError> {
+        config.validate().map_err(TrainError::Config)?;
+        tch::set_num_threads(config.threads as i32);
+        tch::manual_seed(seed as i64);
+        let n = game.n();
+        let drones = RoleLearner::new(
+            &config,
+            QNetConfig::drone(n),
+            config.replay_capacity(gsg_core::Role::Drone, n),
+            config.target_update_drone,
+            1,
+        )?;
+        let rangers = RoleLearner::new(
+            &config,
+            QNetConfig::ranger(n),
+            config.replay_capacity(gsg_core::Role::Ranger, n),
+            config.target_update_ranger,
+            2,
+        )?;
+        let e = config.parallel_episodes;
+        let venv = VecEnv::new(Arc::clone(&game), seed, e);
+        Ok(PatrolTrainer {
+            drone_actions: vec![DroneAction::STAY; e * game.n_drones()],
+            ranger_moves: vec![Move::Stay; e * game.n_rangers()],
+            prev_drone_obs: Vec::new(),
+            prev_ranger_obs: Vec::new(),
+            venv,
+            game,
+            config,
+            seed,
+            drones,
+            rangers,
+            env_steps: 0,
+            episodes: 0,
+            iterations: 0,
+            finished: Vec::new(),
+            loss_sum: 0.0,
+            loss_n: 0,
+        })
+    }
+
+    /// Epsilon after `env_steps` steps (linear decay, then constant).
+    pub fn epsilon(&self) -> f64 {
+        let c = &self.config;
+        let frac = (self.env_steps as f64 / c.epsilon_decay_steps.max(1) as f64).min(1.0);
+        c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
+    }
+
+    /// One vectorised step of every parallel episode, its transitions stored, then the updates.
+    pub fn step(&mut self) -> Result<(), TrainError> {
+        let grid = self.game.n() as i64;
+        let (nd, nr, e) = (self.game.n_drones(), self.game.n_rangers(), self.venv.len());
+        let eps = self.epsilon();
+        // One forward per role for every agent of every episode.
+        let greedy_d = if nd > 0 { self.drones.greedy(self.venv.drone_observations(), grid) } else { vec![] };
+        let greedy_r = if nr > 0 { self.rangers.greedy(self.venv.ranger_observations(), grid) } else { vec![] };
+        for i in 0..e {
+            let w = self.venv.slot(i).world();
+            let (ep, t) = (w.episode(), w.t() as u64);
+            for k in 0..nd {
+                let key = RngKey::new(self.seed, ep, t, Some(gsg_core::AgentId::drone(k)), Purpose::Exploration);
+                let mut s = key.stream();
+                let a = if s.next_f64() < eps { s.below(DroneAction::COUNT) } else { greedy_d[i * nd + k] as usize };
+                self.drone_actions[i * nd + k] = DroneAction::from_index(a).unwrap_or(DroneAction::STAY);
+            }
+            for k in 0..nr {
+                let key = RngKey::new(self.seed, ep, t, Some(gsg_core::AgentId::ranger(k)), Purpose::Exploration);
+                let mut s = key.stream();
+                let a = if s.next_f64() < eps { s.below(Move::COUNT) } else { greedy_r[i * nr + k] as usize };
+                self.ranger_moves[i * nr + k] = Move::from_index(a).unwrap_or(Move::Stay);
+            }
+        }
+        self.prev_drone_obs.clear();
+        self.prev_drone_obs.extend_from_slice(self.venv.drone_observations());
+        self.prev_ranger_obs.clear();
+        self.prev_ranger_obs.extend_from_slice(self.venv.ranger_observations());
+        self.venv.step(&self.drone_actions, &self.ranger_moves)?;
+
+        let block = CHANNELS * self.game.cells();
+        for i in 0..e {
+            let slot = self.venv.slot(i);
+            let done = slot.world().is_done();
+            let rewards = slot.rewards();
+            for k in 0..nd {
+                let j = i * nd + k;
+                let o = &self.prev_drone_obs[j * block..(j + 1) * block];
+                let n = &self.venv.drone_observations()[j * block..(j + 1) * block];
+                self.drones.replay.push(o, self.drone_actions[j].index() as i64, rewards[k] as f32, n, done);
+            }
+            for k in 0..nr {
+                let j = i * nr + k;
+                let o = &self.prev_ranger_obs[j * block..(j + 1) * block];
+                let n = &self.venv.ranger_observations()[j * block..(j + 1) * block];
+                self.rangers.replay.push(o, self.ranger_moves[j].index() as i64, rewards[nd + k] as f32, n, done);
+            }
+            if done {
+                let tot = slot.world().totals();
+                self.finished.push(EpisodeLog {
+                    episode: self.episodes,
+                    env_steps: self.env_steps + e as u64,
+                    utility: tot.defender_utility,
+                    captures: tot.captures,
+                    fled: tot.fled,
+                    epsilon: eps,
+                });
+                self.episodes += 1;
+            }
+        }
+        self.env_steps += e as u64;
+        self.iterations += 1;
+        self.venv.reset_done();
+
+        for _ in 0..self.config.updates_per_step {
+            for (learner, n_agents) in [(&mut self.drones, nd), (&mut self.rangers, nr)] {
+                if n_agents > 0 && learner.replay.len() >= self.config.learning_starts.max(self.config.batch_size) {
+                    let l = learner.update(&self.config, self.seed, grid)?;
+                    self.loss_sum += l;
+                    self.loss_n += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Episodes finished since the last call.
+    pub fn drain_episodes(&mut self) -> Vec<EpisodeLog> {
+        std::mem::take(&mut self.finished)
+    }
+
+    /// Mean TD loss since the last call (`None` before updates start).
+    pub fn take_mean_loss(&mut self) -> Option<f64> {
+        let m = (self.loss_n > 0).then(|| self.loss_sum / self.loss_n as f64);
+        self.loss_sum = 0.0;
+        self.loss_n = 0;
+        m
+    }
+
+    /// Restores counters after loading weights (`--resume`).
+    pub fn restore_counters(&mut self, env_steps: u64, episodes: u64, drone_updates: u64, ranger_updates: u64) -> Result<(), TrainError> {
+        self.env_steps = env_steps;
+        self.episodes = episodes;
+        self.drones.updates = drone_updates;
+        self.rangers.updates = ranger_updates;
+        self.drones.sync_target()?;
+        self.rangers.sync_target()
+    }
+}
+
+/// Kind of tensors the networks use.
+pub const KIND: Kind = Kind::Float;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn double_dqn_target_on_a_hand_computed_example() {
+        // Two transitions, three actions.
+        let rewards = Tensor::from_slice(&[1.0f32, -0.5]);
+        let dones = Tensor::from_slice(&[0.0f32, 1.0]);
+        // Online network prefers action 0 in s'_0; the target network values action 2 most.
+        let q_online = Tensor::from_slice(&[3.0f32, 1.0, 2.0, 0.0, 5.0, 1.0]).view([2, 3]);
+        let q_target = Tensor::from_slice(&[0.5f32, 1.0, 4.0, 2.0, 2.0, 9.0]).view([2, 3]);
+        let y = double_dqn_targets(&rewards, &dones, &q_online, &q_target, 0.9);
+        let y: Vec<f32> = Vec::try_from(y).unwrap();
+        // y0 = 1 + 0.9 * Q_target(s'_0, argmax Q_online = 0) = 1 + 0.9 * 0.5 = 1.45
+        // y1 = -0.5 (terminal)
+        assert!((y[0] - 1.45).abs() < 1e-6, "{y:?}");
+        assert!((y[1] + 0.5).abs() < 1e-6, "{y:?}");
+        // Plain DQN takes the target's max (4.0) and differs where the networks disagree.
+        let d: Vec<f32> = Vec::try_from(dqn_targets(&rewards, &dones, &q_target, 0.9)).unwrap();
+        assert!((d[0] - 4.6).abs() < 1e-6, "{d:?}");
+        assert!((d[1] + 0.5).abs() < 1e-6);
+        assert!((y[0] - d[0]).abs() > 1.0);
+    }
+
+    #[test]
+    fn replay_wraps_and_keeps_the_latest() {
+        // A 1x1 "grid": 9 floats per observation.
+        let mut r = Replay::new(3, CHANNELS);
+        for i in 0..5 {
+            let v = i as f32;
+            r.push(&[v; CHANNELS], i, v, &[v + 0.5; CHANNELS], i == 4);
+        }
+        assert_eq!(r.len(), 3);
+        let (o, a, rw, n, d) = r.batch(&[0, 1, 2], 1);
+        assert_eq!(o.size(), vec![3, CHANNELS as i64, 1, 1]);
+        assert_eq!(Vec::<f32>::try_from(n.flatten(0, -1)).unwrap()[0], 3.5);
+        // Positions 0 and 1 were overwritten by transitions 3 and 4.
+        assert_eq!(Vec::<i64>::try_from(a).unwrap(), vec![3, 4, 2]);
+        assert_eq!(Vec::<f32>::try_from(rw).unwrap(), vec![3.0, 4.0, 2.0]);
+        assert_eq!(Vec::<f32>::try_from(d).unwrap(), vec![0.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn epsilon_decays_linearly_then_stays() {
+        let game = gsg_core::Game::new(gsg_core::Scenario::preset("ss-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
+        let cfg = DdqnConfig { epsilon_decay_steps: 100, parallel_episodes: 2, ..DdqnConfig::default() };
+        let mut t = PatrolTrainer::new(game, cfg, 0).unwrap();
+        assert_eq!(t.epsilon(), 1.0);
+        t.env_steps = 50;
+        assert!((t.epsilon() - 0.525).abs() < 1e-12);
+        t.env_steps = 1000;
+        assert!((t.epsilon() - 0.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn smoke_train_both_roles() {
+        let game = gsg_core::Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 1)).unwrap();
+        let cfg = DdqnConfig { learning_starts: 64, parallel_episodes: 4, replay_drone: Some(2000), replay_ranger: Some(2000), ..DdqnConfig::default() };
+        let mut t = PatrolTrainer::new(game, cfg, 3).unwrap();
+        let before: Vec<f32> = Vec::try_from(t.drones.net.parameters()[4].flatten(0, -1)).unwrap();
+        for _ in 0..120 {
+            t.step().unwrap();
+        }
+        assert_eq!(t.env_steps, 480);
+        assert!(t.episodes >= 8, "{} episodes", t.episodes);
+        assert!(t.drones.updates > 50 && t.rangers.updates > 50);
+        let loss = t.take_mean_loss().unwrap();
+        assert!(loss.is_finite() && loss >= 0.0);
+        let after: Vec<f32> = Vec::try_from(t.drones.net.parameters()[4].flatten(0, -1)).unwrap();
+        assert_ne!(before, after, "training changed the drone network");
+        assert_eq!(t.drain_episodes().len() as u64, t.episodes);
+    }
+}

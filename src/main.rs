@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod plot;
 
 #[derive(Parser)]
 #[command(name = "gsg", version, about = "Green security games: drones and rangers vs attackers (CombSGPO)")]
@@ -19,6 +20,10 @@ enum Command {
     Scenario(cmd::scenario::Args),
     /// Play patrolling episodes in-process and print each episode's outcome.
     Simulate(cmd::simulate::Args),
+    /// Train policies (patrol: multi-agent Double DQN).
+    Train(cmd::train::Args),
+    /// Evaluate policies against baselines on fixed seeds.
+    Eval(cmd::eval::Args),
     /// Benchmarks (see BENCHMARKS.md).
     Bench(cmd::bench::Args),
     /// Print the libtorch this binary is linked with.
@@ -30,6 +35,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Scenario(a) => cmd::scenario::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Doctor => cmd::doctor(),
     };

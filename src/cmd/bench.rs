@@ -26,12 +26,122 @@ enum What {
         #[arg(long)]
         json: bool,
     },
+    /// Patrol training speed: env steps and gradient updates per second.
+    Train {
+        #[arg(long, default_value = "ms-15")]
+        scenario: String,
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        #[arg(long, default_value_t = 8)]
+        parallel: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Decision latency of the patrol network: one agent (batch 1), and all agents of 32
+    /// parallel episodes (one forward per role). One thread, CPU.
+    Infer {
+        #[arg(long, default_value = "ms-15")]
+        scenario: String,
+        #[arg(long, default_value_t = 2000)]
+        iterations: usize,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
+        What::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
+        What::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
     }
+}
+
+fn bench_train(scenario: &str, seconds: f64, parallel: usize, json: bool) -> Result<()> {
+    use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
+    let l = super::load_scenario(scenario, None, None)?;
+    let cfg = DdqnConfig { parallel_episodes: parallel, learning_starts: 256, ..DdqnConfig::default() };
+    let mut t = PatrolTrainer::new(l.game.clone(), cfg, 0)?;
+    // Fill past learning_starts so every measured step also updates both networks.
+    while t.drones.replay.len() < 256 || t.rangers.replay.len() < 256 {
+        t.step()?;
+    }
+    let (s0, u0) = (t.env_steps, t.drones.updates + t.rangers.updates);
+    let start = Instant::now();
+    let mut iters = 0u64;
+    while start.elapsed().as_secs_f64() < seconds {
+        t.step()?;
+        iters += 1;
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let steps = t.env_steps - s0;
+    let updates = t.drones.updates + t.rangers.updates - u0;
+    let out = serde_json::json!({
+        "scenario": l.origin,
+        "parallel_episodes": parallel,
+        "env_steps_per_s": (steps as f64 / secs).round(),
+        "updates_per_s": (updates as f64 / secs).round(),
+        "vectorised_steps_per_s": (iters as f64 / secs).round(),
+        "ms_per_vectorised_step": 1e3 * secs / iters.max(1) as f64,
+        "seconds": secs,
+        "threads": gsg_learn::tch::get_num_threads(),
+    });
+    if json {
+        println!("{out}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    }
+    Ok(())
+}
+
+fn bench_infer(scenario: &str, iterations: usize, json: bool) -> Result<()> {
+    use gsg_learn::policy::RoleNet;
+    use gsg_learn::qnet::QNetConfig;
+    let l = super::load_scenario(scenario, None, None)?;
+    gsg_learn::tch::set_num_threads(1);
+    let n = l.game.n();
+    let drone = RoleNet::new(QNetConfig::drone(n))?;
+    let ranger = RoleNet::new(QNetConfig::ranger(n))?;
+    let block = gsg_core::CHANNELS * l.game.cells();
+    let mut env = Env::new(l.game.clone(), 0);
+    env.reset(0);
+    let one = env.observation(gsg_core::AgentId::drone(0)).unwrap_or_default().to_vec();
+    let time = |f: &mut dyn FnMut()| {
+        for _ in 0..20 {
+            f();
+        }
+        let start = Instant::now();
+        for _ in 0..iterations {
+            f();
+        }
+        start.elapsed().as_secs_f64() / iterations as f64
+    };
+    let mut sink = 0usize;
+    let single = time(&mut || sink += drone.greedy(&one)[0]);
+    // All agents of 32 parallel episodes: one forward per role.
+    let (nd, nr) = (l.game.n_drones(), l.game.n_rangers());
+    let drones32: Vec<f32> = one.iter().copied().cycle().take(32 * nd * block).collect();
+    let rangers32: Vec<f32> = one.iter().copied().cycle().take(32 * nr * block).collect();
+    let batched = time(&mut || {
+        sink += drone.greedy(&drones32)[0];
+        sink += ranger.greedy(&rangers32)[0];
+    });
+    let out = serde_json::json!({
+        "scenario": l.origin,
+        "decision_batch1_ms": single * 1e3,
+        "decision_all_agents_32_episodes_ms": batched * 1e3,
+        "agents_per_batched_decision": 32 * (nd + nr),
+        "per_agent_in_batch_us": batched * 1e6 / (32 * (nd + nr)) as f64,
+        "iterations": iterations,
+        "threads": 1,
+        "sink": sink,
+    });
+    if json {
+        println!("{out}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    }
+    Ok(())
 }
 
 fn bench_env(scenario: &str, seconds: f64, seed: u64, json: bool) -> Result<()> {

@@ -1,6 +1,8 @@
 pub mod bench;
+pub mod eval;
 pub mod scenario;
 pub mod simulate;
+pub mod train;
 
 use anyhow::{Context, Result};
 

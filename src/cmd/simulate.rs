@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args as ClapArgs, ValueEnum};
-use gsg_core::{Allocation, Env, PatrolPolicy, RandomPatrol, StayPatrol, rollout};
+use gsg_core::{Allocation, Env, PatrolPolicy, RandomPatrol, StayPatrol, SweepPatrol, rollout};
 use serde::Serialize;
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -13,6 +13,8 @@ pub enum Defender {
     Random,
     /// Uniform random allocation, everyone stays (the allocation alone defends).
     Stay,
+    /// Uniform random allocation, the hand-written sweep heuristic (see docs/patrol.md).
+    Sweep,
 }
 
 #[derive(ClapArgs)]
@@ -57,6 +59,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut policy: Box<dyn PatrolPolicy> = match a.defender {
         Defender::Random => Box::new(RandomPatrol),
         Defender::Stay => Box::new(StayPatrol),
+        Defender::Sweep => Box::new(SweepPatrol::new(&l.game)),
     };
     let mut trace = match &a.trace {
         Some(p) => {

@@ -25,6 +25,6 @@ pub use env::{Env, Slot, StepResult, VecEnv};
 pub use game::{Allocation, AllocationError, Game, GameError};
 pub use grid::{Cell, Grid, Move};
 pub use obs::{CHANNELS, ObservationWriter, TeamView, write_observation};
-pub use policy::{PatrolPolicy, PolicyContext, RandomPatrol, StayPatrol};
+pub use policy::{PatrolPolicy, PolicyContext, RandomPatrol, StayPatrol, SweepPatrol};
 pub use scenario::{DensityKind, Scenario, ScenarioError};
 pub use world::{AttackerStatus, EpisodeTotals, JointAction, StepError, StepOutcome, World};

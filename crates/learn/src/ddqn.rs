@@ -90,14 +90,18 @@ impl DdqnConfig {
 
     /// Checks the values a run cannot work with; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
-        let p = |name: &str, x: f64| if (0.0..=1.0).contains(&x) { Ok(()) } else { Err(format!("{name} = {x} is outside [0, 1]")) };
+        let p = |name: &str, x: f64| {
+            if (0.0..=1.0).contains(&x) { Ok(()) } else { Err(format!("{name} = {x} is outside [0, 1]")) }
+        };
         p("gamma", self.gamma)?;
         p("epsilon_start", self.epsilon_start)?;
         p("epsilon_end", self.epsilon_end)?;
         if !(self.lr > 0.0 && self.lr.is_finite()) {
             return Err(format!("lr = {} must be positive", self.lr));
         }
-        for (name, v) in [("batch_size", self.batch_size), ("parallel_episodes", self.parallel_episodes), ("threads", self.threads)] {
+        for (name, v) in
+            [("batch_size", self.batch_size), ("parallel_episodes", self.parallel_episodes), ("threads", self.threads)]
+        {
             if v == 0 {
                 return Err(format!("{name} must be at least 1"));
             }
@@ -111,7 +115,13 @@ impl DdqnConfig {
 
 /// The Double DQN target `r + gamma (1 - done) Q_target(s', argmax_a Q_online(s', a))`.
 /// `q_next_online`, `q_next_target`: `[B, A]`; `rewards`, `dones`: `[B]`.
-pub fn double_dqn_targets(rewards: &Tensor, dones: &Tensor, q_next_online: &Tensor, q_next_target: &Tensor, gamma: f64) -> Tensor {
+pub fn double_dqn_targets(
+    rewards: &Tensor,
+    dones: &Tensor,
+    q_next_online: &Tensor,
+    q_next_target: &Tensor,
+    gamma: f64,
+) -> Tensor {
     let best = q_next_online.argmax(1, true);
     let value = q_next_target.gather(1, &best, false).squeeze_dim(1);
     rewards + (1.0 - dones) * gamma * value
@@ -212,15 +222,32 @@ pub struct RoleLearner {
 }
 
 impl RoleLearner {
-    fn new(cfg: &DdqnConfig, qcfg: QNetConfig, capacity: usize, target_every: u64, role_code: u32) -> Result<Self, TrainError> {
+    fn new(
+        cfg: &DdqnConfig,
+        qcfg: QNetConfig,
+        capacity: usize,
+        target_every: u64,
+        role_code: u32,
+    ) -> Result<Self, TrainError> {
         let vs = nn::VarStore::new(Device::Cpu);
         let net = QNetwork::new(&vs.root(), qcfg)?;
         let mut target_vs = nn::VarStore::new(Device::Cpu);
         let target = QNetwork::new(&target_vs.root(), qcfg)?;
         target_vs.copy(&vs)?;
-        let opt = nn::Adam { beta1: cfg.adam_betas.0, beta2: cfg.adam_betas.1, wd: 0.0, eps: 1e-8, amsgrad: false }.build(&vs, cfg.lr)?;
+        let opt = nn::Adam { beta1: cfg.adam_betas.0, beta2: cfg.adam_betas.1, wd: 0.0, eps: 1e-8, amsgrad: false }
+            .build(&vs, cfg.lr)?;
         let obs_len = CHANNELS * qcfg.grid * qcfg.grid;
-        Ok(RoleLearner { vs, net, target_vs, target, opt, replay: Replay::new(capacity, obs_len), updates: 0, target_every, role_code })
+        Ok(RoleLearner {
+            vs,
+            net,
+            target_vs,
+            target,
+            opt,
+            replay: Replay::new(capacity, obs_len),
+            updates: 0,
+            target_every,
+            role_code,
+        })
     }
 
     /// Greedy actions for a batch `[B, 9, N, N]`.
@@ -447,7 +474,13 @@ impl PatrolTrainer {
     }
 
     /// Restores counters after loading weights (`--resume`).
-    pub fn restore_counters(&mut self, env_steps: u64, episodes: u64, drone_updates: u64, ranger_updates: u64) -> Result<(), TrainError> {
+    pub fn restore_counters(
+        &mut self,
+        env_steps: u64,
+        episodes: u64,
+        drone_updates: u64,
+        ranger_updates: u64,
+    ) -> Result<(), TrainError> {
         self.env_steps = env_steps;
         self.episodes = episodes;
         self.drones.updates = drone_updates;
@@ -505,7 +538,9 @@ mod tests {
 
     #[test]
     fn epsilon_decays_linearly_then_stays() {
-        let game = gsg_core::Game::new(gsg_core::Scenario::preset("ss-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
+        let game =
+            gsg_core::Game::new(gsg_core::Scenario::preset("ss-10").unwrap(), gsg_core::DensityMap::random(10, 0))
+                .unwrap();
         let cfg = DdqnConfig { epsilon_decay_steps: 100, parallel_episodes: 2, ..DdqnConfig::default() };
         let mut t = PatrolTrainer::new(game, cfg, 0).unwrap();
         assert_eq!(t.epsilon(), 1.0);
@@ -517,8 +552,16 @@ mod tests {
 
     #[test]
     fn smoke_train_both_roles() {
-        let game = gsg_core::Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 1)).unwrap();
-        let cfg = DdqnConfig { learning_starts: 64, parallel_episodes: 4, replay_drone: Some(2000), replay_ranger: Some(2000), ..DdqnConfig::default() };
+        let game =
+            gsg_core::Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 1))
+                .unwrap();
+        let cfg = DdqnConfig {
+            learning_starts: 64,
+            parallel_episodes: 4,
+            replay_drone: Some(2000),
+            replay_ranger: Some(2000),
+            ..DdqnConfig::default()
+        };
         let mut t = PatrolTrainer::new(game, cfg, 3).unwrap();
         let before: Vec<f32> = Vec::try_from(t.drones.net.parameters()[4].flatten(0, -1)).unwrap();
         for _ in 0..120 {

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Reproduces the shipped patrol policies in policies/ (one training run per line below).
+# Usage: scripts/train-shipped.sh [NAME ...]   (default: all). Each run is
+#   gsg train patrol --scenario PRESET [--beta B --kappa K] --steps S --seed 0 --out policies/NAME
+# then its checkpoint folder is removed (the final weights are the policy).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+GSG="${GSG:-target/release/gsg}"
+if [ "$GSG" = target/release/gsg ]; then
+  source scripts/torch-env.sh
+  cargo build --release --locked -q -p gsg
+fi
+# name preset beta kappa steps
+RUNS="
+ss-15 ss-15 0 0 300000
+ms-15 ms-15 0 0 300000
+ss-10 ss-10 0 0 150000
+ms-10 ms-10 0 0 150000
+sr-15 sr-15 0 0 300000
+mr-15 mr-15 0 0 300000
+sr-10 sr-10 0 0 150000
+mr-10 mr-10 0 0 150000
+ss-15-b0.25-k0.25 ss-15 0.25 0.25 300000
+ms-15-b0.25-k0.25 ms-15 0.25 0.25 300000
+ss-15-b0.75-k0.75 ss-15 0.75 0.75 300000
+ms-15-b0.75-k0.75 ms-15 0.75 0.75 300000
+"
+want=" $* "
+echo "$RUNS" | while read -r name preset beta kappa steps; do
+  [ -n "$name" ] || continue
+  if [ $# -gt 0 ] && [[ "$want" != *" $name "* ]]; then continue; fi
+  echo "== $name"
+  "$GSG" train patrol --scenario "$preset" --beta "$beta" --kappa "$kappa" --steps "$steps" --seed 0 \
+    --out "policies/$name" --quiet --checkpoint-every 50000
+  rm -rf "policies/$name/checkpoint"
+done

@@ -1,0 +1,272 @@
+use std::fs::OpenOptions;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args as ClapArgs, Subcommand};
+use gsg_core::Role;
+use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
+use gsg_learn::policy::{self, LearnedPatrol, PolicyManifest, TrainingInfo};
+use indicatif::{ProgressBar, ProgressStyle};
+
+#[derive(ClapArgs)]
+pub struct Args {
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(Subcommand)]
+enum What {
+    /// Train the patrolling stage (multi-agent Double DQN) and write a policy folder.
+    Patrol(PatrolArgs),
+}
+
+#[derive(ClapArgs)]
+pub struct PatrolArgs {
+    /// A preset (`ss-15`, ...) or a scenario TOML file.
+    #[arg(long)]
+    scenario: String,
+    #[arg(long)]
+    beta: Option<f64>,
+    #[arg(long)]
+    kappa: Option<f64>,
+    /// Environment steps to train for in all (one step of one episode each).
+    #[arg(long, default_value_t = 1_000_000)]
+    steps: u64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The policy folder to write (weights, manifest.json, train_log.csv, learning_curve.png).
+    #[arg(long)]
+    out: PathBuf,
+    /// Hyper-parameters (TOML with any fields of the DDQN config; the rest keep their defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override the config's number of parallel episodes.
+    #[arg(long)]
+    parallel: Option<usize>,
+    /// Save a checkpoint every this many environment steps.
+    #[arg(long, default_value_t = 100_000)]
+    checkpoint_every: u64,
+    /// Continue from OUT/checkpoint (weights and counters; the replay buffer refills and Adam's
+    /// moments restart).
+    #[arg(long)]
+    resume: bool,
+    /// Greedy evaluation episodes per seed at the end (0: skip), against random patrol.
+    #[arg(long, default_value_t = 50)]
+    eval_episodes: u64,
+    /// Seeds of the final evaluation.
+    #[arg(long, default_value = "101,102,103")]
+    eval_seeds: String,
+    /// No progress bar (logs a line per checkpoint instead).
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn code_version() -> String {
+    format!("gsg {} ({})", env!("CARGO_PKG_VERSION"), env!("GSG_GIT_HASH"))
+}
+
+pub fn run(a: Args) -> Result<()> {
+    match a.what {
+        What::Patrol(p) => train_patrol(p),
+    }
+}
+
+pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
+    s.split(',')
+        .filter(|t| !t.trim().is_empty())
+        .map(|t| t.trim().parse::<u64>().with_context(|| format!("seed {t:?} is not a non-negative integer")))
+        .collect()
+}
+
+const CSV_HEADER: &str = "episode,env_steps,utility,captures,fled,td_loss,epsilon,env_steps_per_s";
+
+fn save_policy(dir: &Path, t: &PatrolTrainer, info: TrainingInfo) -> Result<PolicyManifest> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let networks = vec![
+        policy::save_role(dir, Role::Drone, &t.drones.vs, &t.drones.net)?,
+        policy::save_role(dir, Role::Ranger, &t.rangers.vs, &t.rangers.net)?,
+    ];
+    let m = PolicyManifest {
+        format: policy::FORMAT.into(),
+        format_version: policy::FORMAT_VERSION,
+        scenario: t.game.scenario().clone(),
+        networks,
+        config: t.config.clone(),
+        training: info,
+        evaluation: None,
+        code_version: code_version(),
+    };
+    policy::write_manifest(dir, &m)?;
+    Ok(m)
+}
+
+fn train_patrol(a: PatrolArgs) -> Result<()> {
+    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let mut config = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            toml::from_str::<DdqnConfig>(&text).with_context(|| format!("{}: not a valid DDQN config", p.display()))?
+        }
+        None => DdqnConfig::default(),
+    };
+    if let Some(e) = a.parallel {
+        config.parallel_episodes = e;
+    }
+    config.validate().map_err(anyhow::Error::msg).context("DDQN config")?;
+    let eval_seeds = parse_seeds(&a.eval_seeds)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let ckpt_dir = a.out.join("checkpoint");
+    let csv_path = a.out.join("train_log.csv");
+
+    let mut trainer = PatrolTrainer::new(l.game.clone(), config.clone(), a.seed)?;
+    let mut wall_before = 0.0;
+    if a.resume {
+        let (p, _) = LearnedPatrol::load(&ckpt_dir, &l.scenario)
+            .with_context(|| format!("resuming from {}", ckpt_dir.display()))?;
+        if p.manifest.scenario != l.scenario {
+            bail!(
+                "{}: the checkpoint was trained on another scenario ({})",
+                ckpt_dir.display(),
+                p.manifest.scenario.name
+            );
+        }
+        trainer.drones.vs.copy(&p.drone.vs)?;
+        trainer.rangers.vs.copy(&p.ranger.vs)?;
+        let tr = &p.manifest.training;
+        trainer.restore_counters(tr.env_steps, tr.episodes, tr.drone_updates, tr.ranger_updates)?;
+        wall_before = tr.wall_time_s;
+        eprintln!("resuming at {} env steps, {} episodes", tr.env_steps, tr.episodes);
+    } else {
+        let mut f = std::fs::File::create(&csv_path).with_context(|| format!("creating {}", csv_path.display()))?;
+        writeln!(f, "{CSV_HEADER}")?;
+    }
+    std::fs::write(
+        a.out.join("run.json"),
+        serde_json::to_string_pretty(&serde_json::json!({
+            "command": std::env::args().collect::<Vec<_>>(),
+            "scenario": l.scenario,
+            "config": config,
+            "seed": a.seed,
+            "steps": a.steps,
+            "code_version": code_version(),
+        }))?,
+    )?;
+    let mut csv =
+        OpenOptions::new().append(true).open(&csv_path).with_context(|| format!("opening {}", csv_path.display()))?;
+
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(a.steps) };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps · {per_sec} · {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_position(trainer.env_steps);
+    let start = Instant::now();
+    let mut recent: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
+    let mut last_ckpt = trainer.env_steps;
+    let mut last_loss = f64::NAN;
+    let steps_at_start = trainer.env_steps;
+    let info = |t: &PatrolTrainer, wall: f64, recent: &std::collections::VecDeque<f64>| TrainingInfo {
+        seed: a.seed,
+        env_steps: t.env_steps,
+        episodes: t.episodes,
+        drone_updates: t.drones.updates,
+        ranger_updates: t.rangers.updates,
+        wall_time_s: wall,
+        threads: t.config.threads,
+        final_train_utility: (!recent.is_empty()).then(|| recent.iter().sum::<f64>() / recent.len() as f64),
+    };
+    while trainer.env_steps < a.steps {
+        trainer.step()?;
+        let eps_done = trainer.drain_episodes();
+        if !eps_done.is_empty() {
+            if let Some(l) = trainer.take_mean_loss() {
+                last_loss = l;
+            }
+            let rate = (trainer.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            for e in &eps_done {
+                writeln!(
+                    csv,
+                    "{},{},{:.6},{},{},{:.6},{:.4},{:.1}",
+                    e.episode, e.env_steps, e.utility, e.captures, e.fled, last_loss, e.epsilon, rate
+                )?;
+                recent.push_back(e.utility);
+                if recent.len() > 200 {
+                    recent.pop_front();
+                }
+            }
+            let mean = recent.iter().sum::<f64>() / recent.len() as f64;
+            bar.set_message(format!(
+                "{} episodes · eps {:.3} · return(200) {:.2} · loss {:.4}",
+                trainer.episodes,
+                trainer.epsilon(),
+                mean,
+                last_loss
+            ));
+        }
+        bar.set_position(trainer.env_steps);
+        if trainer.env_steps - last_ckpt >= a.checkpoint_every {
+            last_ckpt = trainer.env_steps;
+            csv.flush()?;
+            save_policy(&ckpt_dir, &trainer, info(&trainer, wall_before + start.elapsed().as_secs_f64(), &recent))?;
+            if a.quiet {
+                let mean = recent.iter().sum::<f64>() / recent.len().max(1) as f64;
+                eprintln!(
+                    "checkpoint at {} steps: {} episodes, return(200) {:.2}, {:.0} s",
+                    trainer.env_steps,
+                    trainer.episodes,
+                    mean,
+                    start.elapsed().as_secs_f64()
+                );
+            }
+        }
+    }
+    bar.finish();
+    csv.flush()?;
+    let wall = wall_before + start.elapsed().as_secs_f64();
+    let mut manifest = save_policy(&a.out, &trainer, info(&trainer, wall, &recent))?;
+    save_policy(&ckpt_dir, &trainer, info(&trainer, wall, &recent))?;
+    plot_log(&csv_path, &a.out.join("learning_curve.png"), &l.scenario.name)?;
+    eprintln!(
+        "policy written to {} ({} env steps, {} episodes, {:.0} s)",
+        a.out.display(),
+        trainer.env_steps,
+        trainer.episodes,
+        wall
+    );
+
+    if a.eval_episodes > 0 {
+        let (mut learned, _) = LearnedPatrol::load(&a.out, &l.scenario)?;
+        let ev = super::eval::compare(&l, &mut learned, &eval_seeds, a.eval_episodes)?;
+        super::eval::print_table(&ev);
+        manifest.evaluation = Some(super::eval::evaluation_json(&l.origin, &eval_seeds, a.eval_episodes, &ev));
+        policy::write_manifest(&a.out, &manifest)?;
+    }
+    Ok(())
+}
+
+/// Draws the learning curve of a `train_log.csv`.
+pub fn plot_log(csv: &Path, png: &Path, name: &str) -> Result<()> {
+    let text = std::fs::read_to_string(csv).with_context(|| format!("reading {}", csv.display()))?;
+    let pts: Vec<(f64, f64)> = text
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            Some((f.get(1)?.parse().ok()?, f.get(2)?.parse().ok()?))
+        })
+        .collect();
+    if pts.is_empty() {
+        return Ok(());
+    }
+    crate::plot::learning_curve(
+        png,
+        &format!("{name}: patrol training (DDQN)"),
+        "environment steps",
+        "defender utility per episode",
+        &pts,
+        200,
+    )
+}

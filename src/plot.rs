@@ -1,0 +1,82 @@
+//! Pictures: learning curves (PNG, plotters with a bundled font so it works on any machine).
+
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow};
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The bundled font is known to parse; a failure would only lose the labels.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// A line chart of `(x, y)` points with a moving average of `window` points on top.
+pub fn learning_curve(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    points: &[(f64, f64)],
+    window: usize,
+) -> Result<()> {
+    register_font();
+    if points.is_empty() {
+        return Err(anyhow!("no points to plot"));
+    }
+    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let (x0, x1) = (points[0].0, points.last().map(|p| p.0).unwrap_or(1.0).max(points[0].0 + 1.0));
+    let (mut y0, mut y1) = points.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    if (y1 - y0).abs() < 1e-9 {
+        y0 -= 1.0;
+        y1 += 1.0;
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .draw_series(points.iter().map(|&(x, y)| Circle::new((x, y), 1, RGBColor(150, 170, 220).filled())))
+        .map_err(|e| anyhow!("{e}"))?
+        .label("episode")
+        .legend(|(x, y)| Circle::new((x, y), 3, RGBColor(150, 170, 220).filled()));
+    let w = window.max(1);
+    let avg: Vec<(f64, f64)> = (0..points.len())
+        .map(|i| {
+            let lo = i.saturating_sub(w - 1);
+            let s: f64 = points[lo..=i].iter().map(|p| p.1).sum();
+            (points[i].0, s / (i + 1 - lo) as f64)
+        })
+        .collect();
+    chart
+        .draw_series(LineSeries::new(avg, RGBColor(200, 40, 40).stroke_width(2)))
+        .map_err(|e| anyhow!("{e}"))?
+        .label(format!("moving average ({w} episodes)"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(200, 40, 40).stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! `gsg train patrol` and `gsg eval patrol` end to end on a tiny budget (the CI smoke run of
+//! the patrol trainer), `--resume`, and clear errors for bad policy folders.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn gsg(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gsg")).args(args).output().expect("run gsg")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gsg-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "stdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn smoke_train_eval_and_resume() {
+    let dir = tmpdir("smoke");
+    let out = dir.join("policy");
+    let o = gsg(&[
+        "train",
+        "patrol",
+        "--scenario",
+        "ms-10",
+        "--steps",
+        "1600",
+        "--parallel",
+        "4",
+        "--checkpoint-every",
+        "800",
+        "--eval-episodes",
+        "3",
+        "--eval-seeds",
+        "7",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    for f in [
+        "drone.safetensors",
+        "ranger.safetensors",
+        "manifest.json",
+        "train_log.csv",
+        "learning_curve.png",
+        "run.json",
+        "checkpoint/manifest.json",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["training"]["env_steps"], 1600);
+    assert_eq!(m["scenario"]["name"], "ms-10");
+    assert_eq!(m["config"]["gamma"], 0.99);
+    let recorded = m["evaluation"]["results"][0]["utility"]["mean"].as_f64().unwrap();
+    let csv = std::fs::read_to_string(out.join("train_log.csv")).unwrap();
+    let rows = csv.lines().count() - 1;
+    assert!(rows >= 40, "{rows} episodes logged");
+
+    // Eval reproduces the manifest's figure exactly (greedy, counter-based randomness).
+    let o = gsg(&[
+        "eval",
+        "patrol",
+        "--scenario",
+        "ms-10",
+        "--policy",
+        out.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--seeds",
+        "7",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
+    assert_eq!(v["results"][0]["utility"]["mean"].as_f64().unwrap(), recorded);
+    assert_eq!(v["results"][1]["policy"], "random");
+    assert_eq!(v["results"][2]["policy"], "sweep");
+
+    // Resume continues the counters and appends to the log.
+    let o = gsg(&[
+        "train",
+        "patrol",
+        "--scenario",
+        "ms-10",
+        "--steps",
+        "2400",
+        "--parallel",
+        "4",
+        "--resume",
+        "--eval-episodes",
+        "0",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["training"]["env_steps"], 2400);
+    let rows2 = std::fs::read_to_string(out.join("train_log.csv")).unwrap().lines().count() - 1;
+    assert!(rows2 > rows, "resume appended episodes ({rows} -> {rows2})");
+
+    // A 10x10 policy on a 15x15 scenario is refused, naming the manifest.
+    let o = gsg(&["eval", "patrol", "--scenario", "ms-15", "--policy", out.to_str().unwrap(), "--episodes", "1"]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("manifest.json") && e.contains("10x10") && e.contains("15x15"), "{e}");
+
+    // A truncated weight file is refused, naming the file.
+    let f = out.join("ranger.safetensors");
+    let bytes = std::fs::read(&f).unwrap();
+    std::fs::write(&f, &bytes[..100]).unwrap();
+    let o = gsg(&["eval", "patrol", "--scenario", "ms-10", "--policy", out.to_str().unwrap(), "--episodes", "1"]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("ranger.safetensors") && !e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn bad_training_config_is_named() {
+    let dir = tmpdir("badcfg");
+    let cfg = dir.join("ddqn.toml");
+    std::fs::write(&cfg, "gamma = 1.5\n").unwrap();
+    let o = gsg(&[
+        "train",
+        "patrol",
+        "--scenario",
+        "ss-10",
+        "--steps",
+        "10",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.join("p").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("gamma"), "{e}");
+    std::fs::write(&cfg, "gama = 0.5\n").unwrap();
+    let o = gsg(&[
+        "train",
+        "patrol",
+        "--scenario",
+        "ss-10",
+        "--steps",
+        "10",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.join("p").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("ddqn.toml") && e.contains("gama"), "{e}");
+}
+
+#[test]
+fn bench_infer_reports_latency() {
+    let o = gsg(&["bench", "infer", "--scenario", "ss-10", "--iterations", "50", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(ok(&o).lines().last().unwrap()).unwrap();
+    assert!(v["decision_batch1_ms"].as_f64().unwrap() > 0.0);
+    assert!(v["decision_all_agents_32_episodes_ms"].as_f64().unwrap() > 0.0);
+}

@@ -301,6 +301,26 @@ impl VecEnv {
         Ok(())
     }
 
+    /// Steps only the slots with `mask[i]` true whose episode is still running; the others (and
+    /// their actions) are left alone. Returns how many slots were stepped.
+    pub fn step_running_masked(&mut self, drones: &[DroneAction], rangers: &[Move], mask: &[bool]) -> Result<usize, StepError> {
+        let (nd, nr) = (self.game.n_drones(), self.game.n_rangers());
+        let n = self.slots.len();
+        if drones.len() != n * nd || rangers.len() != n * nr {
+            return Err(StepError::ActionCount { role: "drone", got: drones.len(), want: n * nd });
+        }
+        let mut stepped = 0;
+        for i in 0..n {
+            if !mask.get(i).copied().unwrap_or(false) || self.slots[i].world.is_done() {
+                continue;
+            }
+            let (slot, d, r) = self.buffers(i);
+            slot.step(&drones[i * nd..(i + 1) * nd], &rangers[i * nr..(i + 1) * nr], d, r)?;
+            stepped += 1;
+        }
+        Ok(stepped)
+    }
+
     /// Resets every slot whose episode is over; returns how many were reset.
     pub fn reset_done(&mut self) -> usize {
         let mut k = 0;

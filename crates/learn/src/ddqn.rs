@@ -32,7 +32,9 @@ pub struct DdqnConfig {
     pub gamma: f64,
     pub epsilon_start: f64,
     pub epsilon_end: f64,
-    /// Environment steps (one step of one episode) over which epsilon decays linearly.
+    /// Learner steps over which epsilon decays linearly: one learner step is one vectorised
+    /// step of all parallel episodes, followed by the updates (the paper's single-episode
+    /// "step": one decision and one update).
     pub epsilon_decay_steps: u64,
     /// Gradient updates between target-network copies, per role.
     pub target_update_drone: u64,
@@ -69,7 +71,7 @@ impl Default for DdqnConfig {
             target_update_ranger: 50,
             replay_drone: None,
             replay_ranger: None,
-            parallel_episodes: 8,
+            parallel_episodes: 16,
             learning_starts: 1_000,
             updates_per_step: 1,
             huber: true,
@@ -377,10 +379,10 @@ impl PatrolTrainer {
         })
     }
 
-    /// Epsilon after `env_steps` steps (linear decay, then constant).
+    /// Epsilon after `iterations` learner steps (linear decay, then constant).
     pub fn epsilon(&self) -> f64 {
         let c = &self.config;
-        let frac = (self.env_steps as f64 / c.epsilon_decay_steps.max(1) as f64).min(1.0);
+        let frac = (self.iterations as f64 / c.epsilon_decay_steps.max(1) as f64).min(1.0);
         c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
     }
 
@@ -544,9 +546,9 @@ mod tests {
         let cfg = DdqnConfig { epsilon_decay_steps: 100, parallel_episodes: 2, ..DdqnConfig::default() };
         let mut t = PatrolTrainer::new(game, cfg, 0).unwrap();
         assert_eq!(t.epsilon(), 1.0);
-        t.env_steps = 50;
+        t.iterations = 50;
         assert!((t.epsilon() - 0.525).abs() < 1e-12);
-        t.env_steps = 1000;
+        t.iterations = 1000;
         assert!((t.epsilon() - 0.05).abs() < 1e-12);
     }
 

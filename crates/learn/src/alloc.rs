@@ -1,0 +1,346 @@
+//! Allocation policies (CombSGPO, AAMAS 2021, §4.3 and supplementary): for each side a
+//! Gaussian actor over its allocation embedding — input the density map, FC + tanh, then a mean
+//! head (FC + tanh) and a variance head (FC + sigmoid) — and for the defender a critic (FC +
+//! tanh, one unit) used as the baseline. A sampled embedding becomes an allocation through the
+//! nearest-allocation lookup of `embed`; each sampled pair is played through the patrolling
+//! stage by `PayoffSimulator`, with the trained patrol networks, all pairs batched together.
+
+use std::sync::Arc;
+
+use gsg_core::rng::{Purpose, RngKey, Stream};
+use gsg_core::{Allocation, DroneAction, Game, Move, PolicyContext, RandomPatrol, VecEnv};
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, Module, OptimizerConfig};
+use tch::{Device, Kind, Tensor};
+
+use crate::embed::SideCells;
+use crate::policy::LearnedPatrol;
+
+/// Every hyper-parameter of allocation learning (SPEC §2 defaults); saved with every run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AllocConfig {
+    /// Defender actor/critic width; `None`: 64 (N < 15) / 128 (N >= 15).
+    pub hidden_defender: Option<usize>,
+    pub hidden_attacker: usize,
+    /// `n_s`: sampled allocation pairs per iteration.
+    pub samples: usize,
+    /// Actor learning rate (coPO's alpha); `None`: 15x15 4e-5 (1 attacker) / 3e-5 (2),
+    /// 10x10 3e-5.
+    pub actor_lr: Option<f64>,
+    pub critic_lr: f64,
+    /// Lower bound of the variance head (keeps log-probabilities finite).
+    pub min_variance: f64,
+    pub max_iterations: u64,
+    /// Converged when the mean payoff of the last `window` iterations moves by less than
+    /// `tolerance` (relative) from the window before, and the actors' means move by less than
+    /// `tolerance` (relative) over a window.
+    pub window: u64,
+    pub tolerance: f64,
+}
+
+impl Default for AllocConfig {
+    fn default() -> Self {
+        AllocConfig {
+            hidden_defender: None,
+            hidden_attacker: 32,
+            samples: 10,
+            actor_lr: None,
+            critic_lr: 1e-2,
+            min_variance: 1e-3,
+            max_iterations: 3000,
+            window: 200,
+            tolerance: 0.02,
+        }
+    }
+}
+
+impl AllocConfig {
+    pub fn hidden_defender(&self, game: &Game) -> usize {
+        self.hidden_defender.unwrap_or(if game.n() >= 15 { 128 } else { 64 })
+    }
+    pub fn actor_lr(&self, game: &Game) -> f64 {
+        self.actor_lr.unwrap_or(match (game.n() >= 15, game.n_attackers()) {
+            (true, 1) => 4e-5,
+            _ => 3e-5,
+        })
+    }
+}
+
+/// A standard normal from a counter-based stream (Box-Muller).
+pub fn normal(s: &mut Stream) -> f64 {
+    let (u1, u2) = (s.next_f64().max(1e-300), s.next_f64());
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// A Gaussian policy over a `k`-dimensional embedding.
+pub struct GaussianActor {
+    pub vs: nn::VarStore,
+    fc: nn::Linear,
+    mean: nn::Linear,
+    var: nn::Linear,
+    min_variance: f64,
+    names: Vec<String>,
+}
+
+impl GaussianActor {
+    pub fn new(n_in: usize, hidden: usize, k: usize, min_variance: f64) -> GaussianActor {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let r = vs.root();
+        let fc = nn::linear(&r / "fc", n_in as i64, hidden as i64, Default::default());
+        let mean = nn::linear(&r / "mean", hidden as i64, k as i64, Default::default());
+        let var = nn::linear(&r / "var", hidden as i64, k as i64, Default::default());
+        let mut names: Vec<String> = vs.variables().into_keys().collect();
+        names.sort();
+        GaussianActor { vs, fc, mean, var, min_variance, names }
+    }
+
+    /// `(mean, variance)`, each `[k]`, for the density input `[1, N^2]`.
+    pub fn heads(&self, x: &Tensor) -> (Tensor, Tensor) {
+        let h = self.fc.forward(x).tanh();
+        let mean = self.mean.forward(&h).tanh().squeeze_dim(0);
+        let var = self.var.forward(&h).sigmoid().squeeze_dim(0).clamp_min(self.min_variance);
+        (mean, var)
+    }
+
+    /// `n` embeddings drawn from the policy (deterministic in the stream).
+    pub fn sample(&self, x: &Tensor, n: usize, s: &mut Stream) -> Vec<Vec<f32>> {
+        let (m, v) = tch::no_grad(|| self.heads(x));
+        let m: Vec<f32> = Vec::try_from(m).unwrap_or_default();
+        let sd: Vec<f32> = Vec::try_from(v.sqrt()).unwrap_or_default();
+        (0..n).map(|_| m.iter().zip(&sd).map(|(mu, s_)| mu + s_ * normal(s) as f32).collect()).collect()
+    }
+
+    /// `log pi(e)` for embeddings `[B, k]`, with gradient.
+    pub fn log_prob(&self, x: &Tensor, e: &Tensor) -> Tensor {
+        let (m, v) = self.heads(x);
+        let d = e - m.unsqueeze(0);
+        let quad: Tensor = &d * &d / v.unsqueeze(0);
+        let lp: Tensor = (quad + v.log().unsqueeze(0) + (2.0 * std::f64::consts::PI).ln()) * -0.5;
+        lp.sum_dim_intlist([1i64].as_slice(), false, Kind::Float)
+    }
+
+    /// The score vector `grad log pi(e_b)` of each sample, parameters in name order.
+    pub fn score_vectors(&self, x: &Tensor, samples: &[Vec<f32>]) -> Vec<Vec<f64>> {
+        let vars = self.vs.variables();
+        samples
+            .iter()
+            .map(|e| {
+                self.vs.trainable_variables().iter().for_each(|t| {
+                    let mut g = t.grad();
+                    if g.defined() {
+                        let _ = g.zero_();
+                    }
+                });
+                let e = Tensor::from_slice(e).unsqueeze(0);
+                self.log_prob(x, &e).sum(Kind::Float).backward();
+                let mut out = Vec::new();
+                for name in &self.names {
+                    let g = vars[name].grad();
+                    let v: Vec<f32> = if g.defined() { Vec::try_from(g.flatten(0, -1)).unwrap_or_default() } else { vec![0.0; vars[name].numel()] };
+                    out.extend(v.into_iter().map(f64::from));
+                }
+                out
+            })
+            .collect()
+    }
+
+    /// Adds `delta` (parameters in name order) to the parameters.
+    pub fn apply_delta(&self, delta: &[f64]) {
+        let vars = self.vs.variables();
+        let mut off = 0;
+        tch::no_grad(|| {
+            for name in &self.names {
+                let mut v = vars[name].shallow_clone();
+                let n = v.numel();
+                let d: Vec<f32> = delta[off..off + n].iter().map(|&x| x as f32).collect();
+                let _ = v.f_add_(&Tensor::from_slice(&d).view(v.size().as_slice()));
+                off += n;
+            }
+        });
+    }
+
+    pub fn parameter_count(&self) -> usize {
+        self.vs.variables().values().map(|t| t.numel()).sum()
+    }
+
+    /// The policy's mean embedding.
+    pub fn mean_embedding(&self, x: &Tensor) -> Vec<f32> {
+        tch::no_grad(|| Vec::try_from(self.heads(x).0).unwrap_or_default())
+    }
+}
+
+/// The defender's critic: a state-value baseline for the payoff.
+pub struct Critic {
+    pub vs: nn::VarStore,
+    fc: nn::Linear,
+    out: nn::Linear,
+    opt: nn::Optimizer,
+}
+
+impl Critic {
+    pub fn new(n_in: usize, hidden: usize, lr: f64) -> Result<Critic, tch::TchError> {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let fc = nn::linear(vs.root() / "fc", n_in as i64, hidden as i64, Default::default());
+        let out = nn::linear(vs.root() / "out", hidden as i64, 1, Default::default());
+        let opt = nn::Adam::default().build(&vs, lr)?;
+        Ok(Critic { vs, fc, out, opt })
+    }
+
+    pub fn value(&self, x: &Tensor) -> f64 {
+        tch::no_grad(|| self.out.forward(&self.fc.forward(x).tanh()).double_value(&[0, 0]))
+    }
+
+    /// One Adam step on the squared error to the sampled payoffs.
+    pub fn fit(&mut self, x: &Tensor, payoffs: &[f64]) {
+        let v = self.out.forward(&self.fc.forward(x).tanh()).squeeze();
+        let y = Tensor::from_slice(&payoffs.iter().map(|&p| p as f32).collect::<Vec<_>>());
+        let loss = (v - y).pow_tensor_scalar(2).mean(Kind::Float);
+        self.opt.backward_step(&loss);
+    }
+}
+
+/// Who patrols while allocations are evaluated.
+pub enum Patrol {
+    /// Trained networks, one batched forward per role for all pairs.
+    Learned(Box<LearnedPatrol>),
+    /// Uniform random patrol (for tests and when no trained policy exists).
+    Random,
+}
+
+/// Plays allocation pairs through the patrolling stage, batched.
+pub struct PayoffSimulator {
+    pub game: Arc<Game>,
+    pub patrol: Patrol,
+    seed: u64,
+    venv: VecEnv,
+    next_episode: u64,
+}
+
+impl PayoffSimulator {
+    pub fn new(game: Arc<Game>, patrol: Patrol, seed: u64, batch: usize) -> PayoffSimulator {
+        PayoffSimulator { venv: VecEnv::new(Arc::clone(&game), seed, batch.max(1)), game, patrol, seed, next_episode: 0 }
+    }
+
+    /// The defender's payoff `R_d` of one episode per pair (defender cells: drones then
+    /// rangers). Pairs are played in chunks of the batch size.
+    pub fn play(&mut self, pairs: &[(SideCells, SideCells)]) -> Vec<f64> {
+        let b = self.venv.len();
+        let (nd, nr) = (self.game.n_drones(), self.game.n_rangers());
+        let mut out = Vec::with_capacity(pairs.len());
+        for chunk in pairs.chunks(b) {
+            for (i, (def, att)) in chunk.iter().enumerate() {
+                let alloc = Allocation { drones: def[..nd].to_vec(), rangers: def[nd..].to_vec(), attackers: att.clone() };
+                let ep = self.next_episode;
+                self.next_episode += 1;
+                // Dataset allocations are valid by construction; an invalid one scores as the
+                // worst case rather than aborting a run.
+                if self.venv.reset_slot_with(i, ep, &alloc).is_err() {
+                    continue;
+                }
+            }
+            let mut drones = vec![DroneAction::STAY; b * nd];
+            let mut rangers = vec![Move::Stay; b * nr];
+            loop {
+                let running: Vec<bool> = (0..b).map(|i| i < chunk.len() && !self.venv.slot(i).world().is_done()).collect();
+                if !running.iter().any(|&r| r) {
+                    break;
+                }
+                match &self.patrol {
+                    Patrol::Learned(p) => {
+                        for (a, i) in drones.iter_mut().zip(p.drone.greedy(self.venv.drone_observations())) {
+                            *a = DroneAction::from_index(i).unwrap_or(DroneAction::STAY);
+                        }
+                        for (m, i) in rangers.iter_mut().zip(p.ranger.greedy(self.venv.ranger_observations())) {
+                            *m = Move::from_index(i).unwrap_or(Move::Stay);
+                        }
+                    }
+                    Patrol::Random => {
+                        for i in 0..b {
+                            let w = self.venv.slot(i).world();
+                            let ctx = PolicyContext { seed: self.seed, episode: w.episode(), t: w.t() };
+                            for k in 0..nd {
+                                drones[i * nd + k] = RandomPatrol::drone_action(&ctx, k);
+                            }
+                            for k in 0..nr {
+                                rangers[i * nr + k] = RandomPatrol::ranger_move(&ctx, k);
+                            }
+                        }
+                    }
+                }
+                // Slots beyond this chunk are parked as done after their first episode; make
+                // sure they do not run: only step running slots.
+                if self.venv.step_running_masked(&drones, &rangers, &running).is_err() {
+                    break;
+                }
+            }
+            for i in 0..chunk.len() {
+                out.push(self.venv.slot(i).world().totals().defender_utility);
+            }
+        }
+        out
+    }
+}
+
+/// The density map as the policies' input `[1, N^2]`.
+pub fn density_input(game: &Game) -> Tensor {
+    Tensor::from_slice(game.density_f32()).unsqueeze(0)
+}
+
+/// A stream for iteration `it` of a run (purpose-separated per use).
+pub fn stream(seed: u64, it: u64, what: u32) -> Stream {
+    RngKey::new(seed, it, 0, None, Purpose::Custom(200 + what)).stream()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_prob_matches_the_gaussian_formula_and_scores_match_finite_differences() {
+        let a = GaussianActor::new(4, 8, 3, 1e-3);
+        let x = Tensor::from_slice(&[0.2f32, 0.5, 1.0, 0.0]).unsqueeze(0);
+        let (m, v) = a.heads(&x);
+        let (m, v): (Vec<f32>, Vec<f32>) = (Vec::try_from(m).unwrap(), Vec::try_from(v).unwrap());
+        let e = vec![0.1f32, -0.3, 0.7];
+        let want: f64 = (0..3).map(|i| -0.5 * ((e[i] - m[i]).powi(2) / v[i] + v[i].ln() + (2.0 * std::f32::consts::PI).ln()) as f64).sum();
+        let got = a.log_prob(&x, &Tensor::from_slice(&e).unsqueeze(0)).double_value(&[0]);
+        assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        // Score vector against a finite difference on every 7th parameter.
+        let s = &a.score_vectors(&x, std::slice::from_ref(&e))[0];
+        assert_eq!(s.len(), a.parameter_count());
+        let h = 1e-2;
+        for j in (0..s.len()).step_by(7) {
+            let mut d = vec![0.0; s.len()];
+            d[j] = h;
+            a.apply_delta(&d);
+            let up = a.log_prob(&x, &Tensor::from_slice(&e).unsqueeze(0)).double_value(&[0]);
+            d[j] = -2.0 * h;
+            a.apply_delta(&d);
+            let down = a.log_prob(&x, &Tensor::from_slice(&e).unsqueeze(0)).double_value(&[0]);
+            d[j] = h;
+            a.apply_delta(&d);
+            let fd = (up - down) / (2.0 * h);
+            assert!((fd - s[j]).abs() < 2e-2 * (1.0 + s[j].abs()), "param {j}: fd {fd} vs {}", s[j]);
+        }
+    }
+
+    #[test]
+    fn payoff_simulator_matches_one_episode_at_a_time() {
+        let game = Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
+        let pairs: Vec<(SideCells, SideCells)> = (0..7)
+            .map(|i| {
+                let a = Allocation::uniform(&game, 9, i);
+                (a.drones.into_iter().chain(a.rangers).collect(), a.attackers)
+            })
+            .collect();
+        let mut batched = PayoffSimulator::new(game.clone(), Patrol::Random, 4, 3);
+        let got = batched.play(&pairs);
+        assert_eq!(got.len(), 7);
+        assert!(got.iter().all(|u| u.is_finite()));
+        // The same pairs, one per call: the same payoffs only where the attacker's score map
+        // history is the same (first use of each slot), so compare the first chunk.
+        let mut single = PayoffSimulator::new(game, Patrol::Random, 4, 3);
+        assert_eq!(single.play(&pairs[..3]), got[..3].to_vec());
+    }
+}

@@ -1,3 +1,4 @@
+pub mod alloc;
 pub mod bench;
 pub mod eval;
 pub mod scenario;

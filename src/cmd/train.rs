@@ -20,6 +20,8 @@ pub struct Args {
 enum What {
     /// Train the patrolling stage (multi-agent Double DQN) and write a policy folder.
     Patrol(PatrolArgs),
+    /// Train the allocation stage (coPO, PG, OptGradFP or Random) and write a policy folder.
+    Alloc(super::alloc::Args),
 }
 
 #[derive(ClapArgs)]
@@ -70,6 +72,7 @@ pub fn code_version() -> String {
 pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Patrol(p) => train_patrol(p),
+        What::Alloc(a) => super::alloc::run(a),
     }
 }
 

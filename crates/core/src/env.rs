@@ -303,7 +303,12 @@ impl VecEnv {
 
     /// Steps only the slots with `mask[i]` true whose episode is still running; the others (and
     /// their actions) are left alone. Returns how many slots were stepped.
-    pub fn step_running_masked(&mut self, drones: &[DroneAction], rangers: &[Move], mask: &[bool]) -> Result<usize, StepError> {
+    pub fn step_running_masked(
+        &mut self,
+        drones: &[DroneAction],
+        rangers: &[Move],
+        mask: &[bool],
+    ) -> Result<usize, StepError> {
         let (nd, nr) = (self.game.n_drones(), self.game.n_rangers());
         let n = self.slots.len();
         if drones.len() != n * nd || rangers.len() != n * nr {

@@ -137,7 +137,11 @@ impl GaussianActor {
                 let mut out = Vec::new();
                 for name in &self.names {
                     let g = vars[name].grad();
-                    let v: Vec<f32> = if g.defined() { Vec::try_from(g.flatten(0, -1)).unwrap_or_default() } else { vec![0.0; vars[name].numel()] };
+                    let v: Vec<f32> = if g.defined() {
+                        Vec::try_from(g.flatten(0, -1)).unwrap_or_default()
+                    } else {
+                        vec![0.0; vars[name].numel()]
+                    };
                     out.extend(v.into_iter().map(f64::from));
                 }
                 out
@@ -219,7 +223,13 @@ pub struct PayoffSimulator {
 
 impl PayoffSimulator {
     pub fn new(game: Arc<Game>, patrol: Patrol, seed: u64, batch: usize) -> PayoffSimulator {
-        PayoffSimulator { venv: VecEnv::new(Arc::clone(&game), seed, batch.max(1)), game, patrol, seed, next_episode: 0 }
+        PayoffSimulator {
+            venv: VecEnv::new(Arc::clone(&game), seed, batch.max(1)),
+            game,
+            patrol,
+            seed,
+            next_episode: 0,
+        }
     }
 
     /// The defender's payoff `R_d` of one episode per pair (defender cells: drones then
@@ -230,7 +240,8 @@ impl PayoffSimulator {
         let mut out = Vec::with_capacity(pairs.len());
         for chunk in pairs.chunks(b) {
             for (i, (def, att)) in chunk.iter().enumerate() {
-                let alloc = Allocation { drones: def[..nd].to_vec(), rangers: def[nd..].to_vec(), attackers: att.clone() };
+                let alloc =
+                    Allocation { drones: def[..nd].to_vec(), rangers: def[nd..].to_vec(), attackers: att.clone() };
                 let ep = self.next_episode;
                 self.next_episode += 1;
                 // Dataset allocations are valid by construction; an invalid one scores as the
@@ -242,7 +253,8 @@ impl PayoffSimulator {
             let mut drones = vec![DroneAction::STAY; b * nd];
             let mut rangers = vec![Move::Stay; b * nr];
             loop {
-                let running: Vec<bool> = (0..b).map(|i| i < chunk.len() && !self.venv.slot(i).world().is_done()).collect();
+                let running: Vec<bool> =
+                    (0..b).map(|i| i < chunk.len() && !self.venv.slot(i).world().is_done()).collect();
                 if !running.iter().any(|&r| r) {
                     break;
                 }
@@ -303,7 +315,9 @@ mod tests {
         let (m, v) = a.heads(&x);
         let (m, v): (Vec<f32>, Vec<f32>) = (Vec::try_from(m).unwrap(), Vec::try_from(v).unwrap());
         let e = vec![0.1f32, -0.3, 0.7];
-        let want: f64 = (0..3).map(|i| -0.5 * ((e[i] - m[i]).powi(2) / v[i] + v[i].ln() + (2.0 * std::f32::consts::PI).ln()) as f64).sum();
+        let want: f64 = (0..3)
+            .map(|i| -0.5 * ((e[i] - m[i]).powi(2) / v[i] + v[i].ln() + (2.0 * std::f32::consts::PI).ln()) as f64)
+            .sum();
         let got = a.log_prob(&x, &Tensor::from_slice(&e).unsqueeze(0)).double_value(&[0]);
         assert!((got - want).abs() < 1e-5, "{got} vs {want}");
         // Score vector against a finite difference on every 7th parameter.
@@ -327,7 +341,8 @@ mod tests {
 
     #[test]
     fn payoff_simulator_matches_one_episode_at_a_time() {
-        let game = Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
+        let game =
+            Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
         let pairs: Vec<(SideCells, SideCells)> = (0..7)
             .map(|i| {
                 let a = Allocation::uniform(&game, 9, i);

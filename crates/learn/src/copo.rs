@@ -25,7 +25,13 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 
 /// Conjugate gradient for SPD `A x = b` from `x0`. The residual starts as `b - A x0` (the
 /// reference implementation started from `b`, which is wrong for a warm start).
-pub fn conjugate_gradient(apply: &dyn Fn(&[f64]) -> Vector, b: &[f64], x0: &[f64], tol: f64, max_iter: usize) -> (Vector, usize) {
+pub fn conjugate_gradient(
+    apply: &dyn Fn(&[f64]) -> Vector,
+    b: &[f64],
+    x0: &[f64],
+    tol: f64,
+    max_iter: usize,
+) -> (Vector, usize) {
     let mut x = x0.to_vec();
     let ax = apply(&x);
     let mut r: Vector = b.iter().zip(&ax).map(|(bi, ai)| bi - ai).collect();

@@ -122,7 +122,17 @@ impl AllocationSpace {
         let enc = nn::linear(vs.root() / "encoder", d, k, Default::default());
         let dec = nn::linear(vs.root() / "decoder", k, d, Default::default());
         let allocations = sample_allocations(&game, side, config.samples, config.seed);
-        AllocationSpace { side, game, config, vs, enc, dec, allocations, codes: Tensor::zeros([0], (Kind::Float, Device::Cpu)), norms: Tensor::zeros([0], (Kind::Float, Device::Cpu)) }
+        AllocationSpace {
+            side,
+            game,
+            config,
+            vs,
+            enc,
+            dec,
+            allocations,
+            codes: Tensor::zeros([0], (Kind::Float, Device::Cpu)),
+            norms: Tensor::zeros([0], (Kind::Float, Device::Cpu)),
+        }
     }
 
     pub fn embedding_size(&self) -> usize {
@@ -156,7 +166,8 @@ impl AllocationSpace {
         for epoch in 0..self.config.epochs {
             // A deterministic shuffle of batch order.
             let mut starts: Vec<usize> = (0..m).step_by(bs).collect();
-            let mut s = RngKey::new(self.config.seed, epoch as u64, 0, None, Purpose::Custom(self.side.code() + 10)).stream();
+            let mut s =
+                RngKey::new(self.config.seed, epoch as u64, 0, None, Purpose::Custom(self.side.code() + 10)).stream();
             for i in (1..starts.len()).rev() {
                 starts.swap(i, s.below(i + 1));
             }
@@ -184,7 +195,11 @@ impl AllocationSpace {
                 parts.push(self.encode(&self.inputs(st..(st + 4096).min(m))));
             }
         });
-        self.codes = if parts.is_empty() { Tensor::zeros([0, self.embedding_size() as i64], (Kind::Float, Device::Cpu)) } else { Tensor::cat(&parts, 0) };
+        self.codes = if parts.is_empty() {
+            Tensor::zeros([0, self.embedding_size() as i64], (Kind::Float, Device::Cpu))
+        } else {
+            Tensor::cat(&parts, 0)
+        };
         self.norms = self.codes.pow_tensor_scalar(2).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
     }
 
@@ -231,7 +246,8 @@ impl AllocationSpace {
     pub fn self_recovery(&self, n: usize) -> f64 {
         let n = n.min(self.allocations.len());
         let q = self.codes.narrow(0, 0, n as i64);
-        let hits = self.nearest(&q).iter().enumerate().filter(|(i, j)| self.allocations[*i] == self.allocations[**j]).count();
+        let hits =
+            self.nearest(&q).iter().enumerate().filter(|(i, j)| self.allocations[*i] == self.allocations[**j]).count();
         hits as f64 / n.max(1) as f64
     }
 }
@@ -241,7 +257,8 @@ mod tests {
     use super::*;
 
     fn space(side: Side, samples: usize) -> AllocationSpace {
-        let game = Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
+        let game =
+            Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
         let cfg = EmbedConfig { samples, epochs: 3, ..EmbedConfig::default() };
         let mut s = AllocationSpace::new(game, side, cfg);
         s.train();
@@ -261,7 +278,9 @@ mod tests {
             let b = s.nearest_brute(&qv[i * k..(i + 1) * k]);
             if b != j {
                 // Only a float tie may differ: both must be equally near.
-                let d = |x: usize| -> f32 { s.code(x).iter().zip(&qv[i * k..(i + 1) * k]).map(|(a, b)| (a - b) * (a - b)).sum() };
+                let d = |x: usize| -> f32 {
+                    s.code(x).iter().zip(&qv[i * k..(i + 1) * k]).map(|(a, b)| (a - b) * (a - b)).sum()
+                };
                 assert!((d(b) - d(j)).abs() < 1e-4, "query {i}: fast {j} ({}) vs brute {b} ({})", d(j), d(b));
                 disagreements += 1;
             }
@@ -271,7 +290,8 @@ mod tests {
 
     #[test]
     fn samples_are_valid_allocations_and_training_reduces_loss() {
-        let game = Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
+        let game =
+            Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
         let cfg = EmbedConfig { samples: 4000, epochs: 4, ..EmbedConfig::default() };
         let mut s = AllocationSpace::new(game.clone(), Side::Attacker, cfg);
         assert_eq!(s.embedding_size(), 4);

@@ -1,9 +1,12 @@
 //! Learning for gsg, on libtorch through tch.
 
 pub mod alloc;
+pub mod alloc_train;
 pub mod copo;
 pub mod ddqn;
 pub mod embed;
+pub mod optgradfp;
+pub mod pg;
 pub mod policy;
 pub mod qnet;
 pub use tch;

@@ -67,7 +67,7 @@ pub enum PolicyError {
     Torch { path: PathBuf, cause: tch::TchError },
 }
 
-fn file_err(path: &Path, message: impl Into<String>) -> PolicyError {
+pub fn file_err(path: &Path, message: impl Into<String>) -> PolicyError {
     PolicyError::File { path: path.to_path_buf(), message: message.into() }
 }
 
@@ -110,17 +110,8 @@ impl RoleNet {
 /// Saves one role's variables as safetensors and describes the file.
 pub fn save_role(dir: &Path, role: Role, vs: &nn::VarStore, net: &QNetwork) -> Result<NetworkFile, PolicyError> {
     let file = format!("{}.safetensors", role.name());
-    let path = dir.join(&file);
-    vs.save(&path).map_err(|cause| PolicyError::Torch { path: path.clone(), cause })?;
-    let bytes = std::fs::read(&path).map_err(|e| file_err(&path, e.to_string()))?;
-    Ok(NetworkFile {
-        role,
-        file,
-        bytes: bytes.len() as u64,
-        fnv1a64: format!("{:016x}", fnv1a64(&bytes)),
-        qnet: net.config(),
-        parameters: net.parameter_count(),
-    })
+    let (bytes, fnv1a64) = save_checked(&dir.join(&file), vs)?;
+    Ok(NetworkFile { role, file, bytes, fnv1a64, qnet: net.config(), parameters: net.parameter_count() })
 }
 
 pub fn write_manifest(dir: &Path, m: &PolicyManifest) -> Result<(), PolicyError> {
@@ -163,30 +154,47 @@ fn load_role(dir: &Path, nf: &NetworkFile, role: Role, target: &mut RoleNet) -> 
             ),
         });
     }
+    load_checked(&path, nf.bytes, &nf.fnv1a64, &target.vs, &format!("a {} network", role.name()))
+}
+
+/// Writes a var store as safetensors and returns `(bytes, fnv1a64 hex)`.
+pub fn save_checked(path: &Path, vs: &nn::VarStore) -> Result<(u64, String), PolicyError> {
+    vs.save(path).map_err(|cause| PolicyError::Torch { path: path.to_path_buf(), cause })?;
+    let bytes = std::fs::read(path).map_err(|e| file_err(path, e.to_string()))?;
+    Ok((bytes.len() as u64, format!("{:016x}", fnv1a64(&bytes))))
+}
+
+/// Loads a safetensors file into `vs` after checking its size and hash against the manifest's,
+/// and every tensor's name, shape, dtype and values. `what` names the model in errors.
+pub fn load_checked(
+    path: &Path,
+    bytes_expected: u64,
+    hash_expected: &str,
+    vs: &nn::VarStore,
+    what: &str,
+) -> Result<(), PolicyError> {
+    let path = path.to_path_buf();
     let bytes = std::fs::read(&path).map_err(|e| file_err(&path, format!("cannot read weights: {e}")))?;
-    if bytes.len() as u64 != nf.bytes {
+    if bytes.len() as u64 != bytes_expected {
         return Err(file_err(
             &path,
-            format!("{} bytes, the manifest says {} (truncated or replaced?)", bytes.len(), nf.bytes),
+            format!("{} bytes, the manifest says {} (truncated or replaced?)", bytes.len(), bytes_expected),
         ));
     }
     let h = format!("{:016x}", fnv1a64(&bytes));
-    if h != nf.fnv1a64 {
+    if h != hash_expected {
         return Err(file_err(
             &path,
-            format!("hash {h} differs from the manifest's {} (corrupt or replaced)", nf.fnv1a64),
+            format!("hash {h} differs from the manifest's {hash_expected} (corrupt or replaced)"),
         ));
     }
     let st = safetensors::SafeTensors::deserialize(&bytes)
         .map_err(|e| file_err(&path, format!("not a safetensors file: {e}")))?;
-    let vars = target.vs.variables();
+    let vars = vs.variables();
     let names: BTreeSet<&str> = st.names().into_iter().collect();
     let want: BTreeSet<&str> = vars.keys().map(String::as_str).collect();
     if names != want {
-        return Err(PolicyError::Mismatch {
-            path,
-            message: format!("tensors {names:?}, a {} network has {want:?}", role.name()),
-        });
+        return Err(PolicyError::Mismatch { path, message: format!("tensors {names:?}, {what} has {want:?}") });
     }
     for (name, var) in vars {
         let view = st.tensor(&name).map_err(|e| file_err(&path, format!("tensor {name}: {e}")))?;
@@ -195,8 +203,7 @@ fn load_role(dir: &Path, nf: &NetworkFile, role: Role, target: &mut RoleNet) -> 
             return Err(PolicyError::Mismatch {
                 path,
                 message: format!(
-                    "tensor {name} has shape {shape:?}, the {} network for this scenario needs {:?} (another grid or role?)",
-                    role.name(),
+                    "tensor {name} has shape {shape:?}, {what} for this scenario needs {:?} (another grid or role?)",
                     var.size()
                 ),
             });

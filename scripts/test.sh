@@ -15,3 +15,9 @@ echo "== trace checker self-test (python, standard library)"
 python3 -m unittest -q tests/test_trace_check_selftest.py
 echo "== cargo test"
 cargo test --workspace --locked
+echo "== DDS peers: message classes generated from msgs/*.msg (Cyclone DDS, python)"
+peer_py="$(tests/peers/setup.sh)"
+"$peer_py" -m unittest discover -s tests/peers -p 'test_msggen.py'
+echo "== DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
+tests/peers/wire_smoke.sh 8
+tests/peers/service_smoke.sh 8

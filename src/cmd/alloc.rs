@@ -20,6 +20,8 @@ pub enum Algo {
     Pg,
     Optgradfp,
     Random,
+    /// The LP baseline: a sampled matrix game solved by LP, grown by double oracle.
+    Lp,
 }
 
 impl From<Algo> for AllocAlgo {
@@ -28,7 +30,7 @@ impl From<Algo> for AllocAlgo {
             Algo::Copo => AllocAlgo::Copo,
             Algo::Pg => AllocAlgo::Pg,
             Algo::Optgradfp => AllocAlgo::Optgradfp,
-            Algo::Random => AllocAlgo::Random,
+            Algo::Random | Algo::Lp => AllocAlgo::Random,
         }
     }
 }
@@ -99,6 +101,9 @@ pub fn run(a: Args) -> Result<()> {
     };
     let seeds = super::train::parse_seeds(&a.eval_seeds)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    if matches!(a.algo, Algo::Lp) {
+        return run_lp(&a, &l, patrol, patrol_dir, &seeds);
+    }
     let embed = EmbedConfig { samples: a.embed_samples, ..EmbedConfig::default() };
     let start = Instant::now();
     eprintln!("training the allocation embeddings ({} samples per side)...", embed.samples);
@@ -199,5 +204,93 @@ pub fn run(a: Args) -> Result<()> {
     if t.iteration == 0 {
         bail!("no iteration ran (--iterations 0)");
     }
+    Ok(())
+}
+
+fn run_lp(a: &Args, l: &gsg_scenario::Loaded, patrol: Patrol, patrol_dir: Option<String>, seeds: &[u64]) -> Result<()> {
+    use gsg_learn::alloc::PayoffSimulator;
+    use gsg_learn::lp::{LpConfig, LpPolicy, double_oracle};
+    let start = Instant::now();
+    let cfg = LpConfig { max_rounds: a.iterations.min(1000) as usize, ..LpConfig::default() };
+    let mut sim = PayoffSimulator::new(l.game.clone(), patrol, a.seed, 16);
+    let game = l.game.clone();
+    let mut drawn = 0u64;
+    let mut draw = |defender: bool, n: usize| -> Vec<Vec<gsg_core::Cell>> {
+        (0..n)
+            .map(|_| {
+                drawn += 1;
+                let al = gsg_core::Allocation::uniform(&game, a.seed ^ 0x005e_ed1b, drawn);
+                if defender { al.drones.into_iter().chain(al.rangers).collect() } else { al.attackers }
+            })
+            .collect()
+    };
+    let mut log = std::fs::File::create(a.out.join("lp_log.csv"))?;
+    writeln!(log, "round,value,defenders,attackers,added_defender,added_attacker,wall_s")?;
+    let mut values = Vec::new();
+    let oracle = double_oracle(&cfg, &mut |p| sim.play(p), &mut draw, &mut |r| {
+        let _ = writeln!(
+            log,
+            "{},{:.6},{},{},{},{},{:.3}",
+            r.round,
+            r.value,
+            r.defenders,
+            r.attackers,
+            r.added_defender,
+            r.added_attacker,
+            start.elapsed().as_secs_f64()
+        );
+        if !a.quiet {
+            eprintln!("round {}: value {:.3}, {} x {} allocations", r.round, r.value, r.defenders, r.attackers);
+        }
+        values.push(r.value);
+    })?;
+    let mut p = LpPolicy {
+        format: "gsg-lp-policy".into(),
+        scenario: l.scenario.clone(),
+        config: cfg,
+        seed: a.seed,
+        oracle,
+        wall_time_s: start.elapsed().as_secs_f64(),
+        patrol_policy: patrol_dir,
+        evaluation: None,
+        code_version: super::train::code_version(),
+    };
+    let pts: Vec<(f64, f64)> = values.iter().enumerate().map(|(i, &v)| (i as f64, v)).collect();
+    if !pts.is_empty() {
+        crate::plot::learning_curve(
+            &a.out.join("learning_curve.png"),
+            &format!("{}: LP double oracle", l.scenario.name),
+            "round",
+            "game value (defender)",
+            &pts,
+            1,
+        )?;
+    }
+    if a.eval_episodes > 0 {
+        let per_seed: Vec<f64> = seeds
+            .iter()
+            .map(|&s| {
+                let pairs: Vec<_> = (0..a.eval_episodes)
+                    .filter_map(|e| Some((p.sample(true, s, e)?, p.sample(false, s, e)?)))
+                    .collect();
+                let r = sim.play(&pairs);
+                r.iter().sum::<f64>() / r.len().max(1) as f64
+            })
+            .collect();
+        let u = MeanSd::of(&per_seed);
+        println!(
+            "{} lp: defender utility {:.3} (sd over seeds {:.3}); game value {:.3} after {} rounds",
+            l.scenario.name,
+            u.mean,
+            u.sd,
+            p.oracle.solution.as_ref().map_or(f64::NAN, |s| s.value),
+            p.oracle.rounds
+        );
+        p.evaluation = Some(
+            serde_json::json!({"episodes_per_seed": a.eval_episodes, "seeds": seeds, "per_seed_utility": per_seed, "utility": u, "against": "the LP attacker mixed strategy"}),
+        );
+    }
+    p.save(&a.out)?;
+    eprintln!("LP policy written to {} ({:.0} s)", a.out.join(gsg_learn::lp::LP_FILE).display(), p.wall_time_s);
     Ok(())
 }

@@ -6,7 +6,8 @@ set -euo pipefail
 CYCLONEDDS_VERSION="11.0.1"
 venv="${GSG_PYENV:-$HOME/.cache/gsg/pyenv}"
 py="$venv/bin/python"
-if [ -x "$py" ] && "$py" -c "import cyclonedds, sys, importlib.metadata as m; sys.exit(0 if m.version("cyclonedds") == '$CYCLONEDDS_VERSION' else 1)" 2>/dev/null; then
+check="import importlib.metadata as m, sys, cyclonedds; sys.exit(m.version('cyclonedds') != '$CYCLONEDDS_VERSION')"
+if [ -x "$py" ] && "$py" -c "$check" 2>/dev/null; then
   echo "$py"
   exit 0
 fi

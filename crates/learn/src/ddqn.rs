@@ -278,7 +278,7 @@ impl RoleLearner {
             self.opt.backward_step(&loss);
         }
         self.updates += 1;
-        if self.updates % self.target_every == 0 {
+        if self.updates.is_multiple_of(self.target_every) {
             self.target_vs.copy(&self.vs)?;
         }
         Ok(loss.double_value(&[]))
@@ -421,11 +421,11 @@ impl PatrolTrainer {
             let slot = self.venv.slot(i);
             let done = slot.world().is_done();
             let rewards = slot.rewards();
-            for k in 0..nd {
+            for (k, &reward) in rewards.iter().enumerate().take(nd) {
                 let j = i * nd + k;
                 let o = &self.prev_drone_obs[j * block..(j + 1) * block];
                 let n = &self.venv.drone_observations()[j * block..(j + 1) * block];
-                self.drones.replay.push(o, self.drone_actions[j].index() as i64, rewards[k] as f32, n, done);
+                self.drones.replay.push(o, self.drone_actions[j].index() as i64, reward as f32, n, done);
             }
             for k in 0..nr {
                 let j = i * nr + k;

@@ -1,0 +1,306 @@
+//! `gsg_msgs`: the wire types of the gsg ROS 2 runtime.
+//!
+//! The `.msg` and `.srv` files in this crate's `msg/` and `srv/` folders are the one source of
+//! truth: they are the ROS 2 interface package `gsg_msgs` (built by colcon in a ROS 2 install), and
+//! `build.rs` generates the Rust types below from them ([`msg`], [`srv`]); the Python test peers
+//! (`tests/peers/msggen.py`) generate theirs from the same files.
+//!
+//! Every type is a plain struct whose fields are in file order, with serde derives, so that
+//! ros2-client / RustDDS put it on the wire as (XCDR1, little endian) CDR, exactly what a ROS 2 node
+//! of the same type sends. [`RosMessage`] gives each type's ROS and DDS names and its definition
+//! text; [`RosService`] does the same for services. [`to_cdr`] / [`from_cdr`] encode and decode a
+//! serialized payload (with its 4-byte encapsulation header) using RustDDS's own CDR code.
+//!
+//! Topics and nodes (SPEC §3): every node is in namespace `/gsg`; topics `world/state`
+//! ([`msg::WorldState`]), `<agent_id>/sensor` ([`msg::AgentSensor`]), `<agent_id>/action`
+//! ([`msg::Action`]), `team/state` ([`msg::TeamState`]), `drones/signal` ([`msg::Signal`]),
+//! `drones/notify` ([`msg::Notify`]), `episode/summary` ([`msg::EpisodeSummary`]); service
+//! `allocator/get_deployment` ([`srv::GetDeployment`]). [`topics`] names them.
+
+pub mod idl;
+
+pub use ros2_client;
+
+/// `builtin_interfaces` (the subset gsg uses), hand-written.
+pub mod builtin_interfaces {
+    use serde::{Deserialize, Serialize};
+
+    /// `builtin_interfaces/msg/Time`: a ROS time (seconds and nanoseconds, `nanosec < 1e9`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
+    pub struct Time {
+        /// `int32`: the seconds component.
+        pub sec: i32,
+        /// `uint32`: the nanoseconds component, `[0, 1e9)`.
+        pub nanosec: u32,
+    }
+
+    impl Time {
+        /// From nanoseconds since the epoch (of sim time or wall time). Saturates outside `i32`
+        /// seconds.
+        pub fn from_nanos(nanos: i64) -> Time {
+            let sec = nanos.div_euclid(1_000_000_000);
+            let nanosec = nanos.rem_euclid(1_000_000_000) as u32;
+            match i32::try_from(sec) {
+                Ok(sec) => Time { sec, nanosec },
+                Err(_) if sec < 0 => Time { sec: i32::MIN, nanosec: 0 },
+                Err(_) => Time { sec: i32::MAX, nanosec: 999_999_999 },
+            }
+        }
+
+        /// Nanoseconds since the epoch.
+        pub fn to_nanos(self) -> i64 {
+            i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
+        }
+    }
+
+    impl crate::RosMessage for Time {
+        const PACKAGE: &'static str = "builtin_interfaces";
+        const KIND: &'static str = "msg";
+        const NAME: &'static str = "Time";
+        const ROS_TYPE_NAME: &'static str = "builtin_interfaces/msg/Time";
+        const DDS_TYPE_NAME: &'static str = "builtin_interfaces::msg::dds_::Time_";
+        const DEFINITION: &'static str =
+            include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/ros_deps/builtin_interfaces/msg/Time.msg"));
+        const DEPENDENCIES: &'static [&'static str] = &[];
+    }
+
+    impl ros2_client::Message for Time {}
+}
+
+/// `std_msgs` (the subset gsg uses), hand-written.
+pub mod std_msgs {
+    use serde::{Deserialize, Serialize};
+
+    use crate::builtin_interfaces::Time;
+
+    /// `std_msgs/msg/Header`: a stamp and a frame id.
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct Header {
+        /// `builtin_interfaces/Time`: the stamp (gsg: the simulation time of the step).
+        pub stamp: Time,
+        /// `string`: the coordinate frame (gsg: `park`).
+        pub frame_id: String,
+    }
+
+    impl crate::RosMessage for Header {
+        const PACKAGE: &'static str = "std_msgs";
+        const KIND: &'static str = "msg";
+        const NAME: &'static str = "Header";
+        const ROS_TYPE_NAME: &'static str = "std_msgs/msg/Header";
+        const DDS_TYPE_NAME: &'static str = "std_msgs::msg::dds_::Header_";
+        const DEFINITION: &'static str =
+            include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/ros_deps/std_msgs/msg/Header.msg"));
+        const DEPENDENCIES: &'static [&'static str] = &["builtin_interfaces/msg/Time"];
+    }
+
+    impl ros2_client::Message for Header {}
+}
+
+include!(concat!(env!("OUT_DIR"), "/gsg_msgs_generated.rs"));
+
+#[cfg(test)]
+mod tests;
+
+pub use builtin_interfaces::Time;
+pub use msg::*;
+pub use srv::{GetDeployment, GetDeployment_Request, GetDeployment_Response};
+pub use std_msgs::Header;
+
+/// A ROS 2 message type (a `.msg`, or one half of a `.srv`).
+pub trait RosMessage:
+    ros2_client::Message + Clone + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
+{
+    /// `gsg_msgs`
+    const PACKAGE: &'static str;
+    /// `msg`, or `srv` for a service's request or response.
+    const KIND: &'static str;
+    /// `AgentSensor`, `GetDeployment_Request`
+    const NAME: &'static str;
+    /// `gsg_msgs/msg/AgentSensor`
+    const ROS_TYPE_NAME: &'static str;
+    /// `gsg_msgs::msg::dds_::AgentSensor_`: the DDS type name on the wire.
+    const DDS_TYPE_NAME: &'static str;
+    /// The type's own definition text (the `.msg` file; for a service half its part of the `.srv`).
+    const DEFINITION: &'static str;
+    /// ROS names of every message type this one uses, transitively, depth first, each once.
+    const DEPENDENCIES: &'static [&'static str];
+
+    /// The name to give ros2-client's `Node::create_topic` (only meaningful for `KIND == "msg"`).
+    fn message_type_name() -> ros2_client::MessageTypeName {
+        ros2_client::MessageTypeName::new(Self::PACKAGE, Self::NAME)
+    }
+
+    /// The rosbag2 / MCAP `ros2msg` schema: the definition, then for each dependency a line of 80
+    /// `=`, `MSG: pkg/Type` and its definition.
+    fn ros2msg_schema() -> String {
+        let mut out = Self::DEFINITION.trim_end().to_string();
+        out.push('\n');
+        for dep in Self::DEPENDENCIES {
+            let text = definition(dep).expect("every dependency is in DEFINITIONS");
+            out.push_str(&"=".repeat(80));
+            out.push('\n');
+            out.push_str("MSG: ");
+            out.push_str(&dep.replace("/msg/", "/"));
+            out.push('\n');
+            out.push_str(text.trim_end());
+            out.push('\n');
+        }
+        out
+    }
+}
+
+/// A ROS 2 service type.
+pub trait RosService {
+    type Request: RosMessage;
+    type Response: RosMessage;
+    /// `gsg_msgs`
+    const PACKAGE: &'static str;
+    /// `GetDeployment`
+    const NAME: &'static str;
+    /// `gsg_msgs/srv/GetDeployment`
+    const ROS_TYPE_NAME: &'static str;
+    /// The `.srv` file.
+    const DEFINITION: &'static str;
+
+    /// The name to give ros2-client's `Node::create_client` / `create_server`.
+    fn service_type_name() -> ros2_client::ServiceTypeName {
+        ros2_client::ServiceTypeName::new(Self::PACKAGE, Self::NAME)
+    }
+}
+
+/// The definition text of a message type known to this crate, by ROS name
+/// (`gsg_msgs/msg/Cell`, `std_msgs/msg/Header`; `pkg/Type` is accepted too).
+pub fn definition(ros_name: &str) -> Option<&'static str> {
+    let full = match ros_name.split('/').collect::<Vec<_>>().as_slice() {
+        [pkg, name] => format!("{pkg}/msg/{name}"),
+        _ => ros_name.to_string(),
+    };
+    DEFINITIONS.iter().find(|(n, _)| *n == full).map(|(_, t)| *t)
+}
+
+/// Splits a `.srv` text at its `---` line into (request, response) text. A `const fn` so that the
+/// generated service halves can expose their parts of the `include_str!`-ed file as constants.
+pub const fn split_srv(text: &'static str) -> (&'static str, &'static str) {
+    let b = text.as_bytes();
+    let mut start = 0;
+    while start <= b.len() {
+        let mut end = start;
+        while end < b.len() && b[end] != b'\n' {
+            end += 1;
+        }
+        // Is the line [start, end) "---" up to surrounding whitespace?
+        let (mut s, mut e) = (start, end);
+        while s < e && b[s].is_ascii_whitespace() {
+            s += 1;
+        }
+        while e > s && b[e - 1].is_ascii_whitespace() {
+            e -= 1;
+        }
+        if e - s == 3 && b[s] == b'-' && b[s + 1] == b'-' && b[s + 2] == b'-' {
+            let (request, rest) = text.split_at(start);
+            let skip = if end < b.len() { end + 1 - start } else { end - start };
+            let (_, response) = rest.split_at(skip);
+            return (request, response);
+        }
+        start = end + 1;
+    }
+    panic!("a .srv text has no `---` line");
+}
+
+/// The CDR error type (RustDDS's).
+pub type CdrError = rustdds::serialization::Error;
+
+/// Serializes a message as a DDS serialized payload: the 4-byte encapsulation header `00 01 00 00`
+/// (CDR, little endian) followed by the XCDR1 body, made by the very adapter ros2-client's
+/// publishers use (`rustdds::CDRSerializerAdapter`, little endian). This is what rosbag2 stores
+/// for a `cdr` channel.
+pub fn to_cdr<T: serde::Serialize>(msg: &T) -> Result<Vec<u8>, CdrError> {
+    use rustdds::no_key::SerializerAdapter;
+    let body = rustdds::CDRSerializerAdapter::<T>::to_bytes(msg)?;
+    let mut out = Vec::with_capacity(4 + body.len());
+    out.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
+    out.extend_from_slice(&body);
+    Ok(out)
+}
+
+/// Deserializes a DDS serialized payload (encapsulation header, then the body; CDR little or big
+/// endian) with the adapter ros2-client's subscriptions use (`rustdds::CDRDeserializerAdapter`).
+pub fn from_cdr<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, CdrError> {
+    use rustdds::RepresentationIdentifier as R;
+    use rustdds::no_key::DeserializerAdapter;
+    if bytes.len() < 4 {
+        return Err(serde::de::Error::custom("a CDR payload starts with a 4-byte encapsulation header"));
+    }
+    let rep = match [bytes[0], bytes[1]] {
+        [0x00, 0x00] => R::CDR_BE,
+        [0x00, 0x01] => R::CDR_LE,
+        other => return Err(serde::de::Error::custom(format!("unsupported encapsulation {other:02x?}"))),
+    };
+    rustdds::CDRDeserializerAdapter::<T>::from_bytes(&bytes[4..], rep)
+}
+
+/// The topic and service names of the runtime (relative to the node namespace `/gsg`; give them to
+/// `ros2_client::Name::new("/gsg", ..)`).
+pub mod topics {
+    /// The namespace of every gsg node.
+    pub const NAMESPACE: &str = "/gsg";
+    /// [`crate::msg::WorldState`]
+    pub const WORLD_STATE: &str = "world/state";
+    /// [`crate::msg::TeamState`]
+    pub const TEAM_STATE: &str = "team/state";
+    /// [`crate::msg::Signal`]
+    pub const DRONES_SIGNAL: &str = "drones/signal";
+    /// [`crate::msg::Notify`]
+    pub const DRONES_NOTIFY: &str = "drones/notify";
+    /// [`crate::msg::EpisodeSummary`]
+    pub const EPISODE_SUMMARY: &str = "episode/summary";
+    /// Service [`crate::srv::GetDeployment`]
+    pub const GET_DEPLOYMENT: &str = "allocator/get_deployment";
+
+    /// The absolute ROS name `/gsg/<relative>` of a topic or service named relative to the
+    /// namespace (`world/state`, `drone_0/action`), for `Node::create_topic` and friends.
+    pub fn name(relative: &str) -> ros2_client::Name {
+        ros2_client::Name::parse(&format!("{NAMESPACE}/{relative}"))
+            .unwrap_or_else(|e| panic!("`{relative}` is not a valid ROS name: {e:?}"))
+    }
+
+    /// `<agent_id>/sensor` ([`crate::msg::AgentSensor`]).
+    pub fn sensor(agent_id: &str) -> String {
+        format!("{agent_id}/sensor")
+    }
+
+    /// `<agent_id>/action` ([`crate::msg::Action`]).
+    pub fn action(agent_id: &str) -> String {
+        format!("{agent_id}/action")
+    }
+}
+
+/// The QoS of gsg's topics: reliable, volatile, keep last 10 — the ROS 2 default profile
+/// (`rmw_qos_profile_default`), so `ros2 topic echo` and the Python peers match it as they are.
+pub mod qos {
+    use ros2_client::QosProfile;
+    use ros2_client::qos::{Durability, History, WhenFull};
+
+    /// How many samples a gsg publisher or subscription keeps.
+    pub const DEPTH: usize = 10;
+
+    /// Reliable, volatile, keep last [`DEPTH`]: for publishers and subscriptions alike.
+    pub fn reliable() -> QosProfile {
+        QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::DEFAULT)
+            .durability(Durability::Volatile)
+            .history(History::KeepLast { depth: DEPTH })
+    }
+
+    /// The request and response QoS of gsg's services (ROS 2's `rmw_qos_profile_services_default`:
+    /// reliable, volatile, keep last 10).
+    pub fn service() -> QosProfile {
+        reliable()
+    }
+}
+
+/// How gsg maps services onto DDS topics (`rq/<name>Request`, `rr/<name>Reply`): the "Enhanced"
+/// RPC-over-DDS mapping, which ROS 2 Jazzy's default RMW (Fast DDS) uses and ros2-client uses for
+/// its own parameter services. A peer on `rmw_cyclonedds_cpp` would need
+/// `ros2_client::ServiceMapping::Cyclone` instead.
+pub const SERVICE_MAPPING: ros2_client::ServiceMapping = ros2_client::ServiceMapping::Enhanced;

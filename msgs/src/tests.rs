@@ -1,0 +1,435 @@
+//! Tests of the generated types: the parser on every file, names, schemas, and a CDR round trip of
+//! every type through the serializer ros2-client uses.
+
+use std::fmt::Debug;
+use std::path::Path;
+
+use crate::idl::{self, MsgSpec};
+use crate::*;
+
+fn dir() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn read(rel: &str) -> String {
+    std::fs::read_to_string(dir().join(rel)).unwrap()
+}
+
+/// `(name, type as written resolved, e.g. "gsg_msgs/Cell[]")` of a spec's fields.
+fn fields(spec: &MsgSpec) -> Vec<(String, String)> {
+    spec.fields.iter().map(|f| (f.name.clone(), f.ty.to_string())).collect()
+}
+
+fn expect(list: &[(&str, &str)]) -> Vec<(String, String)> {
+    list.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect()
+}
+
+const HEADER: (&str, &str) = ("header", "std_msgs/Header");
+
+#[test]
+fn parser_reads_every_file_as_designed() {
+    let designed: &[(&str, &[(&str, &str)])] = &[
+        ("Cell", &[("row", "uint16"), ("col", "uint16")]),
+        (
+            "AgentSensor",
+            &[
+                HEADER,
+                ("seed", "uint64"),
+                ("episode", "uint64"),
+                ("t", "uint32"),
+                ("agent_id", "string"),
+                ("position", "gsg_msgs/Cell"),
+                ("detected", "bool"),
+                ("status", "uint8"),
+                ("defender_allocation", "gsg_msgs/Cell[]"),
+                ("episode_start", "bool"),
+                ("done", "bool"),
+            ],
+        ),
+        (
+            "TeamState",
+            &[
+                HEADER,
+                ("episode", "uint64"),
+                ("t", "uint32"),
+                ("agent_id", "string"),
+                ("position", "gsg_msgs/Cell"),
+                ("detected", "bool"),
+                ("last_comm", "uint8"),
+            ],
+        ),
+        ("Action", &[HEADER, ("episode", "uint64"), ("t", "uint32"), ("agent_id", "string"), ("action", "uint8")]),
+        (
+            "Signal",
+            &[HEADER, ("episode", "uint64"), ("t", "uint32"), ("drone_id", "string"), ("cell", "gsg_msgs/Cell")],
+        ),
+        (
+            "Notify",
+            &[HEADER, ("episode", "uint64"), ("t", "uint32"), ("drone_id", "string"), ("cell", "gsg_msgs/Cell")],
+        ),
+        (
+            "WorldState",
+            &[
+                HEADER,
+                ("episode", "uint64"),
+                ("t", "uint32"),
+                ("drones", "gsg_msgs/Cell[]"),
+                ("rangers", "gsg_msgs/Cell[]"),
+                ("attackers", "gsg_msgs/Cell[]"),
+                ("attacker_status", "uint8[]"),
+                ("drone_detected", "bool[]"),
+                ("drone_comm", "uint8[]"),
+                ("signal_seen", "bool[]"),
+                ("team_reward", "float64"),
+                ("defender_utility", "float64"),
+                ("captures", "uint32"),
+                ("fled", "uint32"),
+                ("done", "bool"),
+                ("missing_actions", "uint32"),
+                ("rejected_messages", "uint32"),
+            ],
+        ),
+        (
+            "EpisodeSummary",
+            &[
+                HEADER,
+                ("episode", "uint64"),
+                ("steps", "uint32"),
+                ("defender_utility", "float64"),
+                ("captures", "uint32"),
+                ("fled", "uint32"),
+                ("damage", "float64"),
+                ("missing_actions", "uint32"),
+                ("rejected_messages", "uint32"),
+            ],
+        ),
+    ];
+    let mut on_disk: Vec<String> = std::fs::read_dir(dir().join("msg"))
+        .unwrap()
+        .map(|e| e.unwrap().path().file_stem().unwrap().to_str().unwrap().to_string())
+        .collect();
+    on_disk.sort();
+    let mut names: Vec<String> = designed.iter().map(|(n, _)| n.to_string()).collect();
+    names.sort();
+    assert_eq!(on_disk, names, "msg/ holds exactly the designed messages");
+    let generated: Vec<&str> = msg::ALL.to_vec();
+    assert_eq!(generated.len(), designed.len());
+    for (name, want) in designed {
+        let spec = idl::parse_msg("gsg_msgs", name, &read(&format!("msg/{name}.msg"))).unwrap();
+        assert_eq!(fields(&spec), expect(want), "{name}");
+        assert!(generated.contains(&format!("gsg_msgs/msg/{name}").as_str()));
+        // Every field and constant is documented in the file.
+        for f in &spec.fields {
+            assert!(!f.comment.is_empty() || !f.doc.is_empty(), "{name}.{} has no comment", f.name);
+        }
+        for c in &spec.constants {
+            assert!(!c.comment.is_empty(), "{name}.{} has no comment", c.name);
+        }
+        assert!(!spec.doc.is_empty(), "{name} has no file comment");
+    }
+    let s = idl::parse_msg("gsg_msgs", "AgentSensor", &read("msg/AgentSensor.msg")).unwrap();
+    let consts: Vec<(&str, &str)> = s.constants.iter().map(|c| (c.name.as_str(), c.value.as_str())).collect();
+    assert_eq!(
+        consts,
+        [("STATUS_ACTIVE", "0"), ("STATUS_FLEEING", "1"), ("STATUS_CAPTURED", "2"), ("STATUS_FLED", "3")]
+    );
+    let s = idl::parse_msg("gsg_msgs", "TeamState", &read("msg/TeamState.msg")).unwrap();
+    let consts: Vec<(&str, &str)> = s.constants.iter().map(|c| (c.name.as_str(), c.value.as_str())).collect();
+    assert_eq!(consts, [("COMM_SIGNAL", "0"), ("COMM_NOTIFY", "1"), ("COMM_NONE", "2")]);
+}
+
+#[test]
+fn parser_reads_the_service() {
+    let s = idl::parse_srv("gsg_msgs", "GetDeployment", &read("srv/GetDeployment.srv")).unwrap();
+    assert_eq!(fields(&s.request), expect(&[("side", "uint8"), ("episode", "uint64"), ("seed", "uint64")]));
+    assert_eq!(
+        fields(&s.response),
+        expect(&[("ok", "bool"), ("message", "string"), ("agent_ids", "string[]"), ("cells", "gsg_msgs/Cell[]")])
+    );
+    let consts: Vec<(&str, &str)> = s.request.constants.iter().map(|c| (c.name.as_str(), c.value.as_str())).collect();
+    assert_eq!(consts, [("SIDE_DEFENDER", "0"), ("SIDE_ATTACKER", "1")]);
+    assert!(s.response.constants.is_empty());
+    assert_eq!(srv::ALL, ["gsg_msgs/srv/GetDeployment"]);
+}
+
+#[test]
+fn hand_written_standard_types_match_their_definitions() {
+    let h = idl::parse_msg("std_msgs", "Header", Header::DEFINITION).unwrap();
+    assert_eq!(fields(&h), expect(&[("stamp", "builtin_interfaces/Time"), ("frame_id", "string")]));
+    let t = idl::parse_msg("builtin_interfaces", "Time", Time::DEFINITION).unwrap();
+    assert_eq!(fields(&t), expect(&[("sec", "int32"), ("nanosec", "uint32")]));
+    // Field order on the wire: sec then nanosec, stamp then frame_id.
+    let bytes = to_cdr(&Header { stamp: Time { sec: 1, nanosec: 2 }, frame_id: "x".into() }).unwrap();
+    assert_eq!(bytes, [0, 1, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 2, 0, 0, 0, b'x', 0]);
+    assert_eq!(Time::from_nanos(-1_700_000_000), Time { sec: -2, nanosec: 300_000_000 });
+    assert_eq!(Time::from_nanos(1_700_000_000).to_nanos(), 1_700_000_000);
+}
+
+#[test]
+fn constants_are_associated_consts() {
+    assert_eq!(
+        [
+            AgentSensor::STATUS_ACTIVE,
+            AgentSensor::STATUS_FLEEING,
+            AgentSensor::STATUS_CAPTURED,
+            AgentSensor::STATUS_FLED
+        ],
+        [0u8, 1, 2, 3]
+    );
+    assert_eq!([TeamState::COMM_SIGNAL, TeamState::COMM_NOTIFY, TeamState::COMM_NONE], [0u8, 1, 2]);
+    assert_eq!([GetDeployment_Request::SIDE_DEFENDER, GetDeployment_Request::SIDE_ATTACKER], [0u8, 1]);
+}
+
+fn check_names<T: RosMessage>(kind: &str, name: &str) {
+    assert_eq!(T::NAME, name);
+    assert_eq!(T::KIND, kind);
+    assert_eq!(T::ROS_TYPE_NAME, format!("{}/{kind}/{name}", T::PACKAGE));
+    assert_eq!(T::DDS_TYPE_NAME, format!("{}::{kind}::dds_::{name}_", T::PACKAGE));
+    if kind == "msg" {
+        assert_eq!(T::message_type_name().dds_msg_type(), T::DDS_TYPE_NAME);
+        assert_eq!(definition(T::ROS_TYPE_NAME), Some(T::DEFINITION));
+    }
+    for dep in T::DEPENDENCIES {
+        assert!(definition(dep).is_some(), "{dep}");
+    }
+}
+
+#[test]
+fn type_names_and_definitions() {
+    check_names::<Cell>("msg", "Cell");
+    check_names::<AgentSensor>("msg", "AgentSensor");
+    check_names::<TeamState>("msg", "TeamState");
+    check_names::<Action>("msg", "Action");
+    check_names::<Signal>("msg", "Signal");
+    check_names::<Notify>("msg", "Notify");
+    check_names::<WorldState>("msg", "WorldState");
+    check_names::<EpisodeSummary>("msg", "EpisodeSummary");
+    check_names::<GetDeployment_Request>("srv", "GetDeployment_Request");
+    check_names::<GetDeployment_Response>("srv", "GetDeployment_Response");
+    check_names::<Header>("msg", "Header");
+    check_names::<Time>("msg", "Time");
+    assert_eq!(AgentSensor::DDS_TYPE_NAME, "gsg_msgs::msg::dds_::AgentSensor_");
+    assert_eq!(AgentSensor::ROS_TYPE_NAME, "gsg_msgs/msg/AgentSensor");
+    assert_eq!(AgentSensor::DEFINITION, read("msg/AgentSensor.msg"));
+    assert_eq!(Cell::DEPENDENCIES, [] as [&str; 0]);
+    assert_eq!(WorldState::DEPENDENCIES, ["std_msgs/msg/Header", "builtin_interfaces/msg/Time", "gsg_msgs/msg/Cell"]);
+    assert_eq!(GetDeployment_Response::DEPENDENCIES, ["gsg_msgs/msg/Cell"]);
+    assert_eq!(GetDeployment::ROS_TYPE_NAME, "gsg_msgs/srv/GetDeployment");
+    assert_eq!(GetDeployment::DEFINITION, read("srv/GetDeployment.srv"));
+    let (req, resp) = split_srv(GetDeployment::DEFINITION);
+    assert_eq!(GetDeployment_Request::DEFINITION, req);
+    assert_eq!(GetDeployment_Response::DEFINITION, resp);
+    assert!(req.contains("uint8 side") && !req.contains("---") && resp.starts_with("bool ok"));
+    assert_eq!(GetDeployment::service_type_name().type_name(), "GetDeployment");
+    assert_eq!(definition("gsg_msgs/Cell"), Some(Cell::DEFINITION));
+    assert_eq!(definition("nope/msg/Nope"), None);
+}
+
+#[test]
+fn ros2msg_schema_appends_dependencies() {
+    let s = AgentSensor::ros2msg_schema();
+    let sep = "=".repeat(80);
+    let blocks: Vec<&str> = s.split(&format!("{sep}\n")).collect();
+    assert_eq!(blocks.len(), 4);
+    assert_eq!(blocks[0].trim_end(), AgentSensor::DEFINITION.trim_end());
+    assert!(blocks[1].starts_with("MSG: std_msgs/Header\n"));
+    assert!(blocks[2].starts_with("MSG: builtin_interfaces/Time\n"));
+    assert!(blocks[3].starts_with("MSG: gsg_msgs/Cell\n"));
+    assert_eq!(Cell::ros2msg_schema(), format!("{}\n", Cell::DEFINITION.trim_end()));
+}
+
+#[test]
+fn split_srv_edge_cases() {
+    assert_eq!(split_srv("a\n---\nb\n"), ("a\n", "b\n"));
+    assert_eq!(split_srv("---\n"), ("", ""));
+    assert_eq!(split_srv("a\n  --- \r\nb"), ("a\n", "b"));
+    assert_eq!(split_srv("a\n---"), ("a\n", ""));
+}
+
+#[test]
+fn topic_names() {
+    use ros2_client::NodeName;
+    let node = NodeName::new("/gsg", "world").unwrap();
+    assert_eq!(topics::name(topics::WORLD_STATE).to_dds_name("rt", &node, ""), "rt/gsg/world/state");
+    assert_eq!(topics::name(&topics::action("drone_0")).to_dds_name("rt", &node, ""), "rt/gsg/drone_0/action");
+    assert_eq!(topics::name(&topics::sensor("attacker_1")).to_dds_name("rt", &node, ""), "rt/gsg/attacker_1/sensor");
+    assert_eq!(
+        topics::name(topics::GET_DEPLOYMENT).to_dds_name("rq", &node, "Request"),
+        "rq/gsg/allocator/get_deploymentRequest"
+    );
+}
+
+fn header(k: i32) -> Header {
+    Header { stamp: Time { sec: k, nanosec: 999_999_999 }, frame_id: "park".into() }
+}
+
+fn cell(r: u16, c: u16) -> Cell {
+    Cell { row: r, col: c }
+}
+
+/// A value of every type with every field set to something other than its default.
+fn samples() -> (
+    Cell,
+    AgentSensor,
+    TeamState,
+    Action,
+    Signal,
+    Notify,
+    WorldState,
+    EpisodeSummary,
+    GetDeployment_Request,
+    GetDeployment_Response,
+) {
+    (
+        cell(65535, 7),
+        AgentSensor {
+            header: header(1),
+            seed: u64::MAX,
+            episode: 7,
+            t: 44,
+            agent_id: "attacker_1".into(),
+            position: cell(3, 4),
+            detected: true,
+            status: AgentSensor::STATUS_FLED,
+            defender_allocation: vec![cell(0, 0), cell(1, 2), cell(14, 14)],
+            episode_start: true,
+            done: true,
+        },
+        TeamState {
+            header: header(2),
+            episode: 1,
+            t: 2,
+            agent_id: "ranger_1".into(),
+            position: cell(5, 6),
+            detected: true,
+            last_comm: TeamState::COMM_NOTIFY,
+        },
+        Action { header: header(3), episode: 2, t: 3, agent_id: "drone_2".into(), action: 14 },
+        Signal { header: header(4), episode: 3, t: 4, drone_id: "drone_0".into(), cell: cell(9, 9) },
+        Notify { header: header(5), episode: 4, t: 5, drone_id: "drone_1".into(), cell: cell(8, 1) },
+        WorldState {
+            header: header(6),
+            episode: 5,
+            t: 6,
+            drones: vec![cell(1, 1), cell(2, 2), cell(3, 3)],
+            rangers: vec![cell(4, 4), cell(5, 5)],
+            attackers: vec![cell(6, 6)],
+            attacker_status: vec![AgentSensor::STATUS_FLEEING, 2],
+            drone_detected: vec![true, false, true],
+            drone_comm: vec![0, 1, 2],
+            signal_seen: vec![false, true],
+            team_reward: -0.75,
+            defender_utility: 12.5,
+            captures: 1,
+            fled: 2,
+            done: true,
+            missing_actions: 3,
+            rejected_messages: 4,
+        },
+        EpisodeSummary {
+            header: header(7),
+            episode: 6,
+            steps: 45,
+            defender_utility: -3.25,
+            captures: 1,
+            fled: 1,
+            damage: 2.5e-3,
+            missing_actions: 9,
+            rejected_messages: 10,
+        },
+        GetDeployment_Request { side: GetDeployment_Request::SIDE_ATTACKER, episode: 8, seed: 1234 },
+        GetDeployment_Response {
+            ok: true,
+            message: "δ ok".into(),
+            agent_ids: vec!["drone_0".into(), "ranger_0".into()],
+            cells: vec![cell(1, 0), cell(0, 1)],
+        },
+    )
+}
+
+fn round_trip<T: RosMessage>(value: T) {
+    use rustdds::RepresentationIdentifier;
+    use rustdds::no_key::{DeserializerAdapter, SerializerAdapter};
+    assert_ne!(value, T::default(), "{}: the sample must not be the default", T::NAME);
+    // The adapters ros2-client's Publisher/Subscription use (DataWriterCdr / DataReaderCdr).
+    let body = rustdds::CDRSerializerAdapter::<T>::to_bytes(&value).unwrap();
+    assert_eq!(
+        <rustdds::CDRSerializerAdapter<T> as SerializerAdapter<T>>::output_encoding(),
+        RepresentationIdentifier::CDR_LE
+    );
+    let back = rustdds::CDRDeserializerAdapter::<T>::from_bytes(&body, RepresentationIdentifier::CDR_LE).unwrap();
+    assert_eq!(back, value, "{}", T::NAME);
+    // to_cdr / from_cdr: the same body behind the encapsulation header.
+    let payload = to_cdr(&value).unwrap();
+    assert_eq!(&payload[..4], &[0, 1, 0, 0]);
+    assert_eq!(&payload[4..], &body[..]);
+    assert_eq!(from_cdr::<T>(&payload).unwrap(), value);
+    assert_eq!(from_cdr::<T>(&to_cdr(&T::default()).unwrap()).unwrap(), T::default());
+    // Truncated payloads are errors, not panics or garbage.
+    if body.len() > 1 {
+        assert!(from_cdr::<T>(&payload[..payload.len() - 1]).is_err(), "{}", T::NAME);
+    }
+}
+
+fn debug_is_nonempty<T: Debug>(v: &T) -> bool {
+    !format!("{v:?}").is_empty()
+}
+
+#[test]
+fn cdr_round_trip_of_every_type() {
+    let (c, s, ts, a, sig, n, ws, es, rq, rs) = samples();
+    assert!(debug_is_nonempty(&ws));
+    round_trip(c);
+    round_trip(s);
+    round_trip(ts);
+    round_trip(a);
+    round_trip(sig);
+    round_trip(n);
+    round_trip(ws);
+    round_trip(es);
+    round_trip(rq);
+    round_trip(rs);
+    round_trip(header(9));
+    round_trip(Time { sec: -5, nanosec: 1 });
+}
+
+/// The same bytes cyclonedds's Python serializer produces (tests/peers/test_msggen.py, ACTION_GOLDEN):
+/// XCDR1 alignment (u64 on 8), strings with their NUL, little endian.
+#[test]
+fn action_bytes_match_the_python_peer() {
+    let a = Action {
+        header: Header { stamp: Time { sec: 1, nanosec: 2 }, frame_id: "ab".into() },
+        episode: 3,
+        t: 4,
+        agent_id: "d".into(),
+        action: 5,
+    };
+    let hex = "00010000 01000000 02000000 03000000 61620000 0300000000000000 04000000 02000000 6400 05";
+    let golden: Vec<u8> = hex
+        .split_whitespace()
+        .flat_map(|w| (0..w.len()).step_by(2).map(move |i| u8::from_str_radix(&w[i..i + 2], 16).unwrap()))
+        .collect();
+    assert_eq!(to_cdr(&a).unwrap(), golden);
+    assert_eq!(from_cdr::<Action>(&golden).unwrap(), a);
+}
+
+#[test]
+fn from_cdr_rejects_other_encapsulations() {
+    assert!(from_cdr::<Cell>(&[0, 1]).is_err());
+    // XCDR2 (00 07) is not what ros2-client speaks.
+    assert!(from_cdr::<Cell>(&[0, 7, 0, 0, 1, 0, 2, 0]).is_err());
+    assert_eq!(from_cdr::<Cell>(&[0, 0, 0, 0, 0, 1, 0, 2]).unwrap(), cell(1, 2));
+}
+
+#[test]
+fn qos_is_reliable_volatile_keep_last() {
+    use rustdds::QosPolicies;
+    use rustdds::policy::{Durability, History, Reliability};
+    for q in [qos::reliable(), qos::service()] {
+        let dds = QosPolicies::from(&q);
+        assert!(matches!(dds.reliability(), Some(Reliability::Reliable { .. })));
+        assert_eq!(dds.durability(), Some(Durability::Volatile));
+        assert_eq!(dds.history(), Some(History::KeepLast { depth: qos::DEPTH as i32 }));
+    }
+    assert_eq!(SERVICE_MAPPING, ros2_client::ServiceMapping::Enhanced);
+}

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Smoke test of the gsg_msgs/srv/GetDeployment service: msgs/examples/deployment.rs as server
+# (/gsg/allocator) and as client (/gsg/world), two ros2-client processes inside one private
+# network namespace (loopback only). Exits 0 only if the client got the expected answers for the
+# defender side, the attacker side and a bad side.
+#
+# Usage: tests/peers/service_smoke.sh [SECONDS]
+#   DEPLOYMENT_BIN=path  use this binary instead of building it
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/../.." && pwd)"
+seconds="${1:-10}"
+
+if [ "${GSG_SERVICE_SMOKE_IN_NETNS:-}" != 1 ]; then
+  if [ -z "${DEPLOYMENT_BIN:-}" ]; then
+    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg-msgs --example deployment)
+    DEPLOYMENT_BIN="$root/target/debug/examples/deployment"
+  fi
+  [ -x "$DEPLOYMENT_BIN" ] || { echo "service_smoke: no binary at $DEPLOYMENT_BIN" >&2; exit 2; }
+  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
+  exec env GSG_SERVICE_SMOKE_IN_NETNS=1 DEPLOYMENT_BIN="$DEPLOYMENT_BIN" "${ns[@]}" "$0" "$seconds"
+fi
+
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
+if ip -o link | grep -v ' lo:' | grep -q .; then
+  echo "service_smoke: the namespace has interfaces besides lo; refusing to run" >&2
+  exit 2
+fi
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-0}"
+"$DEPLOYMENT_BIN" server "$seconds" &
+server_pid=$!
+set +e
+"$DEPLOYMENT_BIN" client "$seconds"; client_rc=$?
+wait "$server_pid"; server_rc=$?
+set -e
+echo "service_smoke: client exit $client_rc, server exit $server_rc"
+[ "$client_rc" = 0 ] && [ "$server_rc" = 0 ]

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the shipped patrol policies in policies/ (one training run per line below).
 # Usage: scripts/train-shipped.sh [NAME ...]   (default: all). Each run is
-#   gsg train patrol --scenario PRESET [--beta B --kappa K] --steps S --seed 0 --out policies/NAME
+#   gsg train patrol --scenario PRESET [--beta B --kappa K] --steps S --parallel P --seed 0 --out policies/NAME
 # then its checkpoint folder is removed (the final weights are the policy).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,27 +10,27 @@ if [ "$GSG" = target/release/gsg ]; then
   source scripts/torch-env.sh
   cargo build --release --locked -q -p gsg
 fi
-# name preset beta kappa steps
+# name preset beta kappa steps parallel-episodes
 RUNS="
-ss-15 ss-15 0 0 600000
-ms-15 ms-15 0 0 600000
-ss-10 ss-10 0 0 200000
-ms-10 ms-10 0 0 200000
-sr-15 sr-15 0 0 600000
-mr-15 mr-15 0 0 600000
-sr-10 sr-10 0 0 200000
-mr-10 mr-10 0 0 200000
-ss-15-b0.25-k0.25 ss-15 0.25 0.25 600000
-ms-15-b0.25-k0.25 ms-15 0.25 0.25 600000
-ss-15-b0.75-k0.75 ss-15 0.75 0.75 600000
-ms-15-b0.75-k0.75 ms-15 0.75 0.75 600000
+ss-15 ss-15 0 0 600000 16
+ms-15 ms-15 0 0 600000 16
+ss-10 ss-10 0 0 200000 16
+ms-10 ms-10 0 0 200000 4
+sr-15 sr-15 0 0 600000 16
+mr-15 mr-15 0 0 600000 16
+sr-10 sr-10 0 0 200000 4
+mr-10 mr-10 0 0 200000 4
+ss-15-b0.25-k0.25 ss-15 0.25 0.25 600000 16
+ms-15-b0.25-k0.25 ms-15 0.25 0.25 600000 16
+ss-15-b0.75-k0.75 ss-15 0.75 0.75 600000 16
+ms-15-b0.75-k0.75 ms-15 0.75 0.75 600000 16
 "
 want=" $* "
-echo "$RUNS" | while read -r name preset beta kappa steps; do
+echo "$RUNS" | while read -r name preset beta kappa steps parallel; do
   [ -n "$name" ] || continue
   if [ $# -gt 0 ] && [[ "$want" != *" $name "* ]]; then continue; fi
   echo "== $name"
-  "$GSG" train patrol --scenario "$preset" --beta "$beta" --kappa "$kappa" --steps "$steps" --seed 0 \
+  "$GSG" train patrol --scenario "$preset" --beta "$beta" --kappa "$kappa" --steps "$steps" --parallel "$parallel" --seed 0 \
     --out "policies/$name" --quiet --checkpoint-every 50000
   rm -rf "policies/$name/checkpoint"
 done

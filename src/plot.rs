@@ -51,8 +51,12 @@ pub fn learning_curve(
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
+    // At most about 3000 dots (the PNG stays small); the moving average uses every point.
+    let stride = points.len().div_ceil(3000).max(1);
     chart
-        .draw_series(points.iter().map(|&(x, y)| Circle::new((x, y), 1, RGBColor(150, 170, 220).filled())))
+        .draw_series(
+            points.iter().step_by(stride).map(|&(x, y)| Circle::new((x, y), 1, RGBColor(150, 170, 220).filled())),
+        )
         .map_err(|e| anyhow!("{e}"))?
         .label("episode")
         .legend(|(x, y)| Circle::new((x, y), 3, RGBColor(150, 170, 220).filled()));
@@ -77,6 +81,41 @@ pub fn learning_curve(
         .position(SeriesLabelPosition::LowerRight)
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
+    root.present().with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// Panels of `n x n` maps side by side (first usually the density), each normalised to its own
+/// maximum, darker = higher.
+pub fn heatmaps(path: &Path, title: &str, n: usize, panels: &[(String, Vec<f64>)]) -> Result<()> {
+    register_font();
+    let k = panels.len().max(1);
+    let cell = (240 / n.max(1)).max(4) as i32;
+    let side = cell * n as i32;
+    let (w, h) = ((side + 20) * k as i32 + 20, side + 90);
+    let root = BitMapBackend::new(path, (w as u32, h as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.draw(&Text::new(title.to_string(), (20, 8), ("sans-serif", 20))).map_err(|e| anyhow!("{e}"))?;
+    for (p, (name, values)) in panels.iter().enumerate() {
+        let x0 = 20 + p as i32 * (side + 20);
+        let y0 = 60;
+        root.draw(&Text::new(name.clone(), (x0, 38), ("sans-serif", 15))).map_err(|e| anyhow!("{e}"))?;
+        let max = values.iter().copied().fold(0.0, f64::max).max(1e-12);
+        for (i, v) in values.iter().enumerate() {
+            let (r, c) = ((i / n) as i32, (i % n) as i32);
+            let t = (v / max).clamp(0.0, 1.0);
+            let shade = (255.0 * (1.0 - t)) as u8;
+            let colour =
+                if p == 0 { RGBColor(shade, 255 - (t * 90.0) as u8, shade) } else { RGBColor(255, shade, shade) };
+            root.draw(&Rectangle::new(
+                [(x0 + c * cell, y0 + r * cell), (x0 + (c + 1) * cell, y0 + (r + 1) * cell)],
+                colour.filled(),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+        }
+        root.draw(&Rectangle::new([(x0, y0), (x0 + side, y0 + side)], BLACK.stroke_width(1)))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
     root.present().with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }

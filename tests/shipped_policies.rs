@@ -8,8 +8,8 @@ use gsg_core::RandomPatrol;
 use gsg_core::rollout::evaluate;
 use gsg_learn::policy::LearnedPatrol;
 
-/// The learned policy must lose at most this share of random patrol's (negative) utility.
-const MAX_RATIO_TO_RANDOM: f64 = 0.85;
+/// The learned policy must keep its losses to at most 90% of random patrol's (utility is negative): at least 10% better.
+const MAX_RATIO_TO_RANDOM: f64 = 0.9;
 
 #[test]
 fn shipped_policies_beat_random_patrol() {

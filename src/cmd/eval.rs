@@ -16,6 +16,9 @@ pub struct Args {
 enum What {
     /// Greedy evaluation of a patrol policy against random patrol and the sweep heuristic.
     Patrol(PatrolArgs),
+    /// The paper's allocation tables (utility, exploitability, time to converge) and attack
+    /// heatmaps, as Markdown, CSV and PNG.
+    Table(super::eval_table::Args),
 }
 
 #[derive(ClapArgs)]
@@ -44,6 +47,7 @@ pub struct PatrolArgs {
 pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Patrol(p) => eval_patrol(p),
+        What::Table(t) => super::eval_table::run(t),
     }
 }
 

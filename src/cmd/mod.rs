@@ -1,6 +1,7 @@
 pub mod alloc;
 pub mod bench;
 pub mod eval;
+pub mod eval_table;
 pub mod scenario;
 pub mod simulate;
 pub mod train;

@@ -219,6 +219,8 @@ pub struct PayoffSimulator {
     seed: u64,
     venv: VecEnv,
     next_episode: u64,
+    /// When set, counts per cell the steps in which an active attacker attacked it.
+    pub attack_counts: Option<Vec<u64>>,
 }
 
 impl PayoffSimulator {
@@ -229,6 +231,7 @@ impl PayoffSimulator {
             patrol,
             seed,
             next_episode: 0,
+            attack_counts: None,
         }
     }
 
@@ -284,6 +287,19 @@ impl PayoffSimulator {
                 // sure they do not run: only step running slots.
                 if self.venv.step_running_masked(&drones, &rangers, &running).is_err() {
                     break;
+                }
+                if let Some(counts) = self.attack_counts.as_mut() {
+                    for (i, &r) in running.iter().enumerate() {
+                        if !r {
+                            continue;
+                        }
+                        let w = self.venv.slot(i).world();
+                        for (&c, st) in w.attackers().iter().zip(w.status()) {
+                            if st.is_active() {
+                                counts[c] += 1;
+                            }
+                        }
+                    }
                 }
             }
             for i in 0..chunk.len() {

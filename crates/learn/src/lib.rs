@@ -5,6 +5,7 @@ pub mod alloc_train;
 pub mod copo;
 pub mod ddqn;
 pub mod embed;
+pub mod exploit;
 pub mod lp;
 pub mod optgradfp;
 pub mod pg;

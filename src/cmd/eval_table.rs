@@ -46,7 +46,7 @@ pub struct Args {
 
 enum Strategy {
     Learned(Box<AllocTrainer>),
-    Lp(LpPolicy),
+    Lp(Box<LpPolicy>),
 }
 
 impl Strategy {
@@ -54,7 +54,7 @@ impl Strategy {
         if dir.join(LP_FILE).exists() {
             let p = LpPolicy::load(dir)?;
             let t = p.wall_time_s;
-            return Ok((Strategy::Lp(p), Some(t)));
+            return Ok((Strategy::Lp(Box::new(p)), Some(t)));
         }
         let (t, m) = AllocTrainer::load(dir, game, Patrol::Random)
             .with_context(|| format!("loading {}", dir.join(ALLOC_MANIFEST).display()))?;

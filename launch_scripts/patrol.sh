@@ -1,14 +1,47 @@
 #!/usr/bin/env bash
-# The main job (README): installs what it needs, builds gsg, and runs a patrol.
-# For now the patrol is the in-process simulation of the game core (random defender) with a
-# trace written under runs/; the ROS 2 graph (world, agents, allocator, recorder) replaces it
-# when it lands. Extra arguments go to `gsg simulate` (e.g. --scenario ms-15 --episodes 20).
+# The main job (README): installs what it needs, builds gsg, and runs a patrol as the ROS 2 graph:
+# `gsg launch` starts the world, the allocator and every drone, ranger and attacker as separate
+# nodes (processes) on DDS, in a private network namespace, and writes the episode trace into a
+# fresh run folder under runs/.
+#
+# Default: the embedded scenario ss-15 with the shipped policy policies/ss-15; when that is not
+# there, the first policies/* folder trained on the scenario's grid; none: a clear error.
+# Extra arguments go to `gsg launch` (e.g. --episodes 20 --seed 3 --host-network); set
+# GSG_SCENARIO to play another scenario, GSG_POLICY to use another policy folder, GSG_BIN to use a
+# prebuilt gsg binary.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/torch-env.sh
-cargo build --release --locked -q -p gsg
+# GSG_BIN=path: use this gsg binary instead of building the release one.
+gsg="${GSG_BIN:-}"
+if [ -z "$gsg" ]; then
+  cargo build --release --locked -q -p gsg
+  gsg=./target/release/gsg
+fi
+scenario="${GSG_SCENARIO:-ss-15}"
+policy="${GSG_POLICY:-}"
+if [ -z "$policy" ]; then
+  grid="$("$gsg" scenario show "$scenario" | sed -n 's/^grid *= *\([0-9]*\).*/\1/p' | head -n 1)"
+  [ -n "$grid" ] || { echo "patrol.sh: cannot read the grid of scenario $scenario" >&2; exit 2; }
+  candidates=()
+  [ -f "policies/$scenario/manifest.json" ] && candidates+=("policies/$scenario")
+  for d in policies/*/; do
+    d="${d%/}"
+    [ -f "$d/manifest.json" ] && candidates+=("$d")
+  done
+  for d in "${candidates[@]}"; do
+    g="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["scenario"]["park"]["grid"])' "$d/manifest.json" 2>/dev/null || true)"
+    if [ "$g" = "$grid" ]; then policy="$d"; break; fi
+  done
+  if [ -z "$policy" ]; then
+    echo "patrol.sh: no trained patrol policy for the ${grid}x${grid} grid of $scenario under policies/ (need a folder with manifest.json;" >&2
+    echo "  train one: $gsg train patrol --scenario $scenario --out policies/$(basename "${scenario%.toml}"), or set GSG_POLICY=DIR)" >&2
+    exit 1
+  fi
+fi
 run="runs/$(date -u +%Y%m%dT%H%M%SZ)"
 mkdir -p "$run"
-[ $# -gt 0 ] || set -- --scenario ss-15 --episodes 10 --seed 0
-./target/release/gsg simulate --trace "$run/trace.jsonl" "$@"
+echo "patrol: scenario $scenario, policy $policy, run folder $run"
+[ $# -gt 0 ] || set -- --episodes 10 --seed 0
+"$gsg" launch --scenario "$scenario" --policy "$policy" --trace "$run/trace.jsonl" "$@"
 echo "run folder: $run"

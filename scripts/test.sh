@@ -21,3 +21,5 @@ peer_py="$(tests/peers/setup.sh)"
 echo "== DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
 tests/peers/wire_smoke.sh 8
 tests/peers/service_smoke.sh 8
+echo "== ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service"
+tests/peers/graph_interop.sh 2

@@ -26,6 +26,10 @@ enum Command {
     Eval(cmd::eval::Args),
     /// Benchmarks (see BENCHMARKS.md).
     Bench(cmd::bench::Args),
+    /// Run one node of the ROS 2 graph (world, agent, allocator); see docs/ros2.md.
+    Node(cmd::node::Args),
+    /// Start the whole ROS 2 graph (world, allocator, agents) as child processes.
+    Launch(cmd::launch::Args),
     /// Print the libtorch this binary is linked with.
     Doctor,
 }
@@ -38,6 +42,8 @@ fn main() -> ExitCode {
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Node(a) => cmd::node::run(a),
+        Command::Launch(a) => cmd::launch::run(a),
         Command::Doctor => cmd::doctor(),
     };
     match result {

@@ -37,6 +37,22 @@ enum What {
         #[arg(long)]
         json: bool,
     },
+    /// Steps per second of the full ROS 2 graph (`gsg launch`: world, allocator, every agent a
+    /// process, in a private network namespace) vs the in-process rate of the same episodes.
+    Dds {
+        #[arg(long, default_value = "ms-10")]
+        scenario: String,
+        #[arg(long, default_value_t = 6)]
+        episodes: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Patrol policy folder; default: policies/<scenario>, else the first policies/* of the
+        /// scenario's grid, else the random patrol.
+        #[arg(long)]
+        policy: Option<std::path::PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Decision latency of the patrol network: one agent (batch 1), and all agents of 32
     /// parallel episodes (one forward per role). One thread, CPU.
     Infer {
@@ -54,6 +70,9 @@ pub fn run(a: Args) -> Result<()> {
         What::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
         What::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
         What::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
+        What::Dds { scenario, episodes, seed, policy, json } => {
+            super::launch::bench_dds(&scenario, episodes, seed, policy, json)
+        }
     }
 }
 

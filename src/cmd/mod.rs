@@ -2,6 +2,8 @@ pub mod alloc;
 pub mod bench;
 pub mod eval;
 pub mod eval_table;
+pub mod launch;
+pub mod node;
 pub mod scenario;
 pub mod simulate;
 pub mod train;

@@ -15,6 +15,9 @@ pub enum Defender {
     Stay,
     /// Uniform random allocation, the hand-written sweep heuristic (see docs/patrol.md).
     Sweep,
+    /// Uniform random allocation, a trained patrol policy (`--policy DIR`), deciding agent by
+    /// agent (batch-1 forwards) as the distributed agents of `gsg launch` do.
+    Learned,
 }
 
 #[derive(ClapArgs)]
@@ -29,6 +32,9 @@ pub struct Args {
     seed: u64,
     #[arg(long, value_enum, default_value = "random")]
     defender: Defender,
+    /// Patrol policy folder for `--defender learned`.
+    #[arg(long)]
+    policy: Option<PathBuf>,
     /// Override the scenario's detection uncertainty.
     #[arg(long)]
     beta: Option<f64>,
@@ -60,6 +66,16 @@ pub fn run(a: Args) -> Result<()> {
         Defender::Random => Box::new(RandomPatrol),
         Defender::Stay => Box::new(StayPatrol),
         Defender::Sweep => Box::new(SweepPatrol::new(&l.game)),
+        Defender::Learned => {
+            let dir = a.policy.as_ref().context("--defender learned needs --policy DIR")?;
+            let (mut p, notes) = gsg_learn::policy::LearnedPatrol::load(dir, &l.scenario)
+                .with_context(|| format!("loading patrol policy {}", dir.display()))?;
+            for n in notes {
+                eprintln!("note: {n}");
+            }
+            p.per_agent = true;
+            Box::new(p)
+        }
     };
     let mut trace = match &a.trace {
         Some(p) => {

@@ -1,0 +1,428 @@
+//! The agent nodes: `drone_<i>` and `ranger_<i>` (defenders) and `attacker_<i>`.
+//!
+//! A defender, on its sensor message for `(episode, t)`: publishes its `TeamState` (position,
+//! detector, last comm), waits (team timeout) for its teammates' team states of the same step,
+//! builds its 9-channel observation with the game core's `TeamView` + `write_observation` from
+//! those messages only (visit counts accumulated from the team's positions, its own visited
+//! cells, the density of its own loaded scenario), runs its policy with a batch-1 forward and
+//! publishes its `Action` (a drone also a `Signal` or `Notify` when its comm says so).
+//!
+//! An attacker keeps an `AttackerBrain` across episodes: at `t = 0` it sees the defenders'
+//! allocation in its sensor and updates its score map, then moves by the heuristic. It never
+//! subscribes `drones/notify`.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, anyhow, bail};
+use gsg_core::attacker::{AttackerBrain, attractiveness};
+use gsg_core::{AgentId, CHANNELS, Comm, DroneAction, Game, Move, PolicyContext, RandomPatrol, Role, TeamView};
+use gsg_learn::policy::{LearnedPatrol, RoleNet};
+use gsg_msgs::ros2_client::{Publisher, Subscription};
+use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
+
+use crate::common::{RosNode, drain, from_msg_cell, header, log, nap, set_label, stopping};
+
+pub struct AgentConfig {
+    pub game: Arc<Game>,
+    pub id: AgentId,
+    /// A patrol policy folder (drones and rangers); `None`: uniform random patrol (the
+    /// counter-based `RandomPatrol`, the same draws as `gsg simulate --defender random`).
+    pub policy: Option<PathBuf>,
+    /// How long a defender waits for its teammates' team states of a step.
+    pub team_timeout: Duration,
+}
+
+pub fn run(cfg: AgentConfig) -> Result<()> {
+    let id = cfg.id;
+    let name = id.to_string();
+    set_label(&name);
+    let g = &cfg.game;
+    let limit = match id.role {
+        Role::Drone => g.n_drones(),
+        Role::Ranger => g.n_rangers(),
+        Role::Attacker => g.n_attackers(),
+    };
+    if id.index >= limit {
+        bail!(
+            "{name}: the scenario has {limit} {}s ({}_0..{})",
+            id.role.name(),
+            id.role.name(),
+            limit.saturating_sub(1)
+        );
+    }
+    match id.role {
+        Role::Attacker => run_attacker(cfg),
+        _ => run_defender(cfg),
+    }
+}
+
+enum Brain {
+    Learned(Box<LearnedPatrol>),
+    Random,
+}
+
+struct Known {
+    pos: usize,
+    detected: bool,
+    comm: Comm,
+}
+
+fn comm_of(code: u8) -> Option<Comm> {
+    Comm::ALL.get(code as usize).copied()
+}
+
+fn run_defender(cfg: AgentConfig) -> Result<()> {
+    let id = cfg.id;
+    let name = id.to_string();
+    let game = Arc::clone(&cfg.game);
+    let grid = game.grid();
+    let (nd, nr, cells) = (game.n_drones(), game.n_rangers(), game.cells());
+    let brain = match &cfg.policy {
+        Some(dir) => {
+            gsg_learn::tch::set_num_threads(1);
+            let (p, notes) = LearnedPatrol::load(dir, game.scenario())
+                .map_err(|e| anyhow!("loading the patrol policy {}: {e}", dir.display()))?;
+            for n in notes {
+                log(&format!("note: {n}"));
+            }
+            Brain::Learned(Box::new(p))
+        }
+        None => Brain::Random,
+    };
+    let mut rn = RosNode::start(&name)?;
+    let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
+    let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
+    let team_pub: Publisher<TeamState> = rn.publisher(topics::TEAM_STATE)?;
+    let team_sub: Subscription<TeamState> = rn.subscription(topics::TEAM_STATE)?;
+    let signal_sub: Subscription<Signal> = rn.subscription(topics::DRONES_SIGNAL)?;
+    let notify_sub: Subscription<Notify> = rn.subscription(topics::DRONES_NOTIFY)?;
+    let signal_pub: Option<Publisher<Signal>> =
+        if id.role == Role::Drone { Some(rn.publisher(topics::DRONES_SIGNAL)?) } else { None };
+    let notify_pub: Option<Publisher<Notify>> =
+        if id.role == Role::Drone { Some(rn.publisher(topics::DRONES_NOTIFY)?) } else { None };
+    log(&format!(
+        "ready ({}; team timeout {} ms)",
+        match &brain {
+            Brain::Learned(p) => format!("learned policy {}", p.dir.display()),
+            Brain::Random => "random patrol".into(),
+        },
+        cfg.team_timeout.as_millis()
+    ));
+
+    // Defender k: drones 0..nd, then rangers.
+    let me_k = if id.role == Role::Drone { id.index } else { nd + id.index };
+    let slot = |a: AgentId| -> Option<usize> {
+        match a.role {
+            Role::Drone if a.index < nd => Some(a.index),
+            Role::Ranger if a.index < nr => Some(nd + a.index),
+            _ => None,
+        }
+    };
+    let mut episode: Option<u64> = None;
+    let mut visit_counts = vec![0u32; cells];
+    let mut own_visited = vec![false; cells];
+    let mut known: Vec<Option<Known>> = (0..nd + nr).map(|_| None).collect();
+    let mut my_comm = Comm::None;
+    let mut acted: Option<(u64, u32)> = None;
+    let mut inbox: HashMap<(u64, u32), Vec<Option<TeamState>>> = HashMap::new();
+    let mut errors = 0u32;
+    let mut obs = vec![0.0f32; CHANNELS * cells];
+
+    let file_team = |inbox: &mut HashMap<(u64, u32), Vec<Option<TeamState>>>, errors: &mut u32| {
+        for m in drain(&team_sub, "team/state", errors) {
+            let Some(k) = AgentId::parse(&m.agent_id).and_then(slot) else {
+                log(&format!("ignored a team state from unknown agent {:?}", m.agent_id));
+                continue;
+            };
+            if k == me_k {
+                continue;
+            }
+            let row = inbox.entry((m.episode, m.t)).or_insert_with(|| (0..nd + nr).map(|_| None).collect());
+            row[k] = Some(m);
+            // Bounded, whatever peers send: keep the earliest steps.
+            while inbox.len() > 64 {
+                let Some(&last) = inbox.keys().max() else { break };
+                inbox.remove(&last);
+            }
+        }
+    };
+
+    // The last team state is sent again every RESEND until the next sensor message: a teammate
+    // whose subscription matched late (discovery at startup, a restart) still gets it. Receivers
+    // keep one state per (episode, t, agent), so repeats are harmless.
+    const RESEND: Duration = Duration::from_millis(100);
+    let mut last_ts: Option<TeamState> = None;
+    let mut last_sent = Instant::now();
+    let resend = |last_ts: &Option<TeamState>, last_sent: &mut Instant| {
+        if let Some(ts) = last_ts
+            && last_sent.elapsed() >= RESEND
+        {
+            let _ = team_pub.publish(ts.clone());
+            *last_sent = Instant::now();
+        }
+    };
+
+    while !stopping() {
+        let _ = drain(&signal_sub, "drones/signal", &mut errors);
+        let _ = drain(&notify_sub, "drones/notify", &mut errors);
+        file_team(&mut inbox, &mut errors);
+        let sensors = drain(&sensor_sub, "sensor", &mut errors);
+        if sensors.is_empty() {
+            resend(&last_ts, &mut last_sent);
+            nap();
+            continue;
+        }
+        for s in sensors {
+            if s.agent_id != name {
+                log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
+                continue;
+            }
+            let Some(pos) = from_msg_cell(grid, &s.position) else {
+                log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
+                continue;
+            };
+            if s.done || acted == Some((s.episode, s.t)) {
+                continue;
+            }
+            if episode != Some(s.episode) || s.episode_start {
+                episode = Some(s.episode);
+                visit_counts.iter_mut().for_each(|v| *v = 0);
+                own_visited.iter_mut().for_each(|v| *v = false);
+                known.iter_mut().for_each(|k| *k = None);
+                my_comm = Comm::None;
+                inbox.retain(|(e, _), _| *e >= s.episode);
+            }
+            let stamp = s.header.stamp;
+            let detected = id.role == Role::Drone && s.detected;
+            let ts = TeamState {
+                header: header(stamp),
+                episode: s.episode,
+                t: s.t,
+                agent_id: name.clone(),
+                position: s.position.clone(),
+                detected,
+                last_comm: my_comm as u8,
+            };
+            if let Err(e) = team_pub.publish(ts.clone()) {
+                log(&format!("publishing the team state failed: {e:?}"));
+            }
+            last_ts = Some(ts);
+            last_sent = Instant::now();
+            // Wait for the teammates of this step.
+            let deadline = Instant::now() + cfg.team_timeout;
+            loop {
+                file_team(&mut inbox, &mut errors);
+                let row = inbox.get(&(s.episode, s.t));
+                let have = row.map_or(0, |r| r.iter().filter(|x| x.is_some()).count());
+                if have + 1 >= nd + nr || Instant::now() >= deadline || stopping() {
+                    break;
+                }
+                resend(&last_ts, &mut last_sent);
+                nap();
+            }
+            let row = inbox.remove(&(s.episode, s.t)).unwrap_or_default();
+            inbox.retain(|&(e, t), _| (e, t) > (s.episode, s.t));
+            let mut absent = Vec::new();
+            for (k, slot_k) in known.iter_mut().enumerate() {
+                if k == me_k {
+                    *slot_k = Some(Known { pos, detected, comm: my_comm });
+                    continue;
+                }
+                match row.get(k).and_then(Option::as_ref) {
+                    Some(m) => match from_msg_cell(grid, &m.position) {
+                        Some(p) => {
+                            let is_drone = k < nd;
+                            *slot_k = Some(Known {
+                                pos: p,
+                                detected: is_drone && m.detected,
+                                comm: if is_drone { comm_of(m.last_comm).unwrap_or(Comm::None) } else { Comm::None },
+                            })
+                        }
+                        None => log(&format!("ignored {}'s off-grid team state {:?}", m.agent_id, m.position)),
+                    },
+                    None => {
+                        absent.push(k);
+                        // A silent teammate stays where it was last seen (the world makes it stay),
+                        // with no detection and no comm.
+                        if let Some(kn) = slot_k.as_mut() {
+                            kn.detected = false;
+                            kn.comm = Comm::None;
+                        }
+                    }
+                }
+            }
+            if !absent.is_empty() && s.t > 0 {
+                log(&format!(
+                    "episode {} t {}: no team state from {} teammate(s) in time",
+                    s.episode,
+                    s.t,
+                    absent.len()
+                ));
+            }
+            // Team view: positions (a teammate never heard of this episode is put on our own cell,
+            // then taken out of channels 2 and 3 again), detections, comms, visit counts.
+            let mut positions = vec![pos; nd + nr];
+            let mut det = vec![false; nd];
+            let mut comm = vec![Comm::None; nd];
+            let mut unknown = Vec::new();
+            for k in 0..nd + nr {
+                match &known[k] {
+                    Some(kn) => {
+                        positions[k] = kn.pos;
+                        visit_counts[kn.pos] += 1;
+                        if k < nd {
+                            det[k] = kn.detected;
+                            comm[k] = kn.comm;
+                        }
+                    }
+                    None => unknown.push(k),
+                }
+            }
+            own_visited[pos] = true;
+            let view = TeamView {
+                cells,
+                horizon: game.horizon(),
+                drones: &positions[..nd],
+                rangers: &positions[nd..],
+                drone_detected: &det,
+                drone_comm: &comm,
+                visit_counts: &visit_counts,
+            };
+            gsg_core::write_observation(&view, id, &own_visited, game.density_f32(), &mut obs);
+            for k in unknown {
+                let ch = if k < nd { 2 } else { 3 };
+                obs[ch * cells + pos] -= 1.0;
+            }
+            let ctx = PolicyContext { seed: s.seed, episode: s.episode, t: s.t as usize };
+            let action: usize = match (&brain, id.role) {
+                (Brain::Learned(p), Role::Drone) => greedy(&p.drone, &obs, DroneAction::STAY.index()),
+                (Brain::Learned(p), _) => greedy(&p.ranger, &obs, Move::Stay.index()),
+                (Brain::Random, Role::Drone) => RandomPatrol::drone_action(&ctx, id.index).index(),
+                (Brain::Random, _) => RandomPatrol::ranger_move(&ctx, id.index).index(),
+            };
+            let msg = Action {
+                header: header(stamp),
+                episode: s.episode,
+                t: s.t,
+                agent_id: name.clone(),
+                action: action as u8,
+            };
+            if let Err(e) = action_pub.publish(msg) {
+                log(&format!("publishing the action failed: {e:?}"));
+            }
+            acted = Some((s.episode, s.t));
+            if id.role == Role::Drone {
+                let a = DroneAction::from_index(action).unwrap_or(DroneAction::STAY);
+                my_comm = a.comm;
+                match a.comm {
+                    Comm::Signal => {
+                        if let Some(p) = &signal_pub {
+                            let m = Signal {
+                                header: header(stamp),
+                                episode: s.episode,
+                                t: s.t,
+                                drone_id: name.clone(),
+                                cell: s.position.clone(),
+                            };
+                            let _ = p.publish(m);
+                        }
+                    }
+                    Comm::Notify => {
+                        if let Some(p) = &notify_pub {
+                            let m = Notify {
+                                header: header(stamp),
+                                episode: s.episode,
+                                t: s.t,
+                                drone_id: name.clone(),
+                                cell: s.position.clone(),
+                            };
+                            let _ = p.publish(m);
+                        }
+                    }
+                    Comm::None => {}
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn greedy(net: &RoleNet, obs: &[f32], stay: usize) -> usize {
+    net.greedy(obs).first().copied().unwrap_or(stay)
+}
+
+fn run_attacker(cfg: AgentConfig) -> Result<()> {
+    let id = cfg.id;
+    let name = id.to_string();
+    let game = Arc::clone(&cfg.game);
+    let grid = game.grid();
+    let mut brain = AttackerBrain::new(id.index, game.cells());
+    let mut rn = RosNode::start(&name)?;
+    let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
+    let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
+    let signal_sub: Subscription<Signal> = rn.subscription(topics::DRONES_SIGNAL)?;
+    log("ready (heuristic attacker)");
+    let mut episode: Option<u64> = None;
+    let mut acted: Option<(u64, u32)> = None;
+    let mut errors = 0u32;
+    let mut signals = 0usize;
+    while !stopping() {
+        signals += drain(&signal_sub, "drones/signal", &mut errors).len();
+        let sensors = drain(&sensor_sub, "sensor", &mut errors);
+        if sensors.is_empty() {
+            nap();
+            continue;
+        }
+        for s in sensors {
+            if s.agent_id != name {
+                log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
+                continue;
+            }
+            let Some(pos) = from_msg_cell(grid, &s.position) else {
+                log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
+                continue;
+            };
+            if s.done || acted == Some((s.episode, s.t)) {
+                continue;
+            }
+            if s.episode_start || episode != Some(s.episode) {
+                episode = Some(s.episode);
+                let cells: Option<Vec<usize>> = s.defender_allocation.iter().map(|c| from_msg_cell(grid, c)).collect();
+                match cells {
+                    Some(c) if s.episode_start && c.len() == game.n_defenders() => {
+                        let s_av = attractiveness(&game, &c);
+                        brain.begin_episode(&s_av, game.scenario().attacker.score_rate, pos);
+                    }
+                    _ => log(&format!(
+                        "episode {}: joined without the defenders' allocation (t {}); keeping the old score map",
+                        s.episode, s.t
+                    )),
+                }
+            }
+            if s.t > 0 {
+                brain.observe(pos);
+            }
+            let mv = if s.status == AgentSensor::STATUS_ACTIVE {
+                brain.choose(&game, pos, s.seed, s.episode, s.t as usize)
+            } else {
+                Move::Stay
+            };
+            let msg = Action {
+                header: header(s.header.stamp),
+                episode: s.episode,
+                t: s.t,
+                agent_id: name.clone(),
+                action: mv.index() as u8,
+            };
+            if let Err(e) = action_pub.publish(msg) {
+                log(&format!("publishing the action failed: {e:?}"));
+            }
+            acted = Some((s.episode, s.t));
+        }
+    }
+    log(&format!("stopping ({signals} drone signals seen)"));
+    Ok(())
+}

@@ -1,0 +1,156 @@
+//! The `allocator` node: serves `/gsg/allocator/get_deployment` (`gsg_msgs/srv/GetDeployment`).
+//!
+//! With a learned allocation policy folder it samples that policy
+//! (`AllocTrainer::sample_deployment`); without one it answers `Allocation::uniform(game, seed,
+//! episode)`, the allocation `gsg simulate` uses, and says so in the response's `message`.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Result, anyhow};
+use gsg_core::{Allocation, Game, Grid};
+use gsg_learn::alloc::Patrol;
+use gsg_learn::alloc_train::AllocTrainer;
+use gsg_learn::embed::Side;
+use gsg_msgs::{GetDeployment, GetDeployment_Request as Req, GetDeployment_Response as Resp, RosService, qos, topics};
+
+use crate::common::{RosNode, log, nap, set_label, stopping, to_msg_cell};
+
+pub struct AllocatorConfig {
+    pub game: Arc<Game>,
+    pub alloc_policy: Option<PathBuf>,
+}
+
+/// Where the cells come from.
+pub enum Source {
+    Uniform,
+    Learned(Box<AllocTrainer>, String),
+}
+
+impl Source {
+    pub fn describe(&self) -> String {
+        match self {
+            Source::Uniform => {
+                "uniform: Allocation::uniform(game, seed, episode) (no learned allocation policy given)".into()
+            }
+            Source::Learned(_, dir) => format!("learned allocation policy {dir}"),
+        }
+    }
+}
+
+/// The answer to one request (also used by tests and the in-process twin).
+pub fn answer(game: &Game, source: &Source, req: &Req) -> Resp {
+    let g: Grid = game.grid();
+    let (nd, nr, na) = (game.n_drones(), game.n_rangers(), game.n_attackers());
+    let side = match req.side {
+        Req::SIDE_DEFENDER => Side::Defender,
+        Req::SIDE_ATTACKER => Side::Attacker,
+        s => {
+            return Resp {
+                ok: false,
+                message: format!("unknown side {s} (0 defender, 1 attacker)"),
+                agent_ids: vec![],
+                cells: vec![],
+            };
+        }
+    };
+    let cells: Vec<gsg_core::Cell> = match source {
+        Source::Uniform => {
+            let a = Allocation::uniform(game, req.seed, req.episode);
+            match side {
+                Side::Defender => a.drones.iter().chain(&a.rangers).copied().collect(),
+                Side::Attacker => a.attackers,
+            }
+        }
+        Source::Learned(t, _) => t.sample_deployment(side, req.seed, req.episode),
+    };
+    let ids: Vec<String> = match side {
+        Side::Defender => (0..nd).map(|i| format!("drone_{i}")).chain((0..nr).map(|i| format!("ranger_{i}"))).collect(),
+        Side::Attacker => (0..na).map(|i| format!("attacker_{i}")).collect(),
+    };
+    if cells.len() != ids.len() {
+        return Resp {
+            ok: false,
+            message: format!("the allocation source gave {} cells for {} agents", cells.len(), ids.len()),
+            agent_ids: vec![],
+            cells: vec![],
+        };
+    }
+    Resp {
+        ok: true,
+        message: source.describe(),
+        agent_ids: ids,
+        cells: cells.iter().map(|&c| to_msg_cell(g, g.index(c))).collect(),
+    }
+}
+
+pub fn run(cfg: AllocatorConfig) -> Result<()> {
+    set_label("allocator");
+    let source = match &cfg.alloc_policy {
+        None => Source::Uniform,
+        Some(dir) => {
+            let (t, _) = AllocTrainer::load(dir, Arc::clone(&cfg.game), Patrol::Random)
+                .map_err(|e| anyhow!("loading the allocation policy {}: {e}", dir.display()))?;
+            Source::Learned(Box::new(t), dir.display().to_string())
+        }
+    };
+    let mut rn = RosNode::start("allocator")?;
+    let server = rn
+        .node
+        .create_server::<Req, Resp>(
+            gsg_msgs::SERVICE_MAPPING,
+            &topics::name(topics::GET_DEPLOYMENT),
+            &GetDeployment::service_type_name(),
+            qos::service(),
+            qos::service(),
+        )
+        .map_err(|e| anyhow!("service server /gsg/{}: {e}", topics::GET_DEPLOYMENT))?;
+    log(&format!(
+        "serving /gsg/{} ({}); source: {}",
+        topics::GET_DEPLOYMENT,
+        GetDeployment::ROS_TYPE_NAME,
+        source.describe()
+    ));
+    while !stopping() {
+        match server.receive_request() {
+            Ok(Some((id, req))) => {
+                let resp = answer(&cfg.game, &source, &req);
+                if !resp.ok {
+                    log(&format!("request {req:?} refused: {}", resp.message));
+                }
+                if let Err(e) = server.send_response(id, resp) {
+                    log(&format!("sending a response failed: {e:?}"));
+                }
+            }
+            Ok(None) => nap(),
+            Err(e) => {
+                log(&format!("undecodable request: {e:?}"));
+                nap();
+            }
+        }
+    }
+    drop(server);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fallback_serves_the_uniform_allocation_of_simulate() {
+        let l = gsg_scenario::load("ms-10").unwrap();
+        let g = l.game.grid();
+        let a = Allocation::uniform(&l.game, 9, 4);
+        let d = answer(&l.game, &Source::Uniform, &Req { side: Req::SIDE_DEFENDER, episode: 4, seed: 9 });
+        assert!(d.ok && d.message.contains("uniform"), "{d:?}");
+        assert_eq!(d.agent_ids, ["drone_0", "drone_1", "drone_2", "ranger_0", "ranger_1"]);
+        let want: Vec<_> = a.drones.iter().chain(&a.rangers).map(|&c| to_msg_cell(g, g.index(c))).collect();
+        assert_eq!(d.cells, want);
+        let at = answer(&l.game, &Source::Uniform, &Req { side: Req::SIDE_ATTACKER, episode: 4, seed: 9 });
+        assert_eq!(at.agent_ids, ["attacker_0", "attacker_1"]);
+        assert_eq!(at.cells, a.attackers.iter().map(|&c| to_msg_cell(g, g.index(c))).collect::<Vec<_>>());
+        let bad = answer(&l.game, &Source::Uniform, &Req { side: 7, episode: 0, seed: 0 });
+        assert!(!bad.ok && bad.cells.is_empty() && bad.message.contains("unknown side 7"));
+    }
+}

@@ -1,0 +1,62 @@
+//! The `clock` node: publishes the simulation time on `/clock` as `rosgraph_msgs/msg/Clock`.
+//!
+//! The SPEC §3 pitfall: ros2-client 0.12.1's spinner subscribes `/clock` itself with the type
+//! `builtin_interfaces/msg/Time`, and a participant that also publishes `/clock` as
+//! `rosgraph_msgs/msg/Clock` gets "inconsistent topic". So this node runs in its own process and
+//! never creates a spinner (ros2-client creates its `/clock` topic only in `Node::spinner`): it
+//! follows `/gsg/world/state` and republishes each state's stamp (one simulated second per step).
+//! It still appears in `ros_discovery_info` (tests/peers/graph_peer.py lists it), but it has no
+//! parameter services (those come with the spinner).
+
+use anyhow::{Result, anyhow};
+use gsg_msgs::ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
+use gsg_msgs::{Time, WorldState, qos, topics};
+use serde::{Deserialize, Serialize};
+
+use crate::common::{domain_id, drain, log, nap, set_label, stopping};
+
+/// `rosgraph_msgs/msg/Clock`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    pub clock: Time,
+}
+
+impl gsg_msgs::ros2_client::Message for Clock {}
+
+pub fn run() -> Result<()> {
+    set_label("clock");
+    let domain = domain_id()?;
+    let context =
+        Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| anyhow!("DDS context: {e}"))?;
+    let mut node = context
+        .new_node(NodeName::new(topics::NAMESPACE, "clock").map_err(|e| anyhow!("{e}"))?, NodeOptions::new())
+        .map_err(|e| anyhow!("creating node clock: {e}"))?;
+    let q = qos::reliable();
+    let ws_topic = node
+        .create_topic(&topics::name(topics::WORLD_STATE), <WorldState as gsg_msgs::RosMessage>::message_type_name(), &q)
+        .map_err(|e| anyhow!("topic: {e}"))?;
+    let states = node.create_subscription::<WorldState>(&ws_topic, Some(q.clone())).map_err(|e| anyhow!("{e}"))?;
+    let clock_topic = node
+        .create_topic(
+            &Name::new("/", "clock").map_err(|e| anyhow!("{e}"))?,
+            MessageTypeName::new("rosgraph_msgs", "Clock"),
+            &q,
+        )
+        .map_err(|e| anyhow!("topic /clock: {e}"))?;
+    let clock = node.create_publisher::<Clock>(&clock_topic, Some(q)).map_err(|e| anyhow!("publisher /clock: {e}"))?;
+    log("publishing /clock (rosgraph_msgs/msg/Clock) from /gsg/world/state stamps; no spinner");
+    let mut errors = 0;
+    while !stopping() {
+        let got = drain(&states, "world/state", &mut errors);
+        if got.is_empty() {
+            nap();
+            continue;
+        }
+        for s in got {
+            if let Err(e) = clock.publish(Clock { clock: s.header.stamp }) {
+                log(&format!("publishing /clock failed: {e:?}"));
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,142 @@
+//! What every node shares: starting a ros2-client node in `/gsg`, topics, conversions.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use anyhow::{Context as _, Result, anyhow};
+use gsg_core::{Game, Grid};
+use gsg_msgs::ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions, Publisher, Subscription};
+use gsg_msgs::{Header, RosMessage, Time, qos, topics};
+
+/// The DDS domain: `ROS_DOMAIN_ID`, default 0.
+pub fn domain_id() -> Result<u16> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if v.trim().is_empty() => Ok(0),
+        Ok(v) => v.trim().parse().with_context(|| format!("ROS_DOMAIN_ID={v:?} is not a domain id (0..232)")),
+        Err(_) => Ok(0),
+    }
+}
+
+/// A running node: the ros2-client node and the thread spinning it (graph discovery,
+/// parameter services, `/rosout`). Stops the spinner when dropped.
+pub struct RosNode {
+    pub node: Node,
+    spin: Option<JoinHandle<()>>,
+}
+
+impl RosNode {
+    /// Starts node `/gsg/<name>` on the domain of `ROS_DOMAIN_ID`.
+    pub fn start(name: &str) -> Result<RosNode> {
+        let domain = domain_id()?;
+        let context = Context::with_options(ContextOptions::new().domain_id(domain))
+            .map_err(|e| anyhow!("creating the DDS context (domain {domain}): {e}"))?;
+        let node_name = NodeName::new(topics::NAMESPACE, name).map_err(|e| anyhow!("node name {name:?}: {e}"))?;
+        let mut node =
+            context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node {name}: {e}"))?;
+        let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e}"))?;
+        let spin = std::thread::spawn(move || {
+            let _ = futures::executor::block_on(spinner.spin());
+        });
+        Ok(RosNode { node, spin: Some(spin) })
+    }
+
+    pub fn publisher<M: RosMessage>(&mut self, relative: &str) -> Result<Publisher<M>> {
+        let qos = qos::reliable();
+        let topic = self
+            .node
+            .create_topic(&topics::name(relative), M::message_type_name(), &qos)
+            .map_err(|e| anyhow!("topic /gsg/{relative}: {e}"))?;
+        self.node.create_publisher::<M>(&topic, Some(qos)).map_err(|e| anyhow!("publisher /gsg/{relative}: {e}"))
+    }
+
+    pub fn subscription<M: RosMessage>(&mut self, relative: &str) -> Result<Subscription<M>> {
+        let qos = qos::reliable();
+        let topic = self
+            .node
+            .create_topic(&topics::name(relative), M::message_type_name(), &qos)
+            .map_err(|e| anyhow!("topic /gsg/{relative}: {e}"))?;
+        self.node.create_subscription::<M>(&topic, Some(qos)).map_err(|e| anyhow!("subscription /gsg/{relative}: {e}"))
+    }
+}
+
+impl Drop for RosNode {
+    fn drop(&mut self) {
+        self.node.stop_spinner();
+        if let Some(h) = self.spin.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// Takes every sample waiting on `sub`; read errors (undecodable samples) are logged and
+/// counted in `errors`, never fatal.
+pub fn drain<M>(sub: &Subscription<M>, what: &str, errors: &mut u32) -> Vec<M>
+where
+    M: RosMessage + serde::de::DeserializeOwned,
+{
+    let mut out = Vec::new();
+    for _ in 0..1000 {
+        match sub.take() {
+            Ok(Some((m, _))) => out.push(m),
+            Ok(None) => break,
+            Err(e) => {
+                *errors += 1;
+                log(&format!("undecodable sample on {what}: {e:?}"));
+                break;
+            }
+        }
+    }
+    out
+}
+
+/// One log line on stderr, prefixed with the process's node name.
+pub fn log(msg: &str) {
+    let who = NODE_LABEL.get().map(String::as_str).unwrap_or("gsg");
+    eprintln!("[{who}] {msg}");
+}
+
+static NODE_LABEL: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+pub fn set_label(name: &str) {
+    let _ = NODE_LABEL.set(name.to_string());
+}
+
+/// Sim time of step `t` of `episode`: one second per step, episodes `horizon + 1` s apart.
+pub fn sim_time(game: &Game, episode: u64, t: usize) -> Time {
+    let per_episode = game.horizon() as i64 + 1;
+    let secs = (episode as i64).saturating_mul(per_episode).saturating_add(t as i64);
+    Time::from_nanos(secs.saturating_mul(1_000_000_000))
+}
+
+pub fn header(stamp: Time) -> Header {
+    Header { stamp, frame_id: "park".into() }
+}
+
+pub fn to_msg_cell(grid: Grid, index: usize) -> gsg_msgs::Cell {
+    let c = grid.cell(index);
+    gsg_msgs::Cell { row: c.row as u16, col: c.col as u16 }
+}
+
+/// A wire cell as a row-major index, if it is inside the grid.
+pub fn from_msg_cell(grid: Grid, c: &gsg_msgs::Cell) -> Option<usize> {
+    let n = grid.size();
+    let (r, col) = (c.row as usize, c.col as usize);
+    (r < n && col < n).then(|| r * n + col)
+}
+
+/// Set by SIGINT/SIGTERM handlers of the caller (the CLI); nodes poll it to end cleanly.
+pub static STOP: AtomicBool = AtomicBool::new(false);
+
+pub fn stopping() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+/// A short sleep of a polling loop.
+pub fn nap() {
+    std::thread::sleep(Duration::from_micros(300));
+}
+
+/// The game's shared pointer type, re-exported for the node configs.
+pub type GameRef = Arc<Game>;

@@ -1,0 +1,21 @@
+//! gsg-nodes: the ROS 2 runtime of gsg (SPEC §3). Every node is a ros2-client node on RustDDS
+//! in namespace `/gsg`; the `gsg node ...` subcommands run them, one node per process, and
+//! `gsg launch` starts the whole graph. See `docs/ros2.md`.
+//!
+//! - [`world`]: the `world` node. It owns the game core's `World`, asks the allocator for each
+//!   episode's cells, runs the lockstep protocol, validates every message, and writes traces.
+//! - [`agent`]: `drone_<i>`, `ranger_<i>` (observation from their own sensor and teammates'
+//!   team states, a batch-1 policy forward) and `attacker_<i>` (the heuristic, with a score map
+//!   that persists across episodes).
+//! - [`allocator`]: the `allocator` node serving `/gsg/allocator/get_deployment`.
+//!
+//! Nothing here panics on network input: every message is checked and, when wrong, logged and
+//! counted.
+
+pub mod agent;
+pub mod allocator;
+pub mod clock;
+pub mod common;
+pub mod inject;
+pub mod ros_types;
+pub mod world;

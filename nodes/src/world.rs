@@ -1,0 +1,500 @@
+//! The `world` node: the game core's `World` driven by the lockstep protocol of SPEC §3.
+//!
+//! Per episode: ask the allocator for both sides' cells (service, retried), reset the world,
+//! then for each step `t`: publish every agent's `AgentSensor`, wait for every agent's `Action`
+//! of `(episode, t)` until the step timeout (a missing agent stays and does no comm: logged and
+//! counted), apply `World::step`, publish `WorldState`; at the end publish `EpisodeSummary`.
+//! Every action is validated (sender id, episode, step, index range); a bad one is rejected,
+//! logged and counted, never a panic. With a trace file the node writes the same JSON Lines
+//! trace as `gsg simulate --trace`.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, Result, anyhow, bail};
+use gsg_core::{AgentId, Allocation, AttackerStatus, Comm, DroneAction, Game, JointAction, Move, Role, World, trace};
+use gsg_msgs::ros2_client::{Client, MessageTypeName, Publisher, Subscription};
+use gsg_msgs::{
+    Action, AgentSensor, EpisodeSummary, GetDeployment, GetDeployment_Request as Req, GetDeployment_Response as Resp,
+    RosService, WorldState, qos, topics,
+};
+
+use crate::common::{RosNode, drain, from_msg_cell, header, log, nap, set_label, sim_time, stopping, to_msg_cell};
+
+pub struct WorldConfig {
+    pub game: Arc<Game>,
+    pub episodes: u64,
+    pub seed: u64,
+    /// How long the world waits for the actions of one step.
+    pub step_timeout: Duration,
+    /// How long the world waits, before the first episode, for every agent to be discovered
+    /// (then it starts anyway; absent agents time out) and for the allocator.
+    pub startup_timeout: Duration,
+    pub trace: Option<PathBuf>,
+}
+
+/// One episode's counters, as `EpisodeSummary` reports them.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct EpisodeReport {
+    pub episode: u64,
+    pub steps: usize,
+    pub defender_utility: f64,
+    pub captures: usize,
+    pub fled: usize,
+    pub damage: f64,
+    pub missing_actions: u32,
+    pub rejected_messages: u32,
+}
+
+pub fn status_code(s: AttackerStatus) -> u8 {
+    match s {
+        AttackerStatus::Active => AgentSensor::STATUS_ACTIVE,
+        AttackerStatus::Fleeing => AgentSensor::STATUS_FLEEING,
+        AttackerStatus::Captured => AgentSensor::STATUS_CAPTURED,
+        AttackerStatus::Fled => AgentSensor::STATUS_FLED,
+    }
+}
+
+/// Whose action topic a message came in on.
+struct PeerId {
+    id: AgentId,
+    name: String,
+}
+
+struct Peer {
+    id: AgentId,
+    name: String,
+    sensor: Publisher<AgentSensor>,
+    action: Subscription<Action>,
+}
+
+/// Why an action was rejected (`None`: accepted or a harmless duplicate).
+fn check(
+    peer: &PeerId,
+    known: &[String],
+    msg: &Action,
+    episode: u64,
+    t: usize,
+    got: Option<u8>,
+) -> Result<bool, String> {
+    if msg.agent_id != peer.name {
+        return Err(if known.contains(&msg.agent_id) {
+            format!("agent id {:?} does not own /gsg/{}/action", msg.agent_id, peer.name)
+        } else {
+            format!("unknown agent id {:?} on /gsg/{}/action", msg.agent_id, peer.name)
+        });
+    }
+    if msg.episode != episode || msg.t as usize != t {
+        let when = if (msg.episode, msg.t as usize) < (episode, t) { "past" } else { "future" };
+        return Err(format!(
+            "{} sent an action for a {when} step (episode {}, t {}; now episode {episode}, t {t})",
+            peer.name, msg.episode, msg.t
+        ));
+    }
+    if msg.action as usize >= peer.id.role.n_actions() {
+        return Err(format!(
+            "{} sent action {} (a {} has {} actions)",
+            peer.name,
+            msg.action,
+            peer.id.role.name(),
+            peer.id.role.n_actions()
+        ));
+    }
+    match got {
+        None => Ok(true),
+        Some(a) if a == msg.action => Ok(false),
+        Some(a) => Err(format!("{} sent a second, different action {} for t {t} (kept {a})", peer.name, msg.action)),
+    }
+}
+
+pub struct TraceWriter {
+    w: BufWriter<File>,
+    path: PathBuf,
+}
+
+impl TraceWriter {
+    pub fn create(path: &PathBuf) -> Result<TraceWriter> {
+        let f = File::create(path).with_context(|| format!("creating trace file {}", path.display()))?;
+        Ok(TraceWriter { w: BufWriter::new(f), path: path.clone() })
+    }
+    pub fn line(&mut self, line: &trace::TraceLine) -> Result<()> {
+        serde_json::to_writer(&mut self.w, line)?;
+        self.w.write_all(b"\n").with_context(|| format!("writing trace file {}", self.path.display()))
+    }
+    pub fn flush(&mut self) -> Result<()> {
+        self.w.flush().with_context(|| format!("writing trace file {}", self.path.display()))
+    }
+}
+
+/// Asks the allocator for one side's cells, resending every second until `deadline` (a request
+/// sent before the service matched is lost: its topics are volatile).
+fn deployment(client: &Client<Req, Resp>, req: Req, deadline: Instant) -> Result<Resp> {
+    let mut tries = 0;
+    while Instant::now() < deadline && !stopping() {
+        tries += 1;
+        let id = match client.send_request(req.clone()) {
+            Ok(id) => id,
+            Err(e) => {
+                log(&format!("request {req:?} failed to send (try {tries}): {e:?}"));
+                std::thread::sleep(Duration::from_millis(200));
+                continue;
+            }
+        };
+        let wait = (Instant::now() + Duration::from_secs(1)).min(deadline);
+        while Instant::now() < wait {
+            match client.receive_response() {
+                Ok(Some((rid, resp))) if rid == id => return Ok(resp),
+                Ok(Some(_)) => {}
+                Ok(None) => nap(),
+                Err(e) => {
+                    log(&format!("undecodable response: {e:?}"));
+                    nap();
+                }
+            }
+        }
+        if tries % 5 == 0 {
+            log(&format!("still no answer from the allocator to {req:?} ({tries} tries)"));
+        }
+    }
+    bail!(
+        "no allocator: nothing answered {req:?} on /gsg/{} (ROS_DOMAIN_ID {}) after {tries} tries; start `gsg node allocator`",
+        topics::GET_DEPLOYMENT,
+        crate::common::domain_id().unwrap_or(0)
+    )
+}
+
+fn allocation(game: &Game, client: &Client<Req, Resp>, seed: u64, episode: u64, wait: Duration) -> Result<Allocation> {
+    let deadline = Instant::now() + wait;
+    let g = game.grid();
+    let (nd, nr, na) = (game.n_drones(), game.n_rangers(), game.n_attackers());
+    let mut sides = Vec::new();
+    for (side, n) in [(Req::SIDE_DEFENDER, nd + nr), (Req::SIDE_ATTACKER, na)] {
+        let resp = deployment(client, Req { side, episode, seed }, deadline)?;
+        if !resp.ok {
+            bail!("the allocator refused side {side} of episode {episode}: {}", resp.message);
+        }
+        if resp.cells.len() != n {
+            bail!("the allocator gave {} cells for side {side}, the scenario has {n} agents", resp.cells.len());
+        }
+        let cells =
+            resp.cells.iter().map(|c| from_msg_cell(g, c).map(|i| g.cell(i))).collect::<Option<Vec<_>>>().ok_or_else(
+                || anyhow!("the allocator gave a cell outside the {0}x{0} grid: {1:?}", g.size(), resp.cells),
+            )?;
+        if episode == 0 && side == Req::SIDE_DEFENDER {
+            log(&format!("allocation source: {}", resp.message));
+        }
+        sides.push(cells);
+    }
+    let attackers = sides.pop().unwrap_or_default();
+    let mut def = sides.pop().unwrap_or_default();
+    let rangers = def.split_off(nd.min(def.len()));
+    let a = Allocation { drones: def, rangers, attackers };
+    a.validate(game).map_err(|e| anyhow!("the allocator's cells for episode {episode} are invalid: {e}"))?;
+    Ok(a)
+}
+
+pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
+    set_label("world");
+    let game = Arc::clone(&cfg.game);
+    let g = game.grid();
+    let mut rn = RosNode::start("world")?;
+    let ids: Vec<AgentId> = (0..game.n_drones())
+        .map(AgentId::drone)
+        .chain((0..game.n_rangers()).map(AgentId::ranger))
+        .chain((0..game.n_attackers()).map(AgentId::attacker))
+        .collect();
+    let mut peers = Vec::new();
+    for id in &ids {
+        let name = id.to_string();
+        peers.push(Peer {
+            id: *id,
+            sensor: rn.publisher::<AgentSensor>(&topics::sensor(&name))?,
+            action: rn.subscription::<Action>(&topics::action(&name))?,
+            name,
+        });
+    }
+    let known: Vec<String> = peers.iter().map(|p| p.name.clone()).collect();
+    let state_pub = rn.publisher::<WorldState>(topics::WORLD_STATE)?;
+    let summary_pub = rn.publisher::<EpisodeSummary>(topics::EPISODE_SUMMARY)?;
+    // The density map, once, transient local (late joiners get it too).
+    let map_qos = qos::reliable()
+        .durability(gsg_msgs::ros2_client::qos::Durability::TransientLocal)
+        .history(gsg_msgs::ros2_client::qos::History::KeepLast { depth: 1 });
+    let map_topic = rn
+        .node
+        .create_topic(&topics::name("map"), MessageTypeName::new("nav_msgs", "OccupancyGrid"), &map_qos)
+        .map_err(|e| anyhow!("topic /gsg/map: {e}"))?;
+    let map_pub = rn
+        .node
+        .create_publisher::<crate::ros_types::OccupancyGrid>(&map_topic, Some(map_qos))
+        .map_err(|e| anyhow!("publisher /gsg/map: {e}"))?;
+    let marker_topic = rn
+        .node
+        .create_topic(
+            &topics::name("markers"),
+            MessageTypeName::new("visualization_msgs", "MarkerArray"),
+            &qos::reliable(),
+        )
+        .map_err(|e| anyhow!("topic /gsg/markers: {e}"))?;
+    let marker_pub = rn
+        .node
+        .create_publisher::<crate::ros_types::MarkerArray>(&marker_topic, Some(qos::reliable()))
+        .map_err(|e| anyhow!("publisher /gsg/markers: {e}"))?;
+    if let Err(e) = map_pub.publish(crate::ros_types::density_map(&game, sim_time(&game, 0, 0))) {
+        log(&format!("publishing the map failed: {e:?}"));
+    }
+    let client = rn
+        .node
+        .create_client::<Req, Resp>(
+            gsg_msgs::SERVICE_MAPPING,
+            &topics::name(topics::GET_DEPLOYMENT),
+            &GetDeployment::service_type_name(),
+            qos::service(),
+            qos::service(),
+        )
+        .map_err(|e| anyhow!("service client /gsg/{}: {e}", topics::GET_DEPLOYMENT))?;
+    let mut tracer = cfg.trace.as_ref().map(TraceWriter::create).transpose()?;
+
+    // Startup: every agent (sensor subscribed, action publisher matched); the allocator is
+    // awaited by the first request.
+    let deadline = Instant::now() + cfg.startup_timeout;
+    loop {
+        let absent: Vec<&str> = peers
+            .iter()
+            .filter(|p| p.sensor.get_subscription_count(&rn.node) == 0 || p.action.get_publisher_count(&rn.node) == 0)
+            .map(|p| p.name.as_str())
+            .collect();
+        if absent.is_empty() {
+            log(&format!("all {} agents discovered", peers.len()));
+            break;
+        }
+        if Instant::now() >= deadline || stopping() {
+            log(&format!("starting without {absent:?}: not discovered after the startup timeout"));
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Let the agents discover each other on team/state too.
+    std::thread::sleep(Duration::from_millis(1500));
+
+    let mut world = World::new(Arc::clone(&game), cfg.seed);
+    let mut reports = Vec::new();
+    let n = peers.len();
+    let (nd, nr) = (game.n_drones(), game.n_rangers());
+    let mut drones = vec![DroneAction::STAY; nd];
+    let mut rangers = vec![Move::Stay; nr];
+    let mut attackers = vec![Move::Stay; game.n_attackers()];
+    let mut read_errors = 0u32;
+    for episode in 0..cfg.episodes {
+        if stopping() {
+            break;
+        }
+        let wait = if episode == 0 { cfg.startup_timeout } else { Duration::from_secs(10) };
+        let alloc = allocation(&game, &client, cfg.seed, episode, wait)?;
+        world.reset(episode, &alloc).map_err(|e| anyhow!("episode {episode}: {e}"))?;
+        if let Some(t) = tracer.as_mut() {
+            t.line(&trace::episode_record(&world))?;
+        }
+        let mut missing = 0u32;
+        let mut rejected = 0u32;
+        publish_state(&world, &state_pub, &marker_pub, missing, rejected);
+        let defender_allocation: Vec<gsg_msgs::Cell> =
+            world.drones().iter().chain(world.rangers()).map(|&c| to_msg_cell(g, c)).collect();
+        loop {
+            let t = world.t();
+            for p in &peers {
+                let msg = sensor(&world, p.id, episode, cfg.seed, false, &defender_allocation);
+                if let Err(e) = p.sensor.publish(msg) {
+                    log(&format!("publishing {}'s sensor failed: {e:?}", p.name));
+                }
+            }
+            let mut got: Vec<Option<u8>> = vec![None; n];
+            let deadline = Instant::now() + cfg.step_timeout;
+            loop {
+                for (k, p) in peers.iter().enumerate() {
+                    for msg in drain(&p.action, &p.name, &mut read_errors) {
+                        match check(&PeerId { id: p.id, name: p.name.clone() }, &known, &msg, episode, t, got[k]) {
+                            Ok(true) => got[k] = Some(msg.action),
+                            Ok(false) => {}
+                            Err(why) => {
+                                rejected += 1;
+                                log(&format!("rejected: {why}"));
+                            }
+                        }
+                    }
+                }
+                if got.iter().all(Option::is_some) || Instant::now() >= deadline || stopping() {
+                    break;
+                }
+                nap();
+            }
+            if read_errors > 0 {
+                rejected += read_errors;
+                read_errors = 0;
+            }
+            for (k, p) in peers.iter().enumerate() {
+                let a = match got[k] {
+                    Some(a) => a as usize,
+                    None => {
+                        missing += 1;
+                        log(&format!(
+                            "{}: no action for episode {episode} t {t} within {} ms: it stays, no comm",
+                            p.name,
+                            cfg.step_timeout.as_millis()
+                        ));
+                        p.id.role.n_actions() - 1
+                    }
+                };
+                match p.id.role {
+                    Role::Drone => drones[p.id.index] = DroneAction::from_index(a).unwrap_or(DroneAction::STAY),
+                    Role::Ranger => rangers[p.id.index] = Move::from_index(a).unwrap_or(Move::Stay),
+                    Role::Attacker => attackers[p.id.index] = Move::from_index(a).unwrap_or(Move::Stay),
+                }
+            }
+            let done = world
+                .step(JointAction { drones: &drones, rangers: &rangers, attackers: &attackers })
+                .map_err(|e| anyhow!("episode {episode} t {t}: {e}"))?
+                .done();
+            if let Some(tr) = tracer.as_mut() {
+                tr.line(&trace::step_record(&world))?;
+            }
+            publish_state(&world, &state_pub, &marker_pub, missing, rejected);
+            if done || stopping() {
+                break;
+            }
+        }
+        for p in &peers {
+            let _ = p.sensor.publish(sensor(&world, p.id, episode, cfg.seed, true, &[]));
+        }
+        if let Some(t) = tracer.as_mut() {
+            t.line(&trace::summary_record(&world))?;
+            t.flush()?;
+        }
+        let tot = world.totals();
+        let r = EpisodeReport {
+            episode,
+            steps: tot.steps,
+            defender_utility: tot.defender_utility,
+            captures: tot.captures,
+            fled: tot.fled,
+            damage: tot.damage,
+            missing_actions: missing,
+            rejected_messages: rejected,
+        };
+        let summary = EpisodeSummary {
+            header: header(sim_time(&game, episode, tot.steps)),
+            episode,
+            steps: tot.steps as u32,
+            defender_utility: tot.defender_utility,
+            captures: tot.captures as u32,
+            fled: tot.fled as u32,
+            damage: tot.damage,
+            missing_actions: missing,
+            rejected_messages: rejected,
+        };
+        if let Err(e) = summary_pub.publish(summary) {
+            log(&format!("publishing the episode summary failed: {e:?}"));
+        }
+        println!("summary {}", serde_json::to_string(&r)?);
+        reports.push(r);
+    }
+    // Give the last messages time to leave before the node goes.
+    std::thread::sleep(Duration::from_millis(300));
+    Ok(reports)
+}
+
+fn sensor(world: &World, id: AgentId, episode: u64, seed: u64, done: bool, alloc: &[gsg_msgs::Cell]) -> AgentSensor {
+    let game = world.game();
+    let g = game.grid();
+    let t = world.t();
+    let (cell, detected, status) = match id.role {
+        Role::Drone => (world.drones()[id.index], world.drone_detected()[id.index], 0),
+        Role::Ranger => (world.rangers()[id.index], false, 0),
+        Role::Attacker => (world.attackers()[id.index], false, status_code(world.status()[id.index])),
+    };
+    AgentSensor {
+        header: header(sim_time(game, episode, t)),
+        seed,
+        episode,
+        t: t as u32,
+        agent_id: id.to_string(),
+        position: to_msg_cell(g, cell),
+        detected,
+        status,
+        defender_allocation: if id.role == Role::Attacker && t == 0 && !done { alloc.to_vec() } else { vec![] },
+        episode_start: t == 0 && !done,
+        done,
+    }
+}
+
+pub fn comm_code(c: Comm) -> u8 {
+    c as u8
+}
+
+fn publish_state(
+    world: &World,
+    p: &Publisher<WorldState>,
+    markers: &Publisher<crate::ros_types::MarkerArray>,
+    missing: u32,
+    rejected: u32,
+) {
+    let game = world.game();
+    let g = game.grid();
+    let o = world.last_outcome();
+    let tot = world.totals();
+    let cells = |v: &[usize]| v.iter().map(|&c| to_msg_cell(g, c)).collect::<Vec<_>>();
+    let msg = WorldState {
+        header: header(sim_time(game, world.episode(), world.t())),
+        episode: world.episode(),
+        t: world.t() as u32,
+        drones: cells(world.drones()),
+        rangers: cells(world.rangers()),
+        attackers: cells(world.attackers()),
+        attacker_status: world.status().iter().map(|&s| status_code(s)).collect(),
+        drone_detected: world.drone_detected().to_vec(),
+        drone_comm: world.drone_comm().iter().map(|&c| comm_code(c)).collect(),
+        signal_seen: o.signal_seen.clone(),
+        team_reward: if world.t() == 0 { 0.0 } else { o.team_reward },
+        defender_utility: tot.defender_utility,
+        captures: tot.captures as u32,
+        fled: tot.fled as u32,
+        done: world.is_done(),
+        missing_actions: missing,
+        rejected_messages: rejected,
+    };
+    if let Err(e) = markers.publish(crate::ros_types::markers(&msg)) {
+        log(&format!("publishing the markers failed: {e:?}"));
+    }
+    if let Err(e) = p.publish(msg) {
+        log(&format!("publishing the world state failed: {e:?}"));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gsg_msgs::Time;
+
+    fn action(id: &str, episode: u64, t: u32, action: u8) -> Action {
+        Action { header: header(Time::default()), episode, t, agent_id: id.into(), action }
+    }
+
+    #[test]
+    fn every_bad_action_is_named() {
+        let known: Vec<String> = ["drone_0", "ranger_0", "attacker_0"].iter().map(|s| s.to_string()).collect();
+        let peer = PeerId { id: AgentId::drone(0), name: "drone_0".into() };
+        assert_eq!(check(&peer, &known, &action("drone_0", 2, 5, 14), 2, 5, None), Ok(true));
+        assert_eq!(check(&peer, &known, &action("drone_0", 2, 5, 14), 2, 5, Some(14)), Ok(false));
+        let err = |a: Action, got| check(&peer, &known, &a, 2, 5, got).unwrap_err();
+        assert!(err(action("drone_9", 2, 5, 0), None).contains("unknown agent id"));
+        assert!(err(action("ranger_0", 2, 5, 0), None).contains("does not own"));
+        assert!(err(action("drone_0", 2, 4, 0), None).contains("past step"));
+        assert!(err(action("drone_0", 1, 9, 0), None).contains("past step"));
+        assert!(err(action("drone_0", 2, 6, 0), None).contains("future step"));
+        assert!(err(action("drone_0", 2, 5, 15), None).contains("15 actions"));
+        assert!(err(action("drone_0", 2, 5, 3), Some(14)).contains("second, different action"));
+    }
+}

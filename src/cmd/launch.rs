@@ -1,0 +1,428 @@
+//! `gsg launch`: the whole ROS 2 graph (world, allocator, every drone, ranger and attacker), each
+//! node a child process of this same binary (`gsg node ...`), so only one binary links
+//! libtorch. By default the launcher first re-executes itself inside a private network namespace
+//! (loopback only: DDS traffic never leaves the machine); `--host-network` skips that so ROS 2
+//! tools on the host see the graph.
+//!
+//! The children share one process group, which the launcher kills at the end, on Ctrl-C and on
+//! SIGTERM; each child also gets `PR_SET_PDEATHSIG` (SIGTERM), so none outlives the launcher.
+
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus};
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::Args as ClapArgs;
+
+/// Set in the environment of the re-executed launcher (inside the namespace).
+const IN_NETNS: &str = "GSG_LAUNCH_IN_NETNS";
+
+#[derive(ClapArgs)]
+pub struct Args {
+    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    #[arg(long, default_value_t = 10)]
+    episodes: u64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Patrol policy folder for the drones and rangers; without one they play the uniform random patrol.
+    #[arg(long)]
+    policy: Option<PathBuf>,
+    /// Learned allocation policy folder for the allocator; without one it serves uniform allocations.
+    #[arg(long)]
+    alloc_policy: Option<PathBuf>,
+    /// Write the world's JSON Lines trace here.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// The world's per-step action timeout.
+    #[arg(long, default_value_t = 500)]
+    step_timeout_ms: u64,
+    /// The world's startup timeout (allocator and agents discovered).
+    #[arg(long, default_value_t = 60)]
+    startup_timeout_s: u64,
+    /// Override the scenario's detection uncertainty (every node gets the same).
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (every node gets the same).
+    #[arg(long)]
+    kappa: Option<f64>,
+    /// Do not start these nodes (e.g. `--without ranger_1`, to run it yourself or tele-operate it).
+    #[arg(long, value_delimiter = ',')]
+    without: Vec<String>,
+    /// Do not start the clock node (`/clock`, rosgraph_msgs/msg/Clock).
+    #[arg(long)]
+    no_clock: bool,
+    /// Run on the host's network (visible to ROS 2 tools) instead of a private network namespace.
+    #[arg(long)]
+    host_network: bool,
+}
+
+fn args_of(a: &Args) -> Vec<String> {
+    let mut v = vec![
+        "--scenario".into(),
+        a.scenario.clone(),
+        "--episodes".into(),
+        a.episodes.to_string(),
+        "--seed".into(),
+        a.seed.to_string(),
+        "--step-timeout-ms".into(),
+        a.step_timeout_ms.to_string(),
+        "--startup-timeout-s".into(),
+        a.startup_timeout_s.to_string(),
+    ];
+    let mut opt = |k: &str, p: &Option<PathBuf>| {
+        if let Some(p) = p {
+            v.push(k.into());
+            v.push(p.display().to_string());
+        }
+    };
+    opt("--policy", &a.policy);
+    opt("--alloc-policy", &a.alloc_policy);
+    opt("--trace", &a.trace);
+    for (k, x) in [("--beta", a.beta), ("--kappa", a.kappa)] {
+        if let Some(x) = x {
+            v.push(k.into());
+            v.push(x.to_string());
+        }
+    }
+    if !a.without.is_empty() {
+        v.push("--without".into());
+        v.push(a.without.join(","));
+    }
+    if a.no_clock {
+        v.push("--no-clock".into());
+    }
+    v.push("--host-network".into());
+    v
+}
+
+fn set_pdeathsig(cmd: &mut Command) {
+    // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0);
+            Ok(())
+        });
+    }
+}
+
+/// Makes a path absolute (children and the namespace keep the same working directory, but be safe).
+fn absolute(p: &Option<PathBuf>) -> Option<PathBuf> {
+    p.as_ref().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()))
+}
+
+pub fn run(mut a: Args) -> Result<()> {
+    super::node::install_stop_handlers();
+    a.policy = absolute(&a.policy);
+    a.alloc_policy = absolute(&a.alloc_policy);
+    a.trace = absolute(&a.trace);
+    let exe = std::env::current_exe().context("finding the gsg binary")?;
+    if !a.host_network && std::env::var(IN_NETNS).as_deref() != Ok("1") {
+        return reexec_in_netns(&exe, &a);
+    }
+    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let g = &l.game;
+    if let Some(p) = &a.policy
+        && !p.join(gsg_learn::policy::MANIFEST).is_file()
+    {
+        bail!("--policy {}: not a patrol policy folder (no {})", p.display(), gsg_learn::policy::MANIFEST);
+    }
+    let common = |cmd: &mut Command| {
+        cmd.args(["--scenario", &a.scenario]);
+        if let Some(b) = a.beta {
+            cmd.args(["--beta", &b.to_string()]);
+        }
+        if let Some(k) = a.kappa {
+            cmd.args(["--kappa", &k.to_string()]);
+        }
+    };
+    // (name, command) for every node.
+    let mut specs: Vec<(String, Command)> = Vec::new();
+    let mut alloc = Command::new(&exe);
+    alloc.args(["node", "allocator"]);
+    common(&mut alloc);
+    if let Some(p) = &a.alloc_policy {
+        alloc.arg("--alloc-policy").arg(p);
+    }
+    specs.push(("allocator".into(), alloc));
+    if !a.no_clock {
+        let mut clock = Command::new(&exe);
+        clock.args(["node", "clock"]);
+        specs.push(("clock".into(), clock));
+    }
+    let team_timeout = (a.step_timeout_ms * 3 / 5).max(1);
+    for (role, n) in [("drone", g.n_drones()), ("ranger", g.n_rangers()), ("attacker", g.n_attackers())] {
+        for i in 0..n {
+            let mut c = Command::new(&exe);
+            c.args(["node", "agent", "--role", role, "--id", &i.to_string()]);
+            common(&mut c);
+            if role != "attacker" {
+                c.args(["--team-timeout-ms", &team_timeout.to_string()]);
+                match &a.policy {
+                    Some(p) => {
+                        c.arg("--policy").arg(p);
+                    }
+                    None => {
+                        c.arg("--random-patrol");
+                    }
+                }
+            }
+            specs.push((format!("{role}_{i}"), c));
+        }
+    }
+    let mut world = Command::new(&exe);
+    world.args(["node", "world", "--episodes", &a.episodes.to_string(), "--seed", &a.seed.to_string()]);
+    world.args(["--step-timeout-ms", &a.step_timeout_ms.to_string()]);
+    world.args(["--startup-timeout-s", &a.startup_timeout_s.to_string()]);
+    common(&mut world);
+    if let Some(t) = &a.trace {
+        world.arg("--trace").arg(t);
+    }
+    specs.push(("world".into(), world));
+    for w in &a.without {
+        if !specs.iter().any(|(n, _)| n == w) {
+            bail!(
+                "--without {w}: no such node (nodes: {})",
+                specs.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    specs.retain(|(n, _)| !a.without.contains(n));
+
+    let mut pgid: i32 = 0;
+    let mut children: Vec<(String, Child)> = Vec::new();
+    let mut world_idx = None;
+    for (name, mut cmd) in specs {
+        cmd.process_group(pgid);
+        set_pdeathsig(&mut cmd);
+        let child = match cmd.spawn() {
+            Ok(c) => c,
+            Err(e) => {
+                shutdown(pgid, &mut children);
+                return Err(anyhow::Error::from(e).context(format!("starting node {name}")));
+            }
+        };
+        if pgid == 0 {
+            pgid = child.id() as i32;
+        }
+        if name == "world" {
+            world_idx = Some(children.len());
+        }
+        children.push((name, child));
+    }
+    eprintln!(
+        "launch: started {} nodes in process group {pgid}: {}",
+        children.len(),
+        children.iter().map(|(n, c)| format!("{n}[{}]", c.id())).collect::<Vec<_>>().join(" ")
+    );
+    let Some(wi) = world_idx else {
+        eprintln!("launch: no world node (--without world); waiting for Ctrl-C");
+        while !gsg_nodes::common::STOP.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        shutdown(pgid, &mut children);
+        return Ok(());
+    };
+    let mut exited = vec![false; children.len()];
+    let status: Option<ExitStatus> = loop {
+        if gsg_nodes::common::STOP.load(Ordering::Relaxed) {
+            eprintln!("launch: interrupted; stopping every node");
+            break None;
+        }
+        for (k, (name, child)) in children.iter_mut().enumerate() {
+            if exited[k] {
+                continue;
+            }
+            if let Ok(Some(st)) = child.try_wait() {
+                exited[k] = true;
+                if k == wi {
+                    break;
+                }
+                eprintln!("launch: node {name} exited early ({st})");
+            }
+        }
+        if exited[wi] {
+            break children[wi].1.wait().ok();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    shutdown(pgid, &mut children);
+    match status {
+        Some(st) if st.success() => {
+            eprintln!("launch: world finished; all nodes stopped");
+            Ok(())
+        }
+        Some(st) => bail!("the world node failed ({st})"),
+        None => bail!("interrupted"),
+    }
+}
+
+/// SIGTERM to the whole group, then SIGKILL to whatever is left after 3 s; reaps every child.
+fn shutdown(pgid: i32, children: &mut [(String, Child)]) {
+    if pgid > 0 {
+        // SAFETY: plain syscall.
+        unsafe {
+            libc::killpg(pgid, libc::SIGTERM);
+        }
+    }
+    let deadline = Instant::now() + Duration::from_secs(3);
+    loop {
+        let mut alive = 0;
+        for (_, c) in children.iter_mut() {
+            if matches!(c.try_wait(), Ok(None)) {
+                alive += 1;
+            }
+        }
+        if alive == 0 {
+            break;
+        }
+        if Instant::now() >= deadline {
+            if pgid > 0 {
+                // SAFETY: plain syscall.
+                unsafe {
+                    libc::killpg(pgid, libc::SIGKILL);
+                }
+            }
+            for (_, c) in children.iter_mut() {
+                let _ = c.wait();
+            }
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Runs `gsg launch ... --host-network` again inside a fresh network namespace with only a
+/// loopback (multicast on, for DDS discovery), and waits for it; Ctrl-C / SIGTERM are passed on.
+fn reexec_in_netns(exe: &std::path::Path, a: &Args) -> Result<()> {
+    // SAFETY: geteuid has no preconditions.
+    let root = unsafe { libc::geteuid() } == 0;
+    let mut cmd = Command::new("unshare");
+    cmd.arg(if root { "-n" } else { "-rn" });
+    cmd.args([
+        "sh",
+        "-c",
+        "ip link set lo up && ip link set lo multicast on && { ip route add 224.0.0.0/4 dev lo 2>/dev/null || true; } && exec \"$0\" \"$@\"",
+    ]);
+    cmd.arg(exe).arg("launch").args(args_of(a)).env(IN_NETNS, "1");
+    set_pdeathsig(&mut cmd);
+    let mut child =
+        cmd.spawn().context("starting `unshare` for a private network namespace (or pass --host-network)")?;
+    let mut forwarded = false;
+    let st = loop {
+        if let Some(st) = child.try_wait()? {
+            break st;
+        }
+        if !forwarded && gsg_nodes::common::STOP.load(Ordering::Relaxed) {
+            forwarded = true;
+            // SAFETY: plain syscall to our own child (exec'd into the inner launcher).
+            unsafe {
+                libc::kill(child.id() as i32, libc::SIGTERM);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    if st.success() { Ok(()) } else { bail!("the launcher in the network namespace failed ({st})") }
+}
+
+/// The first policy folder that fits the scenario's grid: `policies/<name>`, then any `policies/*`.
+pub fn find_policy(scenario: &gsg_core::Scenario, name: &str) -> Option<PathBuf> {
+    let fits = |d: &std::path::Path| {
+        gsg_learn::policy::read_manifest(d).map(|m| m.scenario.park.grid == scenario.park.grid).unwrap_or(false)
+    };
+    let own = PathBuf::from("policies").join(name);
+    if fits(&own) {
+        return Some(own);
+    }
+    let mut dirs: Vec<PathBuf> =
+        std::fs::read_dir("policies").ok()?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
+    dirs.sort();
+    dirs.into_iter().find(|d| fits(d))
+}
+
+/// `gsg bench dds`: the same episodes in-process and over the DDS graph; steps per second of each.
+/// The graph's rate is timed between the first and the last episode summary the world prints,
+/// so startup (discovery) and episode 0 are left out; the in-process rate (episodes 1.. too)
+/// decides agent by agent (batch 1) on one libtorch thread, as the agents do.
+pub fn bench_dds(scenario: &str, episodes: u64, seed: u64, policy: Option<PathBuf>, json: bool) -> Result<()> {
+    use std::io::BufRead;
+    let l = super::load_scenario(scenario, None, None)?;
+    let policy = policy.or_else(|| find_policy(&l.scenario, scenario));
+    let episodes = episodes.max(2);
+    // In-process.
+    let mut env = gsg_core::Env::new(l.game.clone(), seed);
+    let mut p: Box<dyn gsg_core::PatrolPolicy> = match &policy {
+        Some(dir) => {
+            let (mut p, _) = gsg_learn::policy::LearnedPatrol::load(dir, &l.scenario)
+                .with_context(|| format!("loading patrol policy {}", dir.display()))?;
+            p.per_agent = true;
+            Box::new(p)
+        }
+        None => Box::new(gsg_core::RandomPatrol),
+    };
+    // One libtorch thread, as every agent node uses; episode 0 is the warm-up on both sides.
+    gsg_learn::tch::set_num_threads(1);
+    let mut start = Instant::now();
+    let mut steps_in = 0usize;
+    for ep in 0..episodes {
+        let alloc = gsg_core::Allocation::uniform(&l.game, seed, ep);
+        let steps = gsg_core::rollout::play_episode(&mut env, p.as_mut(), seed, ep, &alloc, |_| {})?.steps;
+        if ep == 0 {
+            start = Instant::now();
+        } else {
+            steps_in += steps;
+        }
+    }
+    let in_secs = start.elapsed().as_secs_f64();
+    // Over DDS.
+    let exe = std::env::current_exe()?;
+    let mut cmd = Command::new(&exe);
+    cmd.args(["launch", "--scenario", scenario, "--episodes", &episodes.to_string(), "--seed", &seed.to_string()]);
+    if let Some(d) = &policy {
+        cmd.arg("--policy").arg(d);
+    }
+    let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::null()).spawn()?;
+    let out = child.stdout.take().context("launch stdout")?;
+    let mut stamps: Vec<(Instant, usize)> = Vec::new();
+    for line in std::io::BufReader::new(out).lines() {
+        let line = line?;
+        if let Some(j) = line.strip_prefix("summary ") {
+            let v: serde_json::Value = serde_json::from_str(j)?;
+            stamps.push((Instant::now(), v["steps"].as_u64().unwrap_or(0) as usize));
+        }
+    }
+    let st = child.wait()?;
+    if !st.success() || stamps.len() < 2 {
+        bail!("gsg launch failed ({st}; {} summaries)", stamps.len());
+    }
+    let dds_secs = stamps.last().map(|s| s.0).unwrap_or_else(Instant::now).duration_since(stamps[0].0).as_secs_f64();
+    let dds_steps: usize = stamps[1..].iter().map(|s| s.1).sum();
+    let (rate_in, rate_dds) = (steps_in as f64 / in_secs.max(1e-9), dds_steps as f64 / dds_secs.max(1e-9));
+    let policy_name = policy.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "random".into());
+    let g = &l.game;
+    let v = serde_json::json!({
+        "scenario": l.origin,
+        "policy": policy_name,
+        "episodes": episodes,
+        "graph": {"drones": g.n_drones(), "rangers": g.n_rangers(), "attackers": g.n_attackers(),
+                  "processes": 3 + g.n_drones() + g.n_rangers() + g.n_attackers()},
+        "in_process": {"steps": steps_in, "seconds": in_secs, "steps_per_s": rate_in,
+                       "timed": "episodes 1.., batch-1 decisions, one libtorch thread"},
+        "dds": {"steps": dds_steps, "seconds": dds_secs, "steps_per_s": rate_dds,
+                "timed": "episodes 1.. (between the first and last episode summary)"},
+        "slowdown": rate_in / rate_dds.max(1e-9),
+    });
+    if json {
+        println!("{v}");
+    } else {
+        println!(
+            "{} · policy {policy_name} · in-process {rate_in:.0} steps/s · DDS graph {rate_dds:.1} steps/s ({:.0}x slower)",
+            l.origin,
+            rate_in / rate_dds.max(1e-9)
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,192 @@
+//! `gsg node world|agent|allocator`: one ROS 2 node of the runtime per process (see docs/ros2.md).
+
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use anyhow::{Result, bail};
+use clap::{Args as ClapArgs, Subcommand, ValueEnum};
+use gsg_core::AgentId;
+
+#[derive(ClapArgs)]
+pub struct Args {
+    #[command(subcommand)]
+    node: Node,
+}
+
+#[derive(Subcommand)]
+enum Node {
+    /// The world node `/gsg/world`: owns the game, runs the lockstep protocol, writes traces.
+    World(WorldArgs),
+    /// An agent node `/gsg/<role>_<id>`: a drone or ranger (patrol policy) or an attacker (heuristic).
+    Agent(AgentArgs),
+    /// The allocator node `/gsg/allocator`: serves `/gsg/allocator/get_deployment`.
+    Allocator(AllocatorArgs),
+    /// The clock node `/gsg/clock`: `/clock` (rosgraph_msgs/msg/Clock, sim time) from the world's states.
+    Clock,
+    /// A misbehaving peer (tests): one bad action per world step on `/gsg/<target>/action`.
+    #[command(hide = true)]
+    Inject(InjectArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum FaultArg {
+    UnknownAgent,
+    PastStep,
+    BadIndex,
+}
+
+#[derive(ClapArgs)]
+pub struct InjectArgs {
+    /// The agent whose action topic gets the bad messages.
+    #[arg(long, default_value = "drone_0")]
+    target: String,
+    #[arg(long, value_enum)]
+    fault: FaultArg,
+    #[arg(long, default_value_t = 3)]
+    count: u32,
+    #[arg(long, default_value_t = 60)]
+    timeout_s: u64,
+}
+
+#[derive(ClapArgs)]
+pub struct WorldArgs {
+    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    #[arg(long, default_value_t = 10)]
+    episodes: u64,
+    /// Run seed (the same seed gives the same episodes as `gsg simulate`).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// How long the world waits for the actions of one step; a late agent stays, no comm.
+    #[arg(long, default_value_t = 500)]
+    step_timeout_ms: u64,
+    /// How long the world waits at startup for the allocator and the agents.
+    #[arg(long, default_value_t = 60)]
+    startup_timeout_s: u64,
+    /// Override the scenario's detection uncertainty (every node gets the same).
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (every node gets the same).
+    #[arg(long)]
+    kappa: Option<f64>,
+    /// Write the JSON Lines trace (the same as `gsg simulate --trace`) here.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum RoleArg {
+    Drone,
+    Ranger,
+    Attacker,
+}
+
+#[derive(ClapArgs)]
+pub struct AgentArgs {
+    #[arg(long, value_enum)]
+    role: RoleArg,
+    /// The agent's number: `--role drone --id 1` is `drone_1`.
+    #[arg(long)]
+    id: usize,
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    /// Patrol policy folder (drones and rangers; `gsg train patrol --out`).
+    #[arg(long)]
+    policy: Option<PathBuf>,
+    /// Drones and rangers without a policy: play the uniform random patrol instead.
+    #[arg(long)]
+    random_patrol: bool,
+    /// How long a defender waits for its teammates' team states of a step.
+    #[arg(long, default_value_t = 300)]
+    team_timeout_ms: u64,
+    /// Override the scenario's detection uncertainty (every node gets the same).
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (every node gets the same).
+    #[arg(long)]
+    kappa: Option<f64>,
+}
+
+#[derive(ClapArgs)]
+pub struct AllocatorArgs {
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    /// A learned allocation policy folder; without one: `Allocation::uniform(game, seed, episode)`.
+    #[arg(long)]
+    alloc_policy: Option<PathBuf>,
+    /// Override the scenario's detection uncertainty (every node gets the same).
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (every node gets the same).
+    #[arg(long)]
+    kappa: Option<f64>,
+}
+
+extern "C" fn on_signal(_: libc::c_int) {
+    gsg_nodes::common::STOP.store(true, Ordering::Relaxed);
+}
+
+/// SIGINT and SIGTERM end the node's loop (it then drops its DDS entities and exits).
+pub fn install_stop_handlers() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
+pub fn run(a: Args) -> Result<()> {
+    install_stop_handlers();
+    match a.node {
+        Node::World(w) => {
+            let l = super::load_scenario(&w.scenario, w.beta, w.kappa)?;
+            gsg_nodes::world::run(gsg_nodes::world::WorldConfig {
+                game: l.game,
+                episodes: w.episodes,
+                seed: w.seed,
+                step_timeout: Duration::from_millis(w.step_timeout_ms),
+                startup_timeout: Duration::from_secs(w.startup_timeout_s),
+                trace: w.trace,
+            })?;
+            Ok(())
+        }
+        Node::Agent(g) => {
+            let l = super::load_scenario(&g.scenario, g.beta, g.kappa)?;
+            let id = match g.role {
+                RoleArg::Drone => AgentId::drone(g.id),
+                RoleArg::Ranger => AgentId::ranger(g.id),
+                RoleArg::Attacker => AgentId::attacker(g.id),
+            };
+            if !matches!(g.role, RoleArg::Attacker) && g.policy.is_none() && !g.random_patrol {
+                bail!("{id} needs a patrol policy: --policy DIR (a `gsg train patrol` folder), or --random-patrol");
+            }
+            gsg_nodes::agent::run(gsg_nodes::agent::AgentConfig {
+                game: l.game,
+                id,
+                policy: g.policy,
+                team_timeout: Duration::from_millis(g.team_timeout_ms),
+            })
+        }
+        Node::Clock => gsg_nodes::clock::run(),
+        Node::Inject(i) => {
+            use gsg_nodes::inject::Fault;
+            let fault = match i.fault {
+                FaultArg::UnknownAgent => Fault::UnknownAgent,
+                FaultArg::PastStep => Fault::PastStep,
+                FaultArg::BadIndex => Fault::BadIndex,
+            };
+            let sent = gsg_nodes::inject::run(&i.target, fault, i.count, Duration::from_secs(i.timeout_s))?;
+            println!("injected {sent}");
+            Ok(())
+        }
+        Node::Allocator(al) => {
+            let l = super::load_scenario(&al.scenario, al.beta, al.kappa)?;
+            gsg_nodes::allocator::run(gsg_nodes::allocator::AllocatorConfig {
+                game: l.game,
+                alloc_policy: al.alloc_policy,
+            })
+        }
+    }
+}

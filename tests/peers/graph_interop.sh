@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Interop of the whole gsg graph with Cyclone DDS: `gsg launch` (world, allocator, agents; no
+# ranger_1 node) and the Python peer tests/peers/graph_peer.py (lists the nodes from
+# ros_discovery_info, decodes every /gsg topic, tele-operates ranger_1, calls the allocator
+# service) in one private network namespace (loopback only). Exits 0 only if the peer's checks
+# and the launch both passed.
+#
+# Usage: tests/peers/graph_interop.sh [EPISODES]   (default 2)
+#   GSG_BIN=path  use this gsg binary instead of building it (cargo build -p gsg)
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/../.." && pwd)"
+episodes="${1:-2}"
+
+if [ "${GSG_GRAPH_INTEROP_IN_NETNS:-}" != 1 ]; then
+  py="$("$here/setup.sh")"
+  if [ -z "${GSG_BIN:-}" ]; then
+    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
+    GSG_BIN="$root/target/debug/gsg"
+  fi
+  [ -x "$GSG_BIN" ] || { echo "graph_interop: no gsg binary at $GSG_BIN" >&2; exit 2; }
+  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
+  exec env GSG_GRAPH_INTEROP_IN_NETNS=1 PY="$py" GSG_BIN="$GSG_BIN" "${ns[@]}" "$0" "$episodes"
+fi
+
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
+if ip -o link | grep -v ' lo:' | grep -q .; then
+  echo "graph_interop: the namespace has interfaces besides lo; refusing to run" >&2
+  exit 2
+fi
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-0}"
+logs="$(mktemp -d)"
+trap 'rm -rf "$logs"' EXIT
+
+"$PY" -u "$here/graph_peer.py" "$episodes" 180 >"$logs/peer.log" 2>&1 &
+peer_pid=$!
+"$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$episodes" --seed 1 --without ranger_1 \
+  --step-timeout-ms 5000 >"$logs/launch.log" 2>&1 &
+launch_pid=$!
+set +e
+wait "$launch_pid"; launch_rc=$?
+wait "$peer_pid"; peer_rc=$?
+set -e
+echo "---- gsg launch (no ranger_1), exit $launch_rc"; grep -v ' ready (' "$logs/launch.log" | tail -n 12
+echo "---- graph_peer (Python, Cyclone DDS), exit $peer_rc"; grep -E '^PEER (node|ok|FAILED|service)' "$logs/peer.log" || tail -n 20 "$logs/peer.log"
+if [ "$launch_rc" = 0 ] && [ "$peer_rc" = 0 ]; then
+  echo "graph_interop: ok"
+else
+  echo "graph_interop: FAILED (launch exit $launch_rc, peer exit $peer_rc)"
+  exit 1
+fi

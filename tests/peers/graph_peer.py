@@ -1,0 +1,308 @@
+"""graph_peer: a Cyclone DDS (Python) peer of the whole gsg graph (tests/peers/graph_interop.sh).
+
+Run beside `gsg launch --host-network --scenario ss-10 --without ranger_1 ...` in one private
+network namespace. With the types msggen.py builds from msgs/, it
+  1. lists every ROS 2 node from `ros_discovery_info` (rmw_dds_common/msg/ParticipantEntitiesInfo,
+     defined below: ROS 2 Jazzy's 16-byte Gid),
+  2. subscribes and decodes every /gsg topic (world/state, team/state, episode/summary,
+     drones/signal, drones/notify, each agent's sensor and action) and /clock
+     (rosgraph_msgs/msg/Clock), /gsg/map (nav_msgs/msg/OccupancyGrid, transient local) and
+     /gsg/markers (visualization_msgs/msg/MarkerArray, Jazzy's Marker),
+  3. tele-operates ranger_1 (the launch has no ranger_1 node): answers each of its sensor
+     messages with a TeamState and an Action, which the world must accept,
+  4. calls the allocator service /gsg/allocator/get_deployment (ROS 2 "Enhanced" mapping: the
+     plain request on rq/...Request, the reply on rr/...Reply).
+Exits 0 when all four worked and the world reported no missing and no rejected message in any
+episode; 1 otherwise. Every line it prints starts `PEER`.
+
+Usage: python graph_peer.py EPISODES [SECONDS] (default 120). Domain: ROS_DOMAIN_ID (default 0).
+"""
+
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import cyclonedds.idl.types as T  # noqa: E402
+from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.idl import IdlStruct  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
+
+import msggen  # noqa: E402
+
+m = msggen.load()
+
+
+@dataclass
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    data: T.array[T.uint8, 16] = field(default_factory=lambda: [0] * 16)
+
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    node_namespace: str = ""
+    node_name: str = ""
+    reader_gid_seq: T.sequence[Gid] = field(default_factory=list)
+    writer_gid_seq: T.sequence[Gid] = field(default_factory=list)
+
+
+@dataclass
+class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    gid: Gid = field(default_factory=Gid)
+    node_entities_info_seq: T.sequence[NodeEntitiesInfo] = field(default_factory=list)
+
+
+@dataclass
+class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
+    clock: m.Time = field(default_factory=m.Time)
+
+
+@dataclass
+class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
+    x: T.float64 = 0.0
+    y: T.float64 = 0.0
+    z: T.float64 = 0.0
+
+
+@dataclass
+class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+    x: T.float64 = 0.0
+    y: T.float64 = 0.0
+    z: T.float64 = 0.0
+    w: T.float64 = 1.0
+
+
+@dataclass
+class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
+    position: Point = field(default_factory=Point)
+    orientation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+class MapMetaData(IdlStruct, typename="nav_msgs::msg::dds_::MapMetaData_"):
+    map_load_time: m.Time = field(default_factory=m.Time)
+    resolution: T.float32 = 0.0
+    width: T.uint32 = 0
+    height: T.uint32 = 0
+    origin: Pose = field(default_factory=Pose)
+
+
+@dataclass
+class OccupancyGrid(IdlStruct, typename="nav_msgs::msg::dds_::OccupancyGrid_"):
+    header: m.Header = field(default_factory=m.Header)
+    info: MapMetaData = field(default_factory=MapMetaData)
+    data: T.sequence[T.int8] = field(default_factory=list)
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: T.float64 = 0.0
+    y: T.float64 = 0.0
+    z: T.float64 = 0.0
+
+
+@dataclass
+class ColorRGBA(IdlStruct, typename="std_msgs::msg::dds_::ColorRGBA_"):
+    r: T.float32 = 0.0
+    g: T.float32 = 0.0
+    b: T.float32 = 0.0
+    a: T.float32 = 0.0
+
+
+@dataclass
+class Duration(IdlStruct, typename="builtin_interfaces::msg::dds_::Duration_"):
+    sec: T.int32 = 0
+    nanosec: T.uint32 = 0
+
+
+@dataclass
+class CompressedImage(IdlStruct, typename="sensor_msgs::msg::dds_::CompressedImage_"):
+    header: m.Header = field(default_factory=m.Header)
+    format: str = ""
+    data: T.sequence[T.uint8] = field(default_factory=list)
+
+
+@dataclass
+class UVCoordinate(IdlStruct, typename="visualization_msgs::msg::dds_::UVCoordinate_"):
+    u: T.float32 = 0.0
+    v: T.float32 = 0.0
+
+
+@dataclass
+class MeshFile(IdlStruct, typename="visualization_msgs::msg::dds_::MeshFile_"):
+    filename: str = ""
+    data: T.sequence[T.uint8] = field(default_factory=list)
+
+
+@dataclass
+class Marker(IdlStruct, typename="visualization_msgs::msg::dds_::Marker_"):
+    header: m.Header = field(default_factory=m.Header)
+    ns: str = ""
+    id: T.int32 = 0
+    type: T.int32 = 0
+    action: T.int32 = 0
+    pose: Pose = field(default_factory=Pose)
+    scale: Vector3 = field(default_factory=Vector3)
+    color: ColorRGBA = field(default_factory=ColorRGBA)
+    lifetime: Duration = field(default_factory=Duration)
+    frame_locked: bool = False
+    points: T.sequence[Point] = field(default_factory=list)
+    colors: T.sequence[ColorRGBA] = field(default_factory=list)
+    texture_resource: str = ""
+    texture: CompressedImage = field(default_factory=CompressedImage)
+    uv_coordinates: T.sequence[UVCoordinate] = field(default_factory=list)
+    text: str = ""
+    mesh_resource: str = ""
+    mesh_file: MeshFile = field(default_factory=MeshFile)
+    mesh_use_embedded_materials: bool = False
+
+
+@dataclass
+class MarkerArray(IdlStruct, typename="visualization_msgs::msg::dds_::MarkerArray_"):
+    markers: T.sequence[Marker] = field(default_factory=list)
+
+
+CDR1 = Policy.DataRepresentation(use_cdrv0_representation=True)
+QOS = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.Volatile,
+    Policy.History.KeepLast(10),
+    CDR1,
+)
+DISCOVERY_QOS = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.TransientLocal,
+    Policy.History.KeepLast(1),
+    CDR1,
+)
+
+DRONES, RANGERS, ATTACKERS = 3, 2, 1  # ss-10
+TELEOP = "ranger_1"
+
+
+def main():
+    episodes = int(sys.argv[1]) if len(sys.argv) > 1 else 2
+    seconds = float(sys.argv[2]) if len(sys.argv) > 2 else 120.0
+    dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+
+    def topic(name, cls):
+        return Topic(dp, name, cls, qos=QOS)
+
+    disc = DataReader(dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo, qos=DISCOVERY_QOS), qos=DISCOVERY_QOS)
+    agents = [f"drone_{i}" for i in range(DRONES)] + [f"ranger_{i}" for i in range(RANGERS)]
+    agents += [f"attacker_{i}" for i in range(ATTACKERS)]
+    team_topic = topic("rt/gsg/team/state", m.TeamState)
+    readers = {
+        "world/state": DataReader(dp, topic("rt/gsg/world/state", m.WorldState), qos=QOS),
+        "team/state": DataReader(dp, team_topic, qos=QOS),
+        "episode/summary": DataReader(dp, topic("rt/gsg/episode/summary", m.EpisodeSummary), qos=QOS),
+        "drones/signal": DataReader(dp, topic("rt/gsg/drones/signal", m.Signal), qos=QOS),
+        "drones/notify": DataReader(dp, topic("rt/gsg/drones/notify", m.Notify), qos=QOS),
+        "/clock": DataReader(dp, topic("rt/clock", Clock), qos=QOS),
+        "markers": DataReader(dp, topic("rt/gsg/markers", MarkerArray), qos=QOS),
+        "map": DataReader(dp, Topic(dp, "rt/gsg/map", OccupancyGrid, qos=DISCOVERY_QOS), qos=DISCOVERY_QOS),
+    }
+    action_topics = {}
+    for a in agents:
+        readers[f"{a}/sensor"] = DataReader(dp, topic(f"rt/gsg/{a}/sensor", m.AgentSensor), qos=QOS)
+        action_topics[a] = topic(f"rt/gsg/{a}/action", m.Action)
+        readers[f"{a}/action"] = DataReader(dp, action_topics[a], qos=QOS)
+    teleop_action = DataWriter(dp, action_topics[TELEOP], qos=QOS)
+    teleop_team = DataWriter(dp, team_topic, qos=QOS)
+    rq = DataWriter(dp, topic("rq/gsg/allocator/get_deploymentRequest", m.GetDeployment_Request), qos=QOS)
+    rr = DataReader(dp, topic("rr/gsg/allocator/get_deploymentReply", m.GetDeployment_Response), qos=QOS)
+
+    counts = {k: 0 for k in readers}
+    last_clock = None
+    map_ok = False
+    markers_ok = False
+    nodes = set()
+    summaries = []
+    teleop_sent = 0
+    answered = None
+    last_request = 0.0
+    acted = set()
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and len(summaries) < episodes:
+        for info in disc.take(N=100):
+            for n in info.node_entities_info_seq:
+                name = f"{n.node_namespace.rstrip('/')}/{n.node_name}"
+                if name not in nodes:
+                    print(f"PEER node {name} (participant {bytes(info.gid.data).hex()})", flush=True)
+                nodes.add(name)
+        for key, r in readers.items():
+            for msg in r.take(N=100):
+                counts[key] += 1
+                if key == "map" and counts[key] == 1:
+                    print(f"PEER map {msg.info.width}x{msg.info.height}, max {max(msg.data)}", flush=True)
+                    map_ok = msg.info.width == 10 and len(msg.data) == 100 and max(msg.data) == 100
+                if key == "markers":
+                    kinds = sorted((mk.type, round(mk.color.r, 1), round(mk.color.g, 1)) for mk in msg.markers)
+                    markers_ok = markers_ok or (len(msg.markers) == DRONES + RANGERS + ATTACKERS and (3, 0.1, 0.8) in kinds)
+                if key == "/clock":
+                    last_clock = msg.clock
+                if key == "episode/summary":
+                    summaries.append(msg)
+                    print(f"PEER summary {msg}", flush=True)
+                if key == f"{TELEOP}/sensor" and not msg.done and (msg.episode, msg.t) not in acted:
+                    acted.add((msg.episode, msg.t))
+                    teleop_team.write(
+                        m.TeamState(
+                            header=msg.header,
+                            episode=msg.episode,
+                            t=msg.t,
+                            agent_id=TELEOP,
+                            position=msg.position,
+                            detected=False,
+                            last_comm=m.TeamState.COMM_NONE,
+                        )
+                    )
+                    teleop_action.write(
+                        m.Action(header=msg.header, episode=msg.episode, t=msg.t, agent_id=TELEOP, action=msg.t % 5)
+                    )
+                    teleop_sent += 1
+        if answered is None and time.monotonic() - last_request > 1.0:
+            last_request = time.monotonic()
+            rq.write(m.GetDeployment_Request(side=m.GetDeployment_Request.SIDE_DEFENDER, episode=0, seed=1))
+        for resp in rr.take(N=10):
+            if answered is None:
+                answered = resp
+                print(f"PEER service reply {resp}", flush=True)
+        time.sleep(0.002)
+
+    want_nodes = {"/gsg/world", "/gsg/allocator"} | {f"/gsg/{a}" for a in agents if a != TELEOP}
+    ok = True
+
+    def check(cond, what):
+        nonlocal ok
+        print(f"PEER {'ok' if cond else 'FAILED'}: {what}", flush=True)
+        ok &= bool(cond)
+
+    check(want_nodes <= nodes, f"nodes from ros_discovery_info: {sorted(nodes)} (missing {sorted(want_nodes - nodes)})")
+    silent = sorted(k for k, v in counts.items() if v == 0)
+    check(not silent, f"decoded every /gsg topic ({sum(counts.values())} messages; silent: {silent})")
+    print(f"PEER last /clock: {last_clock}", flush=True)
+    check(map_ok, "map: the 10x10 density map, max-normalised to 100")
+    check(markers_ok, "markers: one per agent (rangers green cylinders, drones cubes, attackers spheres)")
+    check(len(summaries) == episodes, f"{len(summaries)}/{episodes} episode summaries")
+    check(teleop_sent > 0, f"tele-operated {TELEOP}: {teleop_sent} actions sent")
+    check(
+        all(s.missing_actions == 0 and s.rejected_messages == 0 for s in summaries),
+        "the world accepted every tele-operated action (no missing, no rejected)",
+    )
+    check(
+        answered is not None and answered.ok and len(answered.cells) == DRONES + RANGERS,
+        f"allocator service answered: {answered}",
+    )
+    sys.exit(0 if ok else 1)
+
+
+if __name__ == "__main__":
+    main()

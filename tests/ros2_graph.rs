@@ -1,0 +1,408 @@
+//! The ROS 2 graph (`gsg launch`, `gsg node ...`), end to end over DDS.
+//!
+//! Every test runs its processes inside a private network namespace (loopback only): the test
+//! re-runs its own test binary, filtered to itself, under `unshare -n` (root) or `unshare -rn`,
+//! brings the loopback up with multicast, and only then starts DDS participants. So no DDS
+//! traffic ever leaves the machine, and tests running side by side cannot see each other.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const GSG: &str = env!("CARGO_BIN_EXE_gsg");
+const IN_NETNS: &str = "GSG_TEST_IN_NETNS";
+
+/// Re-runs test `name` in a fresh network namespace; returns true when the caller is already
+/// inside (and must do the work), false when it ran the test there (and checked it passed).
+fn in_netns(name: &str) -> bool {
+    if std::env::var(IN_NETNS).as_deref() == Ok("1") {
+        let up = Command::new("sh")
+            .args([
+                "-c",
+                "ip link set lo up && ip link set lo multicast on && { ip route add 224.0.0.0/4 dev lo 2>/dev/null || true; }",
+            ])
+            .status()
+            .expect("run ip");
+        assert!(up.success(), "bringing up the namespace's loopback failed");
+        return true;
+    }
+    // One graph at a time: this machine may have only a couple of cores.
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let root = Command::new("id").arg("-u").output().map(|o| o.stdout.starts_with(b"0\n")).unwrap_or(false);
+    let exe = std::env::current_exe().expect("test binary");
+    let o = Command::new("unshare")
+        .arg(if root { "-n" } else { "-rn" })
+        .arg(&exe)
+        .args(["--exact", name, "--nocapture", "--test-threads", "1", "--include-ignored"])
+        .env(IN_NETNS, "1")
+        .output()
+        .expect("run unshare (util-linux) for a private network namespace");
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{name} failed in its network namespace:\n{out}\n{err}");
+    assert!(out.contains("1 passed"), "{name} did not run in its namespace:\n{out}\n{err}");
+    false
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gsg-ros2-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(GSG).args(args).output().expect("run gsg")
+}
+
+fn ok(o: &Output, what: &str) -> String {
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{what} failed:\n{out}\n{err}");
+    out.into_owned()
+}
+
+fn lines(p: &Path) -> Vec<String> {
+    std::fs::read_to_string(p).unwrap_or_default().lines().map(str::to_string).collect()
+}
+
+/// The world's `summary {...}` lines.
+fn summaries(stdout: &str) -> Vec<serde_json::Value> {
+    stdout.lines().filter_map(|l| l.strip_prefix("summary ")).map(|j| serde_json::from_str(j).unwrap()).collect()
+}
+
+fn assert_same_trace(dds: &Path, sim: &Path) {
+    let (a, b) = (lines(dds), lines(sim));
+    assert!(!b.is_empty(), "empty in-process trace");
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert_eq!(x, y, "trace line {} differs (DDS graph vs in-process)", i + 1);
+    }
+    assert_eq!(a.len(), b.len(), "trace lengths differ");
+}
+
+fn simulate(extra: &[&str], trace: &Path) {
+    let mut args = vec!["simulate"];
+    args.extend_from_slice(extra);
+    let t = trace.display().to_string();
+    args.extend_from_slice(&["--trace", &t]);
+    ok(&run(&args), "gsg simulate");
+}
+
+#[test]
+fn launch_equals_in_process_with_a_learned_policy() {
+    if !in_netns("launch_equals_in_process_with_a_learned_policy") {
+        return;
+    }
+    let d = tmpdir("equivalence");
+    let pol = d.join("policy");
+    let p = pol.display().to_string();
+    ok(
+        &run(&[
+            "train",
+            "patrol",
+            "--scenario",
+            "ss-10",
+            "--steps",
+            "800",
+            "--parallel",
+            "4",
+            "--eval-episodes",
+            "0",
+            "--out",
+            &p,
+            "--quiet",
+        ]),
+        "gsg train patrol",
+    );
+    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
+    let t = dds.display().to_string();
+    // A generous step timeout: on a busy machine nobody may time out, or the runs differ.
+    let o = run(&[
+        "launch",
+        "--host-network",
+        "--scenario",
+        "ss-10",
+        "--episodes",
+        "3",
+        "--seed",
+        "11",
+        "--policy",
+        &p,
+        "--trace",
+        &t,
+        "--step-timeout-ms",
+        "20000",
+    ]);
+    let out = ok(&o, "gsg launch");
+    let s = summaries(&out);
+    assert_eq!(s.len(), 3, "one summary per episode:\n{out}");
+    for x in &s {
+        assert_eq!(x["missing_actions"], 0, "{x}");
+        assert_eq!(x["rejected_messages"], 0, "{x}");
+    }
+    simulate(
+        &["--scenario", "ss-10", "--episodes", "3", "--seed", "11", "--defender", "learned", "--policy", &p],
+        &sim,
+    );
+    assert_same_trace(&dds, &sim);
+}
+
+#[test]
+fn launch_equals_in_process_with_random_patrol_two_attackers() {
+    if !in_netns("launch_equals_in_process_with_random_patrol_two_attackers") {
+        return;
+    }
+    let d = tmpdir("equivalence-random");
+    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
+    let t = dds.display().to_string();
+    let o = run(&[
+        "launch",
+        "--host-network",
+        "--scenario",
+        "mr-10",
+        "--episodes",
+        "3",
+        "--seed",
+        "4",
+        "--trace",
+        &t,
+        "--step-timeout-ms",
+        "20000",
+    ]);
+    ok(&o, "gsg launch");
+    simulate(&["--scenario", "mr-10", "--episodes", "3", "--seed", "4", "--defender", "random"], &sim);
+    assert_same_trace(&dds, &sim);
+}
+
+/// Reads a child's stderr on a thread, keeping every line.
+fn collect_stderr(child: &mut Child) -> std::sync::Arc<std::sync::Mutex<Vec<String>>> {
+    let store = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let err = child.stderr.take().expect("piped stderr");
+    let s = std::sync::Arc::clone(&store);
+    std::thread::spawn(move || {
+        for line in BufReader::new(err).lines().map_while(Result::ok) {
+            s.lock().unwrap().push(line);
+        }
+    });
+    store
+}
+
+fn wait_until(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
+    let end = Instant::now() + timeout;
+    while !f() {
+        assert!(Instant::now() < end, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn steps_in(trace: &Path) -> usize {
+    lines(trace).iter().filter(|l| l.starts_with("{\"type\":\"step\"")).count()
+}
+
+fn ranger_1() -> Child {
+    Command::new(GSG)
+        .args(["node", "agent", "--role", "ranger", "--id", "1", "--scenario", "ss-10", "--random-patrol"])
+        .args(["--team-timeout-ms", "150"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start ranger_1")
+}
+
+#[test]
+fn a_killed_ranger_is_missed_and_acts_again_after_a_restart() {
+    if !in_netns("a_killed_ranger_is_missed_and_acts_again_after_a_restart") {
+        return;
+    }
+    let d = tmpdir("faults");
+    let trace = d.join("dds.jsonl");
+    let t = trace.display().to_string();
+    let mut r1 = ranger_1();
+    let mut launch = Command::new(GSG)
+        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "6", "--seed", "3", "--trace", &t])
+        .args(["--step-timeout-ms", "300", "--without", "ranger_1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start gsg launch");
+    let log = collect_stderr(&mut launch);
+    wait_until("5 steps", Duration::from_secs(60), || steps_in(&trace) >= 5);
+    r1.kill().unwrap();
+    r1.wait().unwrap();
+    let killed_at = steps_in(&trace);
+    wait_until("missing actions", Duration::from_secs(60), || {
+        log.lock().unwrap().iter().any(|l| l.contains("ranger_1: no action"))
+    });
+    wait_until("4 more steps", Duration::from_secs(60), || steps_in(&trace) >= killed_at + 4);
+    let mut r1 = ranger_1();
+    let restarted_at = steps_in(&trace);
+    let mut out = String::new();
+    std::io::Read::read_to_string(launch.stdout.as_mut().unwrap(), &mut out).unwrap();
+    let st = launch.wait().unwrap();
+    r1.kill().unwrap();
+    r1.wait().unwrap();
+    let log = log.lock().unwrap().join("\n");
+    assert!(st.success(), "gsg launch failed:\n{out}\n{log}");
+    let s = summaries(&out);
+    assert_eq!(s.len(), 6, "every episode completes:\n{out}\n{log}");
+    let missing: u64 = s.iter().map(|x| x["missing_actions"].as_u64().unwrap()).sum();
+    assert!(missing >= 4, "the world reports the killed ranger's missing actions: {missing}\n{out}");
+    // After the restart, ranger_1 acts again: the last missing action is well before the end.
+    let total = steps_in(&trace);
+    let misses = log.lines().filter(|l| l.contains("ranger_1: no action")).count();
+    assert!(
+        misses < total - killed_at,
+        "ranger_1 never acted again after its restart at step {restarted_at} ({misses} misses, {total} steps)\n{log}"
+    );
+    assert!(total > restarted_at + 5, "too few steps after the restart to tell ({total})");
+}
+
+#[test]
+fn bad_actions_are_rejected_and_counted() {
+    if !in_netns("bad_actions_are_rejected_and_counted") {
+        return;
+    }
+    let d = tmpdir("bad-input");
+    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
+    let t = dds.display().to_string();
+    let launch = Command::new(GSG)
+        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "4", "--seed", "2", "--trace", &t])
+        .args(["--step-timeout-ms", "20000"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start gsg launch");
+    let injectors: Vec<Child> = [("unknown-agent", "drone_0"), ("past-step", "ranger_0"), ("bad-index", "attacker_0")]
+        .iter()
+        .map(|(fault, target)| {
+            Command::new(GSG)
+                .args(["node", "inject", "--fault", fault, "--target", target, "--count", "3", "--timeout-s", "60"])
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("start an injector")
+        })
+        .collect();
+    let o = launch.wait_with_output().unwrap();
+    let out = ok(&o, "gsg launch");
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    let mut sent = 0;
+    for i in injectors {
+        let io = i.wait_with_output().unwrap();
+        let s = ok(&io, "gsg node inject");
+        sent += s.trim().strip_prefix("injected ").and_then(|n| n.parse::<u64>().ok()).unwrap_or(0);
+    }
+    let s = summaries(&out);
+    assert_eq!(s.len(), 4, "every episode completes:\n{out}\n{err}");
+    let rejected: u64 = s.iter().map(|x| x["rejected_messages"].as_u64().unwrap()).sum();
+    assert!(sent >= 3, "the injectors sent too little ({sent})");
+    assert!(rejected >= 3, "rejected {rejected} of {sent} bad actions\n{err}");
+    for what in ["unknown agent id \"drone_99\"", "for a past step", "sent action 200"] {
+        assert!(err.contains(what), "no rejection logged for {what:?}:\n{err}");
+    }
+    // And they changed nothing: the run is still the in-process one.
+    simulate(&["--scenario", "ss-10", "--episodes", "4", "--seed", "2", "--defender", "random"], &sim);
+    assert_same_trace(&dds, &sim);
+}
+
+/// The node pids `gsg launch` reports (`name[pid]`).
+fn node_pids(log: &[String]) -> Vec<u32> {
+    let line = log.iter().find(|l| l.starts_with("launch: started")).cloned().unwrap_or_default();
+    line.split_whitespace()
+        .filter_map(|w| w.split_once('[').and_then(|(_, p)| p.strip_suffix(']')).and_then(|p| p.parse().ok()))
+        .collect()
+}
+
+fn alive(pid: u32) -> bool {
+    // A reaped process has no /proc entry; a zombie would still be "alive" here.
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
+#[test]
+fn the_launcher_leaves_no_orphans() {
+    if !in_netns("the_launcher_leaves_no_orphans") {
+        return;
+    }
+    // Normal end.
+    let mut l = Command::new(GSG)
+        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--seed", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let log = collect_stderr(&mut l);
+    let st = l.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(st.success(), "gsg launch failed: {:?}", log.lock().unwrap());
+    std::thread::sleep(Duration::from_millis(200));
+    let pids = node_pids(&log.lock().unwrap());
+    assert_eq!(pids.len(), 9, "{:?}", log.lock().unwrap());
+    assert!(pids.iter().all(|&p| !alive(p)), "orphans after a normal end: {pids:?}");
+
+    // SIGINT in the middle of a long run, through the default path (the launcher re-executes
+    // itself in a nested private network namespace).
+    let mut l = Command::new(GSG)
+        .args(["launch", "--scenario", "ss-10", "--episodes", "1000", "--seed", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let log = collect_stderr(&mut l);
+    wait_until("the nodes", Duration::from_secs(60), || node_pids(&log.lock().unwrap()).len() == 9);
+    std::thread::sleep(Duration::from_secs(3));
+    let pids = node_pids(&log.lock().unwrap());
+    assert!(pids.iter().all(|&p| alive(p)), "a node died early: {:?}", log.lock().unwrap());
+    // SAFETY: plain syscall to our own child.
+    unsafe { libc_kill(l.id() as i32, 2) };
+    let end = Instant::now() + Duration::from_secs(15);
+    while l.try_wait().unwrap().is_none() {
+        assert!(Instant::now() < end, "the launcher did not stop on SIGINT");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let left: Vec<u32> = pids.iter().copied().filter(|&p| alive(p)).collect();
+    assert!(left.is_empty(), "orphans after SIGINT: {left:?}\n{:?}", log.lock().unwrap());
+}
+
+#[test]
+fn a_killed_launcher_takes_its_nodes_along() {
+    if !in_netns("a_killed_launcher_takes_its_nodes_along") {
+        return;
+    }
+    let mut l = Command::new(GSG)
+        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1000", "--seed", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let log = collect_stderr(&mut l);
+    wait_until("the nodes", Duration::from_secs(60), || node_pids(&log.lock().unwrap()).len() == 9);
+    let pids = node_pids(&log.lock().unwrap());
+    l.kill().unwrap(); // SIGKILL: no clean-up code runs; PR_SET_PDEATHSIG must do it
+    l.wait().unwrap();
+    // The nodes are children of the killed launcher, re-parented to this test process's
+    // subreaper or init; they must exit (and be reaped by init) within a few seconds.
+    wait_until("the nodes to exit", Duration::from_secs(10), || {
+        pids.iter().all(|&p| {
+            std::fs::read_to_string(format!("/proc/{p}/stat"))
+                .map(|s| s.split_whitespace().nth(2) == Some("Z"))
+                .unwrap_or(true)
+        })
+    });
+}
+
+#[test]
+fn the_world_names_a_missing_allocator() {
+    if !in_netns("the_world_names_a_missing_allocator") {
+        return;
+    }
+    let o = run(&["node", "world", "--scenario", "ss-10", "--episodes", "1", "--startup-timeout-s", "3"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "the world ran without an allocator:\n{err}");
+    assert!(err.contains("no allocator") && err.contains("/gsg/allocator/get_deployment"), "{err}");
+}
+
+unsafe extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Independent checker for gsg episode traces (JSON Lines from `gsg simulate --trace`).
 
-Written from /work/shared/SPEC.md section 1 ("The game") and the trace schema alone, without
+Written from the shared SPEC.md section 1 ("The game") and the trace schema alone, without
 looking at the Rust implementation, so that it is a second, independent reading of the contract.
 Standard library only (Python 3.11).
 

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The main job (README): installs what it needs, builds gsg, and runs a patrol as the ROS 2 graph:
 # `gsg launch` starts the world, the allocator and every drone, ranger and attacker as separate
-# nodes (processes) on DDS, in a private network namespace, and writes the episode trace into a
-# fresh run folder under runs/.
+# nodes (processes) on DDS, in a private network namespace, records every topic as a rosbag2 bag
+# (MCAP storage; `gsg bag info`, `gsg render`, `ros2 bag info` open it) and writes the episode
+# trace, both into a fresh run folder under runs/. GSG_NO_RECORD=1 skips the recording.
 #
 # Default: the embedded scenario ss-15 with the shipped policy policies/ss-15; when that is not
 # there, the first policies/* folder trained on the scenario's grid; none: a clear error.
@@ -43,5 +44,7 @@ run="runs/$(date -u +%Y%m%dT%H%M%SZ)"
 mkdir -p "$run"
 echo "patrol: scenario $scenario, policy $policy, run folder $run"
 [ $# -gt 0 ] || set -- --episodes 10 --seed 0
-"$gsg" launch --scenario "$scenario" --policy "$policy" --trace "$run/trace.jsonl" "$@"
-echo "run folder: $run"
+record=(--record "$run/bag")
+[ "${GSG_NO_RECORD:-0}" = 1 ] && record=()
+"$gsg" launch --scenario "$scenario" --policy "$policy" --trace "$run/trace.jsonl" "${record[@]}" "$@"
+echo "run folder: $run (trace.jsonl${record:+, bag/: gsg bag info $run/bag; gsg render $run/bag --episode 0 --out $run/episode0.gif})"

@@ -324,14 +324,27 @@ fn main() {
     writeln!(out, "/// `(ROS name, definition text)` of every message type known to this crate, the standard").unwrap();
     writeln!(out, "/// dependencies included.").unwrap();
     writeln!(out, "pub const DEFINITIONS: &[(&str, &str)] = &[").unwrap();
-    for (pkg, name) in [("builtin_interfaces", "Time"), ("std_msgs", "Header")] {
-        writeln!(
-            out,
-            "    ({:?}, {}),",
-            ros_name(pkg, "msg", name),
-            include(&format!("ros_deps/{pkg}/msg/{name}.msg"))
-        )
-        .unwrap();
+    // Every standard definition in ros_deps/<pkg>/msg/ (the ones gsg_msgs uses, and the standard
+    // types the runtime publishes: map, markers, clock).
+    let mut pkgs: Vec<PathBuf> = std::fs::read_dir(dir.join("ros_deps"))
+        .unwrap_or_else(|e| panic!("reading ros_deps: {e}"))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.is_dir())
+        .collect();
+    pkgs.sort();
+    for pkg_dir in pkgs {
+        let pkg = pkg_dir.file_name().and_then(|s| s.to_str()).expect("package name").to_string();
+        for file in files(&pkg_dir.join("msg"), "msg") {
+            let name = stem(&file);
+            idl::parse_msg(&pkg, &name, &read(&file)).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            writeln!(
+                out,
+                "    ({:?}, {}),",
+                ros_name(&pkg, "msg", &name),
+                include(&format!("ros_deps/{pkg}/msg/{name}.msg"))
+            )
+            .unwrap();
+        }
     }
     for (spec, rel) in &msgs {
         writeln!(out, "    ({:?}, {}),", ros_name(PACKAGE, "msg", &spec.name), include(rel)).unwrap();

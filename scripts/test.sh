@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command (README): installs what it needs (the cached PyTorch for tch), then checks
 # formatting, lints with warnings as errors, and runs every test of the workspace (unit,
-# integration, property, determinism, the independent trace checker on every preset).
+# integration, property, determinism, the independent trace checker on every preset, recorded
+# bags read by the independent Python readers).
 # Idempotent; safe to run on a fresh machine or a clean clone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,10 +14,13 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== trace checker self-test (python, standard library)"
 python3 -m unittest -q tests/test_trace_check_selftest.py
+echo "== python test peers (Cyclone DDS, mcap, mcap-ros2-support, rosbags; cached venv)"
+peer_py="$(tests/peers/setup.sh)"
+echo "== bag checker self-test (mcap + mcap-ros2-support + rosbags on a rosbags-written bag)"
+"$peer_py" tests/peers/test_bag_check.py
 echo "== cargo test"
 cargo test --workspace --locked
 echo "== DDS peers: message classes generated from msgs/*.msg (Cyclone DDS, python)"
-peer_py="$(tests/peers/setup.sh)"
 "$peer_py" -m unittest discover -s tests/peers -p 'test_msggen.py'
 echo "== DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
 tests/peers/wire_smoke.sh 8

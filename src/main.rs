@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod plot;
+mod render;
 
 #[derive(Parser)]
 #[command(name = "gsg", version, about = "Green security games: drones and rangers vs attackers (CombSGPO)")]
@@ -30,6 +31,10 @@ enum Command {
     Node(cmd::node::Args),
     /// Start the whole ROS 2 graph (world, allocator, agents) as child processes.
     Launch(cmd::launch::Args),
+    /// Recorded patrols (rosbag2, MCAP): info, repair, dump, replay.
+    Bag(cmd::bag::Args),
+    /// Draw a recorded episode (GIF or PNG) or an attack heatmap from a bag.
+    Render(cmd::bag::RenderArgs),
     /// Print the libtorch this binary is linked with.
     Doctor,
 }
@@ -44,6 +49,8 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd::bench::run(a),
         Command::Node(a) => cmd::node::run(a),
         Command::Launch(a) => cmd::launch::run(a),
+        Command::Bag(a) => cmd::bag::run(a),
+        Command::Render(a) => cmd::bag::render(a),
         Command::Doctor => cmd::doctor(),
     };
     match result {

@@ -6,61 +6,13 @@
 //! traffic ever leaves the machine, and tests running side by side cannot see each other.
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-const GSG: &str = env!("CARGO_BIN_EXE_gsg");
-const IN_NETNS: &str = "GSG_TEST_IN_NETNS";
+mod common;
 
-/// Re-runs test `name` in a fresh network namespace; returns true when the caller is already
-/// inside (and must do the work), false when it ran the test there (and checked it passed).
-fn in_netns(name: &str) -> bool {
-    if std::env::var(IN_NETNS).as_deref() == Ok("1") {
-        let up = Command::new("sh")
-            .args([
-                "-c",
-                "ip link set lo up && ip link set lo multicast on && { ip route add 224.0.0.0/4 dev lo 2>/dev/null || true; }",
-            ])
-            .status()
-            .expect("run ip");
-        assert!(up.success(), "bringing up the namespace's loopback failed");
-        return true;
-    }
-    // One graph at a time: this machine may have only a couple of cores.
-    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let root = Command::new("id").arg("-u").output().map(|o| o.stdout.starts_with(b"0\n")).unwrap_or(false);
-    let exe = std::env::current_exe().expect("test binary");
-    let o = Command::new("unshare")
-        .arg(if root { "-n" } else { "-rn" })
-        .arg(&exe)
-        .args(["--exact", name, "--nocapture", "--test-threads", "1", "--include-ignored"])
-        .env(IN_NETNS, "1")
-        .output()
-        .expect("run unshare (util-linux) for a private network namespace");
-    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    assert!(o.status.success(), "{name} failed in its network namespace:\n{out}\n{err}");
-    assert!(out.contains("1 passed"), "{name} did not run in its namespace:\n{out}\n{err}");
-    false
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gsg-ros2-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(GSG).args(args).output().expect("run gsg")
-}
-
-fn ok(o: &Output, what: &str) -> String {
-    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    assert!(o.status.success(), "{what} failed:\n{out}\n{err}");
-    out.into_owned()
-}
+use common::{GSG, in_netns, ok, run, tmpdir};
 
 fn lines(p: &Path) -> Vec<String> {
     std::fs::read_to_string(p).unwrap_or_default().lines().map(str::to_string).collect()

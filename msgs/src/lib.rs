@@ -18,6 +18,8 @@
 //! `allocator/get_deployment` ([`srv::GetDeployment`]). [`topics`] names them.
 
 pub mod idl;
+pub mod rihs01;
+pub mod std_types;
 
 pub use ros2_client;
 
@@ -176,6 +178,31 @@ pub fn definition(ros_name: &str) -> Option<&'static str> {
         _ => ros_name.to_string(),
     };
     DEFINITIONS.iter().find(|(n, _)| *n == full).map(|(_, t)| *t)
+}
+
+/// Every message type a type uses, transitively, depth first, each once (what
+/// [`RosMessage::DEPENDENCIES`] lists), computed from the definitions.
+pub fn dependency_closure(ros_name: &str) -> Result<Vec<String>, rihs01::HashError> {
+    fn visit(name: &str, out: &mut Vec<String>, root: &str) -> Result<(), rihs01::HashError> {
+        let text = definition(name).ok_or_else(|| rihs01::HashError::Unknown(name.to_string()))?;
+        let parts: Vec<&str> = name.split('/').collect();
+        let spec = idl::parse_msg(parts[0], parts[parts.len() - 1], text).map_err(|e| rihs01::HashError::Parse {
+            ty: name.to_string(),
+            line: e.line,
+            message: e.message.clone(),
+        })?;
+        for (pkg, ty) in spec.direct_dependencies() {
+            let dep = format!("{pkg}/msg/{ty}");
+            if dep != root && !out.contains(&dep) {
+                out.push(dep.clone());
+                visit(&dep, out, root)?;
+            }
+        }
+        Ok(())
+    }
+    let mut out = Vec::new();
+    visit(ros_name, &mut out, ros_name)?;
+    Ok(out)
 }
 
 /// Splits a `.srv` text at its `---` line into (request, response) text. A `const fn` so that the

@@ -433,3 +433,79 @@ fn qos_is_reliable_volatile_keep_last() {
     }
     assert_eq!(SERVICE_MAPPING, ros2_client::ServiceMapping::Enhanced);
 }
+
+fn check_standard<T: RosMessage + serde::Serialize>(value: T, fields_in_order: &[&str]) {
+    // DEPENDENCIES as computed from the definitions.
+    assert_eq!(
+        T::DEPENDENCIES.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+        dependency_closure(T::ROS_TYPE_NAME).unwrap(),
+        "{}",
+        T::ROS_TYPE_NAME
+    );
+    // The hand-written struct's fields are the definition's, in order (serde's order is the CDR's).
+    let spec = idl::parse_msg(T::PACKAGE, T::NAME, T::DEFINITION).unwrap();
+    let names: Vec<&str> = spec.fields.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(names, fields_in_order, "{}", T::ROS_TYPE_NAME);
+    let json = serde_json::to_value(&value).unwrap();
+    let keys: Vec<String> = json.as_object().unwrap().keys().map(|k| k.to_string()).collect();
+    let mut want: Vec<String> = fields_in_order.iter().map(|s| s.to_string()).collect();
+    let mut got = keys.clone();
+    want.sort();
+    got.sort();
+    assert_eq!(got, want, "{}", T::ROS_TYPE_NAME);
+    round_trip(value);
+}
+
+#[test]
+fn standard_types_match_their_definitions() {
+    use crate::std_types::*;
+    check_standard(Point { x: 1.0, y: 2.0, z: 3.0 }, &["x", "y", "z"]);
+    check_standard(Quaternion { x: 0.5, ..Default::default() }, &["x", "y", "z", "w"]);
+    check_standard(
+        Pose { position: Point { x: 1.0, y: 0.0, z: 0.0 }, ..Default::default() },
+        &["position", "orientation"],
+    );
+    check_standard(Vector3 { x: 0.0, y: 0.0, z: 1.0 }, &["x", "y", "z"]);
+    check_standard(
+        MapMetaData { width: 15, resolution: 1.0, ..Default::default() },
+        &["map_load_time", "resolution", "width", "height", "origin"],
+    );
+    check_standard(OccupancyGrid { data: vec![1, -1, 100], ..Default::default() }, &["header", "info", "data"]);
+    check_standard(ColorRGBA { r: 1.0, g: 0.5, b: 0.0, a: 1.0 }, &["r", "g", "b", "a"]);
+    check_standard(Duration { sec: 1, nanosec: 2 }, &["sec", "nanosec"]);
+    check_standard(
+        CompressedImage { format: "png".into(), data: vec![1, 2], ..Default::default() },
+        &["header", "format", "data"],
+    );
+    check_standard(UVCoordinate { u: 0.5, v: 0.25 }, &["u", "v"]);
+    check_standard(MeshFile { filename: "m.dae".into(), data: vec![7] }, &["filename", "data"]);
+    let marker_fields = [
+        "header",
+        "ns",
+        "id",
+        "type",
+        "action",
+        "pose",
+        "scale",
+        "color",
+        "lifetime",
+        "frame_locked",
+        "points",
+        "colors",
+        "texture_resource",
+        "texture",
+        "uv_coordinates",
+        "text",
+        "mesh_resource",
+        "mesh_file",
+        "mesh_use_embedded_materials",
+    ];
+    check_standard(Marker { points: vec![Point::default()], ..Default::default() }, &marker_fields);
+    check_standard(MarkerArray { markers: vec![Marker::default(), Marker::default()] }, &["markers"]);
+    check_standard(Clock { clock: Time { sec: 3, nanosec: 4 } }, &["clock"]);
+    check_standard(StringMsg { data: "hi".into() }, &["data"]);
+    for ty in msg::ALL {
+        dependency_closure(ty).unwrap();
+    }
+    assert_eq!(dependency_closure(WorldState::ROS_TYPE_NAME).unwrap(), WorldState::DEPENDENCIES);
+}

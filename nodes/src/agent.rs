@@ -23,7 +23,7 @@ use gsg_learn::policy::{LearnedPatrol, RoleNet};
 use gsg_msgs::ros2_client::{Publisher, Subscription};
 use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
 
-use crate::common::{RosNode, drain, from_msg_cell, header, log, nap, set_label, stopping};
+use crate::common::{RosNode, count_published, drain, from_msg_cell, header, log, nap, set_label, stopping};
 
 pub struct AgentConfig {
     pub game: Arc<Game>,
@@ -160,7 +160,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         if let Some(ts) = last_ts
             && last_sent.elapsed() >= RESEND
         {
-            let _ = team_pub.publish(ts.clone());
+            if team_pub.publish(ts.clone()).is_ok() {
+                count_published(topics::TEAM_STATE);
+            }
             *last_sent = Instant::now();
         }
     };
@@ -184,7 +186,12 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
                 continue;
             };
-            if s.done || acted == Some((s.episode, s.t)) {
+            if s.done {
+                // The episode is over: nothing left to tell the team.
+                last_ts = None;
+                continue;
+            }
+            if acted == Some((s.episode, s.t)) {
                 continue;
             }
             if episode != Some(s.episode) || s.episode_start {
@@ -206,8 +213,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 detected,
                 last_comm: my_comm as u8,
             };
-            if let Err(e) = team_pub.publish(ts.clone()) {
-                log(&format!("publishing the team state failed: {e:?}"));
+            match team_pub.publish(ts.clone()) {
+                Ok(()) => count_published(topics::TEAM_STATE),
+                Err(e) => log(&format!("publishing the team state failed: {e:?}")),
             }
             last_ts = Some(ts);
             last_sent = Instant::now();
@@ -310,8 +318,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 agent_id: name.clone(),
                 action: action as u8,
             };
-            if let Err(e) = action_pub.publish(msg) {
-                log(&format!("publishing the action failed: {e:?}"));
+            match action_pub.publish(msg) {
+                Ok(()) => count_published(&topics::action(&name)),
+                Err(e) => log(&format!("publishing the action failed: {e:?}")),
             }
             acted = Some((s.episode, s.t));
             if id.role == Role::Drone {
@@ -327,7 +336,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                                 drone_id: name.clone(),
                                 cell: s.position.clone(),
                             };
-                            let _ = p.publish(m);
+                            if p.publish(m).is_ok() {
+                                count_published(topics::DRONES_SIGNAL);
+                            }
                         }
                     }
                     Comm::Notify => {
@@ -339,7 +350,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                                 drone_id: name.clone(),
                                 cell: s.position.clone(),
                             };
-                            let _ = p.publish(m);
+                            if p.publish(m).is_ok() {
+                                count_published(topics::DRONES_NOTIFY);
+                            }
                         }
                     }
                     Comm::None => {}
@@ -417,8 +430,9 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
                 agent_id: name.clone(),
                 action: mv.index() as u8,
             };
-            if let Err(e) = action_pub.publish(msg) {
-                log(&format!("publishing the action failed: {e:?}"));
+            match action_pub.publish(msg) {
+                Ok(()) => count_published(&topics::action(&name)),
+                Err(e) => log(&format!("publishing the action failed: {e:?}")),
             }
             acted = Some((s.episode, s.t));
         }

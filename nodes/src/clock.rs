@@ -10,18 +10,10 @@
 
 use anyhow::{Result, anyhow};
 use gsg_msgs::ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
-use gsg_msgs::{Time, WorldState, qos, topics};
-use serde::{Deserialize, Serialize};
+pub use gsg_msgs::std_types::Clock;
+use gsg_msgs::{WorldState, qos, topics};
 
 use crate::common::{domain_id, drain, log, nap, set_label, stopping};
-
-/// `rosgraph_msgs/msg/Clock`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Clock {
-    pub clock: Time,
-}
-
-impl gsg_msgs::ros2_client::Message for Clock {}
 
 pub fn run() -> Result<()> {
     set_label("clock");
@@ -53,8 +45,9 @@ pub fn run() -> Result<()> {
             continue;
         }
         for s in got {
-            if let Err(e) = clock.publish(Clock { clock: s.header.stamp }) {
-                log(&format!("publishing /clock failed: {e:?}"));
+            match clock.publish(Clock { clock: s.header.stamp }) {
+                Ok(()) => crate::common::count_published("/clock"),
+                Err(e) => log(&format!("publishing /clock failed: {e:?}")),
             }
         }
     }

@@ -140,3 +140,30 @@ pub fn nap() {
 
 /// The game's shared pointer type, re-exported for the node configs.
 pub type GameRef = Arc<Game>;
+
+/// Messages this process published, per absolute topic name (for `gsg bench record`, which checks
+/// that the recorder got every one).
+static PUBLISHED: std::sync::Mutex<std::collections::BTreeMap<String, u64>> =
+    std::sync::Mutex::new(std::collections::BTreeMap::new());
+
+/// Counts one message published on `/gsg/<relative>` (or on `relative` if it starts with `/`).
+pub fn count_published(relative: &str) {
+    let topic =
+        if relative.starts_with('/') { relative.to_string() } else { format!("{}/{relative}", topics::NAMESPACE) };
+    if let Ok(mut m) = PUBLISHED.lock() {
+        *m.entry(topic).or_insert(0) += 1;
+    }
+}
+
+/// With `GSG_REPORT_PUBLISHED=1` in the environment, prints `published {"topic": count, ...}` on
+/// stdout (at a node's exit); `gsg bench dds --record` and the recording tests set it.
+pub fn print_published() {
+    if std::env::var("GSG_REPORT_PUBLISHED").as_deref() != Ok("1") {
+        return;
+    }
+    if let Ok(m) = PUBLISHED.lock()
+        && !m.is_empty()
+    {
+        println!("published {}", serde_json::to_string(&*m).unwrap_or_default());
+    }
+}

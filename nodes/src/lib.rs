@@ -8,6 +8,8 @@
 //!   team states, a batch-1 policy forward) and `attacker_<i>` (the heuristic, with a score map
 //!   that persists across episodes).
 //! - [`allocator`]: the `allocator` node serving `/gsg/allocator/get_deployment`.
+//! - [`recorder`]: the `recorder` node writing every `/gsg` topic and `/clock` to a rosbag2 bag
+//!   (MCAP storage); [`replay`] publishes a recorded bag again.
 //!
 //! Nothing here panics on network input: every message is checked and, when wrong, logged and
 //! counted.
@@ -17,5 +19,7 @@ pub mod allocator;
 pub mod clock;
 pub mod common;
 pub mod inject;
+pub mod recorder;
+pub mod replay;
 pub mod ros_types;
 pub mod world;

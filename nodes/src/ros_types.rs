@@ -1,58 +1,8 @@
-//! Standard ROS 2 message types the runtime publishes besides `gsg_msgs` (hand-written, field
-//! order as in ROS 2 Jazzy).
+//! The standard ROS 2 messages the world publishes besides `gsg_msgs`: the density map and the
+//! agents' markers (the types are in `gsg_msgs::std_types`).
 
+pub use gsg_msgs::std_types::*;
 use gsg_msgs::{Header, Time};
-use serde::{Deserialize, Serialize};
-
-/// `geometry_msgs/msg/Point`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Point {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
-}
-
-/// `geometry_msgs/msg/Quaternion`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Quaternion {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
-    pub w: f64,
-}
-
-impl Default for Quaternion {
-    fn default() -> Self {
-        Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
-    }
-}
-
-/// `geometry_msgs/msg/Pose`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Pose {
-    pub position: Point,
-    pub orientation: Quaternion,
-}
-
-/// `nav_msgs/msg/MapMetaData`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MapMetaData {
-    pub map_load_time: Time,
-    pub resolution: f32,
-    pub width: u32,
-    pub height: u32,
-    pub origin: Pose,
-}
-
-/// `nav_msgs/msg/OccupancyGrid`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct OccupancyGrid {
-    pub header: Header,
-    pub info: MapMetaData,
-    pub data: Vec<i8>,
-}
-
-impl gsg_msgs::ros2_client::Message for OccupancyGrid {}
 
 /// The park's density map as an occupancy grid: cell `(row, col)` at `data[row * N + col]`,
 /// value `round(100 * density)`; one metre per cell, origin at the grid's corner (map `y` =
@@ -65,91 +15,6 @@ pub fn density_map(game: &gsg_core::Game, stamp: Time) -> OccupancyGrid {
         data: game.density().iter().map(|&d| (d * 100.0).round().clamp(0.0, 100.0) as i8).collect(),
     }
 }
-
-/// `geometry_msgs/msg/Vector3`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Vector3 {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
-}
-
-/// `std_msgs/msg/ColorRGBA`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct ColorRGBA {
-    pub r: f32,
-    pub g: f32,
-    pub b: f32,
-    pub a: f32,
-}
-
-/// `builtin_interfaces/msg/Duration`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Duration {
-    pub sec: i32,
-    pub nanosec: u32,
-}
-
-/// `sensor_msgs/msg/CompressedImage`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct CompressedImage {
-    pub header: Header,
-    pub format: String,
-    pub data: Vec<u8>,
-}
-
-/// `visualization_msgs/msg/UVCoordinate`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct UVCoordinate {
-    pub u: f32,
-    pub v: f32,
-}
-
-/// `visualization_msgs/msg/MeshFile`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MeshFile {
-    pub filename: String,
-    pub data: Vec<u8>,
-}
-
-/// `visualization_msgs/msg/Marker` (ROS 2 Jazzy: with the texture and mesh-file fields).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Marker {
-    pub header: Header,
-    pub ns: String,
-    pub id: i32,
-    pub r#type: i32,
-    pub action: i32,
-    pub pose: Pose,
-    pub scale: Vector3,
-    pub color: ColorRGBA,
-    pub lifetime: Duration,
-    pub frame_locked: bool,
-    pub points: Vec<Point>,
-    pub colors: Vec<ColorRGBA>,
-    pub texture_resource: String,
-    pub texture: CompressedImage,
-    pub uv_coordinates: Vec<UVCoordinate>,
-    pub text: String,
-    pub mesh_resource: String,
-    pub mesh_file: MeshFile,
-    pub mesh_use_embedded_materials: bool,
-}
-
-impl Marker {
-    pub const CUBE: i32 = 1;
-    pub const SPHERE: i32 = 2;
-    pub const CYLINDER: i32 = 3;
-    pub const ADD: i32 = 0;
-}
-
-/// `visualization_msgs/msg/MarkerArray`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MarkerArray {
-    pub markers: Vec<Marker>,
-}
-
-impl gsg_msgs::ros2_client::Message for MarkerArray {}
 
 fn rgba(r: f32, g: f32, b: f32, a: f32) -> ColorRGBA {
     ColorRGBA { r, g, b, a }

@@ -22,7 +22,9 @@ use gsg_msgs::{
     RosService, WorldState, qos, topics,
 };
 
-use crate::common::{RosNode, drain, from_msg_cell, header, log, nap, set_label, sim_time, stopping, to_msg_cell};
+use crate::common::{
+    RosNode, count_published, drain, from_msg_cell, header, log, nap, set_label, sim_time, stopping, to_msg_cell,
+};
 
 pub struct WorldConfig {
     pub game: Arc<Game>,
@@ -34,6 +36,9 @@ pub struct WorldConfig {
     /// (then it starts anyway; absent agents time out) and for the allocator.
     pub startup_timeout: Duration,
     pub trace: Option<PathBuf>,
+    /// Also wait at startup for a recorder (a subscriber of `/gsg/episode/summary`), so that the
+    /// bag has the first episode from its first message.
+    pub wait_for_recorder: bool,
 }
 
 /// One episode's counters, as `EpisodeSummary` reports them.
@@ -243,8 +248,9 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
         .node
         .create_publisher::<crate::ros_types::MarkerArray>(&marker_topic, Some(qos::reliable()))
         .map_err(|e| anyhow!("publisher /gsg/markers: {e}"))?;
-    if let Err(e) = map_pub.publish(crate::ros_types::density_map(&game, sim_time(&game, 0, 0))) {
-        log(&format!("publishing the map failed: {e:?}"));
+    match map_pub.publish(crate::ros_types::density_map(&game, sim_time(&game, 0, 0))) {
+        Ok(()) => count_published("map"),
+        Err(e) => log(&format!("publishing the map failed: {e:?}")),
     }
     let client = rn
         .node
@@ -262,13 +268,20 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     // awaited by the first request.
     let deadline = Instant::now() + cfg.startup_timeout;
     loop {
-        let absent: Vec<&str> = peers
+        let mut absent: Vec<&str> = peers
             .iter()
             .filter(|p| p.sensor.get_subscription_count(&rn.node) == 0 || p.action.get_publisher_count(&rn.node) == 0)
             .map(|p| p.name.as_str())
             .collect();
+        if cfg.wait_for_recorder && rn.node.subscription_count(&format!("/gsg/{}", topics::EPISODE_SUMMARY)) == 0 {
+            absent.push("recorder");
+        }
         if absent.is_empty() {
-            log(&format!("all {} agents discovered", peers.len()));
+            log(&format!(
+                "all {} agents discovered{}",
+                peers.len(),
+                if cfg.wait_for_recorder { ", and the recorder" } else { "" }
+            ));
             break;
         }
         if Instant::now() >= deadline || stopping() {
@@ -307,8 +320,9 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             let t = world.t();
             for p in &peers {
                 let msg = sensor(&world, p.id, episode, cfg.seed, false, &defender_allocation);
-                if let Err(e) = p.sensor.publish(msg) {
-                    log(&format!("publishing {}'s sensor failed: {e:?}", p.name));
+                match p.sensor.publish(msg) {
+                    Ok(()) => count_published(&topics::sensor(&p.name)),
+                    Err(e) => log(&format!("publishing {}'s sensor failed: {e:?}", p.name)),
                 }
             }
             let mut got: Vec<Option<u8>> = vec![None; n];
@@ -367,7 +381,9 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             }
         }
         for p in &peers {
-            let _ = p.sensor.publish(sensor(&world, p.id, episode, cfg.seed, true, &[]));
+            if p.sensor.publish(sensor(&world, p.id, episode, cfg.seed, true, &[])).is_ok() {
+                count_published(&topics::sensor(&p.name));
+            }
         }
         if let Some(t) = tracer.as_mut() {
             t.line(&trace::summary_record(&world))?;
@@ -395,8 +411,9 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             missing_actions: missing,
             rejected_messages: rejected,
         };
-        if let Err(e) = summary_pub.publish(summary) {
-            log(&format!("publishing the episode summary failed: {e:?}"));
+        match summary_pub.publish(summary) {
+            Ok(()) => count_published(topics::EPISODE_SUMMARY),
+            Err(e) => log(&format!("publishing the episode summary failed: {e:?}")),
         }
         println!("summary {}", serde_json::to_string(&r)?);
         reports.push(r);
@@ -465,11 +482,13 @@ fn publish_state(
         missing_actions: missing,
         rejected_messages: rejected,
     };
-    if let Err(e) = markers.publish(crate::ros_types::markers(&msg)) {
-        log(&format!("publishing the markers failed: {e:?}"));
+    match markers.publish(crate::ros_types::markers(&msg)) {
+        Ok(()) => count_published("markers"),
+        Err(e) => log(&format!("publishing the markers failed: {e:?}")),
     }
-    if let Err(e) = p.publish(msg) {
-        log(&format!("publishing the world state failed: {e:?}"));
+    match p.publish(msg) {
+        Ok(()) => count_published(topics::WORLD_STATE),
+        Err(e) => log(&format!("publishing the world state failed: {e:?}")),
     }
 }
 

@@ -50,6 +50,10 @@ enum What {
         /// scenario's grid, else the random patrol.
         #[arg(long)]
         policy: Option<std::path::PathBuf>,
+        /// Also record the run (the recorder node) and count, per topic, the messages published
+        /// versus recorded.
+        #[arg(long)]
+        record: bool,
         #[arg(long)]
         json: bool,
     },
@@ -70,8 +74,8 @@ pub fn run(a: Args) -> Result<()> {
         What::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
         What::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
         What::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
-        What::Dds { scenario, episodes, seed, policy, json } => {
-            super::launch::bench_dds(&scenario, episodes, seed, policy, json)
+        What::Dds { scenario, episodes, seed, policy, record, json } => {
+            super::launch::bench_dds(&scenario, episodes, seed, policy, record, json)
         }
     }
 }

@@ -58,6 +58,9 @@ pub struct Args {
     /// Run on the host's network (visible to ROS 2 tools) instead of a private network namespace.
     #[arg(long)]
     host_network: bool,
+    /// Record every /gsg topic and /clock into this new rosbag2 folder (MCAP storage).
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
 
 fn args_of(a: &Args) -> Vec<String> {
@@ -82,6 +85,7 @@ fn args_of(a: &Args) -> Vec<String> {
     opt("--policy", &a.policy);
     opt("--alloc-policy", &a.alloc_policy);
     opt("--trace", &a.trace);
+    opt("--record", &a.record);
     for (k, x) in [("--beta", a.beta), ("--kappa", a.kappa)] {
         if let Some(x) = x {
             v.push(k.into());
@@ -119,6 +123,7 @@ pub fn run(mut a: Args) -> Result<()> {
     a.policy = absolute(&a.policy);
     a.alloc_policy = absolute(&a.alloc_policy);
     a.trace = absolute(&a.trace);
+    a.record = absolute(&a.record);
     let exe = std::env::current_exe().context("finding the gsg binary")?;
     if !a.host_network && std::env::var(IN_NETNS).as_deref() != Ok("1") {
         return reexec_in_netns(&exe, &a);
@@ -139,8 +144,17 @@ pub fn run(mut a: Args) -> Result<()> {
             cmd.args(["--kappa", &k.to_string()]);
         }
     };
-    // (name, command) for every node.
+    // (name, command) for every node; the recorder first, so it hears everything.
     let mut specs: Vec<(String, Command)> = Vec::new();
+    if let Some(bag) = &a.record {
+        if bag.exists() && std::fs::read_dir(bag).map(|mut d| d.next().is_some()).unwrap_or(true) {
+            bail!("--record {}: the bag folder exists and is not empty (choose a new one)", bag.display());
+        }
+        let mut rec = Command::new(&exe);
+        rec.args(["node", "recorder", "--scenario", &a.scenario, "--episodes", &a.episodes.to_string()]);
+        rec.arg("--out").arg(bag);
+        specs.push(("recorder".into(), rec));
+    }
     let mut alloc = Command::new(&exe);
     alloc.args(["node", "allocator"]);
     common(&mut alloc);
@@ -181,6 +195,9 @@ pub fn run(mut a: Args) -> Result<()> {
     if let Some(t) = &a.trace {
         world.arg("--trace").arg(t);
     }
+    if a.record.is_some() && !a.without.iter().any(|w| w == "recorder") {
+        world.arg("--wait-for-recorder");
+    }
     specs.push(("world".into(), world));
     for w in &a.without {
         if !specs.iter().any(|(n, _)| n == w) {
@@ -195,6 +212,7 @@ pub fn run(mut a: Args) -> Result<()> {
     let mut pgid: i32 = 0;
     let mut children: Vec<(String, Child)> = Vec::new();
     let mut world_idx = None;
+    let mut recorder_idx = None;
     for (name, mut cmd) in specs {
         cmd.process_group(pgid);
         set_pdeathsig(&mut cmd);
@@ -210,6 +228,9 @@ pub fn run(mut a: Args) -> Result<()> {
         }
         if name == "world" {
             world_idx = Some(children.len());
+        }
+        if name == "recorder" {
+            recorder_idx = Some(children.len());
         }
         children.push((name, child));
     }
@@ -239,7 +260,7 @@ pub fn run(mut a: Args) -> Result<()> {
             if let Ok(Some(st)) = child.try_wait() {
                 exited[k] = true;
                 if k == wi {
-                    break;
+                    continue;
                 }
                 eprintln!("launch: node {name} exited early ({st})");
             }
@@ -249,7 +270,18 @@ pub fn run(mut a: Args) -> Result<()> {
         }
         std::thread::sleep(Duration::from_millis(20));
     };
+    // The recorder ends by itself after the last episode's summary (then writes the bag's
+    // summary and metadata.yaml); give it that time before stopping the group.
+    if let (Some(ri), Some(_)) = (recorder_idx, status) {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline && matches!(children[ri].1.try_wait(), Ok(None)) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
     shutdown(pgid, &mut children);
+    if let Some(bag) = &a.record {
+        eprintln!("launch: patrol recorded in {} (gsg bag info {})", bag.display(), bag.display());
+    }
     match status {
         Some(st) if st.success() => {
             eprintln!("launch: world finished; all nodes stopped");
@@ -347,7 +379,14 @@ pub fn find_policy(scenario: &gsg_core::Scenario, name: &str) -> Option<PathBuf>
 /// The graph's rate is timed between the first and the last episode summary the world prints,
 /// so startup (discovery) and episode 0 are left out; the in-process rate (episodes 1.. too)
 /// decides agent by agent (batch 1) on one libtorch thread, as the agents do.
-pub fn bench_dds(scenario: &str, episodes: u64, seed: u64, policy: Option<PathBuf>, json: bool) -> Result<()> {
+pub fn bench_dds(
+    scenario: &str,
+    episodes: u64,
+    seed: u64,
+    policy: Option<PathBuf>,
+    record: bool,
+    json: bool,
+) -> Result<()> {
     use std::io::BufRead;
     let l = super::load_scenario(scenario, None, None)?;
     let policy = policy.or_else(|| find_policy(&l.scenario, scenario));
@@ -384,6 +423,16 @@ pub fn bench_dds(scenario: &str, episodes: u64, seed: u64, policy: Option<PathBu
     if let Some(d) = &policy {
         cmd.arg("--policy").arg(d);
     }
+    let bag_dir = std::env::temp_dir().join(format!("gsg-bench-record-{}", std::process::id()));
+    if record {
+        let _ = std::fs::remove_dir_all(&bag_dir);
+        cmd.arg("--record").arg(&bag_dir);
+    }
+    let mut published: std::collections::BTreeMap<String, u64> = Default::default();
+    let mut recorded: std::collections::BTreeMap<String, u64> = Default::default();
+    if record {
+        cmd.env("GSG_REPORT_PUBLISHED", "1");
+    }
     let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::null()).spawn()?;
     let out = child.stdout.take().context("launch stdout")?;
     let mut stamps: Vec<(Instant, usize)> = Vec::new();
@@ -392,6 +441,18 @@ pub fn bench_dds(scenario: &str, episodes: u64, seed: u64, policy: Option<PathBu
         if let Some(j) = line.strip_prefix("summary ") {
             let v: serde_json::Value = serde_json::from_str(j)?;
             stamps.push((Instant::now(), v["steps"].as_u64().unwrap_or(0) as usize));
+        }
+        if let Some(j) = line.strip_prefix("published ") {
+            let m: std::collections::BTreeMap<String, u64> = serde_json::from_str(j)?;
+            for (k, n) in m {
+                *published.entry(k).or_insert(0) += n;
+            }
+        }
+        if let Some(j) = line.strip_prefix("recorded ") {
+            let v: serde_json::Value = serde_json::from_str(j)?;
+            for (k, n) in v["topics"].as_object().into_iter().flatten() {
+                recorded.insert(k.clone(), n.as_u64().unwrap_or(0));
+            }
         }
     }
     let st = child.wait()?;
@@ -403,7 +464,22 @@ pub fn bench_dds(scenario: &str, episodes: u64, seed: u64, policy: Option<PathBu
     let (rate_in, rate_dds) = (steps_in as f64 / in_secs.max(1e-9), dds_steps as f64 / dds_secs.max(1e-9));
     let policy_name = policy.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "random".into());
     let g = &l.game;
-    let v = serde_json::json!({
+    let recording = record.then(|| {
+        let topics: Vec<serde_json::Value> = published
+            .keys()
+            .chain(recorded.keys())
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .map(|t| {
+                let (p, r) = (published.get(t).copied().unwrap_or(0), recorded.get(t).copied().unwrap_or(0));
+                serde_json::json!({"topic": t, "published": p, "recorded": r, "missing": p.saturating_sub(r)})
+            })
+            .collect();
+        let (p, r): (u64, u64) = (published.values().sum(), recorded.values().sum());
+        serde_json::json!({"published": p, "recorded": r, "missing": p.saturating_sub(r), "topics": topics})
+    });
+    let _ = std::fs::remove_dir_all(&bag_dir);
+    let mut v = serde_json::json!({
         "scenario": l.origin,
         "policy": policy_name,
         "episodes": episodes,
@@ -415,6 +491,9 @@ pub fn bench_dds(scenario: &str, episodes: u64, seed: u64, policy: Option<PathBu
                 "timed": "episodes 1.. (between the first and last episode summary)"},
         "slowdown": rate_in / rate_dds.max(1e-9),
     });
+    if let Some(r) = &recording {
+        v["recording"] = r.clone();
+    }
     if json {
         println!("{v}");
     } else {
@@ -423,6 +502,20 @@ pub fn bench_dds(scenario: &str, episodes: u64, seed: u64, policy: Option<PathBu
             l.origin,
             rate_in / rate_dds.max(1e-9)
         );
+        if let Some(r) = &recording {
+            println!(
+                "recorder: {} messages published, {} recorded, {} missing",
+                r["published"], r["recorded"], r["missing"]
+            );
+            for t in r["topics"].as_array().into_iter().flatten() {
+                println!(
+                    "  {:<28} published {:>6}  recorded {:>6}",
+                    t["topic"].as_str().unwrap_or(""),
+                    t["published"],
+                    t["recorded"]
+                );
+            }
+        }
     }
     Ok(())
 }

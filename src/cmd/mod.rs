@@ -1,4 +1,5 @@
 pub mod alloc;
+pub mod bag;
 pub mod bench;
 pub mod eval;
 pub mod eval_table;

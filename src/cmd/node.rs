@@ -24,6 +24,8 @@ enum Node {
     Allocator(AllocatorArgs),
     /// The clock node `/gsg/clock`: `/clock` (rosgraph_msgs/msg/Clock, sim time) from the world's states.
     Clock,
+    /// The recorder node `/gsg/recorder`: every `/gsg` topic and `/clock` into a rosbag2 bag (MCAP).
+    Recorder(RecorderArgs),
     /// A misbehaving peer (tests): one bad action per world step on `/gsg/<target>/action`.
     #[command(hide = true)]
     Inject(InjectArgs),
@@ -74,6 +76,22 @@ pub struct WorldArgs {
     /// Write the JSON Lines trace (the same as `gsg simulate --trace`) here.
     #[arg(long)]
     trace: Option<PathBuf>,
+    /// Also wait at startup for a recorder (a subscriber of /gsg/episode/summary).
+    #[arg(long)]
+    wait_for_recorder: bool,
+}
+
+#[derive(ClapArgs)]
+pub struct RecorderArgs {
+    /// The scenario (for the agents' topic names: one sensor and action topic per agent).
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    /// The bag folder to create (it must not exist, or be empty).
+    #[arg(long)]
+    out: PathBuf,
+    /// Stop by itself after this many episode summaries (else at SIGINT/SIGTERM).
+    #[arg(long)]
+    episodes: Option<u64>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -149,8 +167,18 @@ pub fn run(a: Args) -> Result<()> {
                 step_timeout: Duration::from_millis(w.step_timeout_ms),
                 startup_timeout: Duration::from_secs(w.startup_timeout_s),
                 trace: w.trace,
+                wait_for_recorder: w.wait_for_recorder,
             })?;
+            gsg_nodes::common::print_published();
             Ok(())
+        }
+        Node::Recorder(r) => {
+            let l = super::load_scenario(&r.scenario, None, None)?;
+            gsg_nodes::recorder::run(gsg_nodes::recorder::RecorderConfig {
+                game: l.game,
+                out: r.out,
+                episodes: r.episodes,
+            })
         }
         Node::Agent(g) => {
             let l = super::load_scenario(&g.scenario, g.beta, g.kappa)?;
@@ -162,14 +190,20 @@ pub fn run(a: Args) -> Result<()> {
             if !matches!(g.role, RoleArg::Attacker) && g.policy.is_none() && !g.random_patrol {
                 bail!("{id} needs a patrol policy: --policy DIR (a `gsg train patrol` folder), or --random-patrol");
             }
-            gsg_nodes::agent::run(gsg_nodes::agent::AgentConfig {
+            let r = gsg_nodes::agent::run(gsg_nodes::agent::AgentConfig {
                 game: l.game,
                 id,
                 policy: g.policy,
                 team_timeout: Duration::from_millis(g.team_timeout_ms),
-            })
+            });
+            gsg_nodes::common::print_published();
+            r
         }
-        Node::Clock => gsg_nodes::clock::run(),
+        Node::Clock => {
+            let r = gsg_nodes::clock::run();
+            gsg_nodes::common::print_published();
+            r
+        }
         Node::Inject(i) => {
             use gsg_nodes::inject::Fault;
             let fault = match i.fault {

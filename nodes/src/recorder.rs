@@ -1,0 +1,204 @@
+//! The `recorder` node: subscribes to every `/gsg` topic and `/clock` and writes a rosbag2 bag
+//! (MCAP storage) with `gsg-bag`, like `ros2 bag record -s mcap`.
+//!
+//! It has no spinner, for the same reason as the clock node: ros2-client's spinner subscribes
+//! `/clock` as `builtin_interfaces/msg/Time`, which would clash with recording `/clock` as
+//! `rosgraph_msgs/msg/Clock`. Each message is taken typed and re-serialized with the CDR code
+//! ros2-client uses (the bytes of what was sent). Subscriptions keep up to 1000 samples per topic,
+//! so a slow disk does not drop messages; the bag's chunk is flushed at every episode's end, so a
+//! `kill -9` loses at most the episode in progress. SIGINT/SIGTERM: drain what is waiting, then
+//! finish the file (summary, `metadata.yaml`).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context as _, Result, anyhow};
+use gsg_bag::{BagWriter, QosSpec, TopicSpec};
+use gsg_core::{AgentId, Game};
+use gsg_msgs::ros2_client::qos::{Durability, History};
+use gsg_msgs::ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions, Subscription};
+use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid};
+use gsg_msgs::{Action, AgentSensor, EpisodeSummary, Notify, RosMessage, Signal, TeamState, WorldState, qos, topics};
+
+use crate::common::{domain_id, log, nap, set_label, stopping};
+
+pub struct RecorderConfig {
+    pub game: std::sync::Arc<Game>,
+    pub out: PathBuf,
+    /// Stop by itself after this many episode summaries (the launcher's run length).
+    pub episodes: Option<u64>,
+}
+
+/// Every topic the runtime publishes for `game`, with its offered QoS: world state, team state,
+/// signal, notify, episode summary, map (latched), markers, `/clock`, and every agent's sensor
+/// and action.
+pub fn recorded_topics(game: &Game) -> Vec<TopicSpec> {
+    let g = |rel: &str| format!("{}/{rel}", topics::NAMESPACE);
+    let mut out = vec![
+        TopicSpec::of::<WorldState>(&g(topics::WORLD_STATE), QosSpec::RELIABLE),
+        TopicSpec::of::<EpisodeSummary>(&g(topics::EPISODE_SUMMARY), QosSpec::RELIABLE),
+        TopicSpec::of::<TeamState>(&g(topics::TEAM_STATE), QosSpec::RELIABLE),
+        TopicSpec::of::<Signal>(&g(topics::DRONES_SIGNAL), QosSpec::RELIABLE),
+        TopicSpec::of::<Notify>(&g(topics::DRONES_NOTIFY), QosSpec::RELIABLE),
+        TopicSpec::of::<OccupancyGrid>(&g("map"), QosSpec::LATCHED),
+        TopicSpec::of::<MarkerArray>(&g("markers"), QosSpec::RELIABLE),
+        TopicSpec::of::<Clock>("/clock", QosSpec::RELIABLE),
+    ];
+    for id in agent_ids(game) {
+        let name = id.to_string();
+        out.push(TopicSpec::of::<AgentSensor>(&g(&topics::sensor(&name)), QosSpec::RELIABLE));
+        out.push(TopicSpec::of::<Action>(&g(&topics::action(&name)), QosSpec::RELIABLE));
+    }
+    out
+}
+
+fn agent_ids(game: &Game) -> Vec<AgentId> {
+    (0..game.n_drones())
+        .map(AgentId::drone)
+        .chain((0..game.n_rangers()).map(AgentId::ranger))
+        .chain((0..game.n_attackers()).map(AgentId::attacker))
+        .collect()
+}
+
+/// Wall-clock nanoseconds since the epoch (rosbag2 stamps receive times this way).
+fn now_ns() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+}
+
+/// One subscribed topic feeding the bag.
+trait Tap {
+    /// Takes what is waiting; returns how many messages it wrote and whether one was an episode
+    /// summary.
+    fn poll(&mut self, bag: &mut BagWriter) -> Result<(usize, bool)>;
+}
+
+struct TypedTap<M: RosMessage> {
+    sub: Subscription<M>,
+    index: usize,
+    name: String,
+    is_summary: bool,
+    errors: u64,
+}
+
+impl<M> Tap for TypedTap<M>
+where
+    M: RosMessage + serde::Serialize + serde::de::DeserializeOwned,
+{
+    fn poll(&mut self, bag: &mut BagWriter) -> Result<(usize, bool)> {
+        let mut n = 0;
+        for _ in 0..1000 {
+            match self.sub.take() {
+                Ok(Some((m, _))) => {
+                    let bytes =
+                        gsg_msgs::to_cdr(&m).map_err(|e| anyhow!("re-serializing a {}: {e}", M::ROS_TYPE_NAME))?;
+                    let t = now_ns();
+                    bag.write(self.index, t, t, &bytes)?;
+                    n += 1;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    // An undecodable sample is not recorded (it is not of the topic's type).
+                    self.errors += 1;
+                    log(&format!("undecodable sample on {} (not recorded): {e:?}", self.name));
+                    break;
+                }
+            }
+        }
+        Ok((n, n > 0 && self.is_summary))
+    }
+}
+
+fn tap<M>(node: &mut Node, bag: &BagWriter, spec: &TopicSpec) -> Result<Box<dyn Tap>>
+where
+    M: RosMessage + serde::Serialize + serde::de::DeserializeOwned,
+{
+    let name = Name::parse(&spec.name).map_err(|e| anyhow!("topic name {}: {e:?}", spec.name))?;
+    // Deep history so nothing is dropped while the disk is slow; transient local where the
+    // publisher offers it (the map), so a late recorder still gets it.
+    let mut q = qos::reliable().history(History::KeepLast { depth: 1000 });
+    if spec.qos.transient_local {
+        q = q.durability(Durability::TransientLocal);
+    }
+    let topic =
+        node.create_topic(&name, M::message_type_name(), &q).map_err(|e| anyhow!("topic {}: {e}", spec.name))?;
+    let sub = node.create_subscription::<M>(&topic, Some(q)).map_err(|e| anyhow!("subscription {}: {e}", spec.name))?;
+    let index = bag.topic_index(&spec.name).ok_or_else(|| anyhow!("{} is not in the bag", spec.name))?;
+    Ok(Box::new(TypedTap::<M> {
+        sub,
+        index,
+        name: spec.name.clone(),
+        is_summary: M::ROS_TYPE_NAME == EpisodeSummary::ROS_TYPE_NAME,
+        errors: 0,
+    }))
+}
+
+pub fn run(cfg: RecorderConfig) -> Result<()> {
+    set_label("recorder");
+    let domain = domain_id()?;
+    let context =
+        Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| anyhow!("DDS context: {e}"))?;
+    let node_name = NodeName::new(topics::NAMESPACE, "recorder").map_err(|e| anyhow!("{e}"))?;
+    let mut node =
+        context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node recorder: {e}"))?;
+    let specs = recorded_topics(&cfg.game);
+    let mut bag = BagWriter::create(&cfg.out, &specs).with_context(|| format!("creating bag {}", cfg.out.display()))?;
+    let mut taps: Vec<Box<dyn Tap>> = Vec::new();
+    for spec in &specs {
+        let t = match spec.ros_type.as_str() {
+            t if t == WorldState::ROS_TYPE_NAME => tap::<WorldState>(&mut node, &bag, spec)?,
+            t if t == EpisodeSummary::ROS_TYPE_NAME => tap::<EpisodeSummary>(&mut node, &bag, spec)?,
+            t if t == TeamState::ROS_TYPE_NAME => tap::<TeamState>(&mut node, &bag, spec)?,
+            t if t == Signal::ROS_TYPE_NAME => tap::<Signal>(&mut node, &bag, spec)?,
+            t if t == Notify::ROS_TYPE_NAME => tap::<Notify>(&mut node, &bag, spec)?,
+            t if t == OccupancyGrid::ROS_TYPE_NAME => tap::<OccupancyGrid>(&mut node, &bag, spec)?,
+            t if t == MarkerArray::ROS_TYPE_NAME => tap::<MarkerArray>(&mut node, &bag, spec)?,
+            t if t == Clock::ROS_TYPE_NAME => tap::<Clock>(&mut node, &bag, spec)?,
+            t if t == AgentSensor::ROS_TYPE_NAME => tap::<AgentSensor>(&mut node, &bag, spec)?,
+            t if t == Action::ROS_TYPE_NAME => tap::<Action>(&mut node, &bag, spec)?,
+            other => return Err(anyhow!("no recorder for type {other}")),
+        };
+        taps.push(t);
+    }
+    log(&format!("recording {} topics into {}", specs.len(), cfg.out.display()));
+    let mut summaries = 0u64;
+    let mut stop_at: Option<Instant> = None;
+    loop {
+        let mut got = 0;
+        for t in taps.iter_mut() {
+            let (n, summary) = t.poll(&mut bag)?;
+            got += n;
+            if summary {
+                summaries += 1;
+                // Each finished episode is on disk before the next begins.
+                bag.flush()?;
+                if cfg.episodes.is_some_and(|e| summaries >= e) && stop_at.is_none() {
+                    stop_at = Some(Instant::now() + Duration::from_millis(500));
+                }
+            }
+        }
+        if stopping() && stop_at.is_none() {
+            // Drain what is still in flight, then finish.
+            stop_at = Some(Instant::now() + Duration::from_millis(300));
+        }
+        if let Some(at) = stop_at
+            && Instant::now() >= at
+            && got == 0
+        {
+            break;
+        }
+        if got == 0 {
+            nap();
+        }
+    }
+    let counts = bag.counts();
+    let dir = bag.finish().with_context(|| format!("finishing bag {}", cfg.out.display()))?;
+    let total: u64 = counts.iter().map(|c| c.1).sum();
+    let per_topic: serde_json::Map<String, serde_json::Value> =
+        counts.into_iter().map(|(k, v)| (k, serde_json::Value::from(v))).collect();
+    println!(
+        "recorded {}",
+        serde_json::json!({"bag": dir.display().to_string(), "messages": total, "topics": per_topic})
+    );
+    log(&format!("bag written: {} ({total} messages, {summaries} episodes)", dir.display()));
+    Ok(())
+}

@@ -353,3 +353,40 @@ fn a_recorder_killed_with_sigkill_leaves_a_repairable_bag() {
     assert_eq!(ts, (0..ts.len() as u64).collect::<Vec<_>>(), "episode 0's states are complete and in order");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The Foxglove layout (docs/foxglove) plots and shows topics and fields the runtime really has.
+#[test]
+fn the_foxglove_layout_refers_to_real_topics_and_fields() {
+    let text = std::fs::read_to_string(repo().join("docs/foxglove/gsg-patrol-layout.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let fields = |ty: &str| -> Vec<String> {
+        let parts: Vec<&str> = ty.split('/').collect();
+        let spec = gsg_msgs::idl::parse_msg(parts[0], parts[2], gsg_msgs::definition(ty).unwrap()).unwrap();
+        spec.fields.iter().map(|f| f.name.clone()).collect()
+    };
+    let types: BTreeMap<&str, &str> = BTreeMap::from([
+        ("/gsg/episode/summary", "gsg_msgs/msg/EpisodeSummary"),
+        ("/gsg/world/state", "gsg_msgs/msg/WorldState"),
+        ("/gsg/map", "nav_msgs/msg/OccupancyGrid"),
+        ("/gsg/markers", "visualization_msgs/msg/MarkerArray"),
+    ]);
+    let mut checked = 0;
+    for (id, panel) in v["configById"].as_object().unwrap() {
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            let path = p["value"].as_str().unwrap();
+            let (topic, field) = path.split_once('.').unwrap();
+            let ty = types.get(topic).unwrap_or_else(|| panic!("{id}: unknown topic {topic}"));
+            assert!(fields(ty).iter().any(|f| f == field), "{id}: {ty} has no field {field}");
+            checked += 1;
+        }
+        if let Some(t) = panel["topicPath"].as_str() {
+            assert!(types.contains_key(t), "{id}: unknown topic {t}");
+            checked += 1;
+        }
+        for t in panel["topics"].as_object().into_iter().flatten().map(|(k, _)| k) {
+            assert!(types.contains_key(t.as_str()), "{id}: unknown topic {t}");
+            checked += 1;
+        }
+    }
+    assert!(checked >= 8, "only {checked} references checked");
+}

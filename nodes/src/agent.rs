@@ -33,6 +33,8 @@ pub struct AgentConfig {
     pub policy: Option<PathBuf>,
     /// How long a defender waits for its teammates' team states of a step.
     pub team_timeout: Duration,
+    /// The node's ROS parameters (read-only).
+    pub params: crate::common::Params,
 }
 
 pub fn run(cfg: AgentConfig) -> Result<()> {
@@ -92,7 +94,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         }
         None => Brain::Random,
     };
-    let mut rn = RosNode::start(&name)?;
+    let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
     let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
     let team_pub: Publisher<TeamState> = rn.publisher(topics::TEAM_STATE)?;
@@ -373,7 +375,7 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     let game = Arc::clone(&cfg.game);
     let grid = game.grid();
     let mut brain = AttackerBrain::new(id.index, game.cells());
-    let mut rn = RosNode::start(&name)?;
+    let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
     let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
     let signal_sub: Subscription<Signal> = rn.subscription(topics::DRONES_SIGNAL)?;

@@ -19,6 +19,8 @@ use crate::common::{RosNode, log, nap, set_label, stopping, to_msg_cell};
 pub struct AllocatorConfig {
     pub game: Arc<Game>,
     pub alloc_policy: Option<PathBuf>,
+    /// The node's ROS parameters (read-only).
+    pub params: crate::common::Params,
 }
 
 /// Where the cells come from.
@@ -94,7 +96,7 @@ pub fn run(cfg: AllocatorConfig) -> Result<()> {
             Source::Learned(Box::new(t), dir.display().to_string())
         }
     };
-    let mut rn = RosNode::start("allocator")?;
+    let mut rn = RosNode::start_with("allocator", cfg.params.clone())?;
     let server = rn
         .node
         .create_server::<Req, Resp>(

@@ -7,8 +7,25 @@ use std::time::Duration;
 
 use anyhow::{Context as _, Result, anyhow};
 use gsg_core::{Game, Grid};
-use gsg_msgs::ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions, Publisher, Subscription};
+use gsg_msgs::ros2_client::{
+    Context, ContextOptions, Node, NodeName, NodeOptions, ParameterValue, Publisher, Subscription,
+};
 use gsg_msgs::{Header, RosMessage, Time, qos, topics};
+
+/// A node's ROS parameters, in declaration order.
+pub type Params = Vec<(String, ParameterValue)>;
+
+/// The parameters every node loading a scenario declares: `scenario` (as given), `grid`, `beta`,
+/// `kappa`.
+pub fn scenario_params(scenario: &str, game: &Game) -> Params {
+    let p = &game.scenario().patrol;
+    vec![
+        ("scenario".into(), ParameterValue::String(scenario.to_string())),
+        ("grid".into(), ParameterValue::Integer(game.n() as i64)),
+        ("beta".into(), ParameterValue::Double(p.beta)),
+        ("kappa".into(), ParameterValue::Double(p.kappa)),
+    ]
+}
 
 /// The DDS domain: `ROS_DOMAIN_ID`, default 0.
 pub fn domain_id() -> Result<u16> {
@@ -27,14 +44,34 @@ pub struct RosNode {
 }
 
 impl RosNode {
-    /// Starts node `/gsg/<name>` on the domain of `ROS_DOMAIN_ID`.
+    /// Starts node `/gsg/<name>` on the domain of `ROS_DOMAIN_ID`, with no parameters.
     pub fn start(name: &str) -> Result<RosNode> {
+        RosNode::start_with(name, Vec::new())
+    }
+
+    /// Starts node `/gsg/<name>` with read-only ROS parameters (`ros2 param list/get` see them
+    /// through ros2-client's parameter services; a `set` is refused: the settings are fixed at
+    /// start).
+    pub fn start_with(name: &str, params: Params) -> Result<RosNode> {
         let domain = domain_id()?;
         let context = Context::with_options(ContextOptions::new().domain_id(domain))
             .map_err(|e| anyhow!("creating the DDS context (domain {domain}): {e}"))?;
         let node_name = NodeName::new(topics::NAMESPACE, name).map_err(|e| anyhow!("node name {name:?}: {e}"))?;
-        let mut node =
-            context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node {name}: {e}"))?;
+        // The validator also sees the declarations at creation: accept those, refuse later sets.
+        let created = Arc::new(AtomicBool::new(false));
+        let frozen = Arc::clone(&created);
+        let mut options = NodeOptions::new().parameter_validator(Box::new(move |name: &str, _: &ParameterValue| {
+            if frozen.load(Ordering::Relaxed) {
+                Err(format!("parameter {name} is read-only: restart the node with other options"))
+            } else {
+                Ok(())
+            }
+        }));
+        for (k, v) in params {
+            options = options.declare_parameter(&k, v);
+        }
+        let mut node = context.new_node(node_name, options).map_err(|e| anyhow!("creating node {name}: {e}"))?;
+        created.store(true, Ordering::Relaxed);
         let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e}"))?;
         let spin = std::thread::spawn(move || {
             let _ = futures::executor::block_on(spinner.spin());

@@ -39,6 +39,8 @@ pub struct WorldConfig {
     /// Also wait at startup for a recorder (a subscriber of `/gsg/episode/summary`), so that the
     /// bag has the first episode from its first message.
     pub wait_for_recorder: bool,
+    /// The node's ROS parameters (read-only; `ros2 param list /gsg/world`).
+    pub params: crate::common::Params,
 }
 
 /// One episode's counters, as `EpisodeSummary` reports them.
@@ -205,7 +207,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     set_label("world");
     let game = Arc::clone(&cfg.game);
     let g = game.grid();
-    let mut rn = RosNode::start("world")?;
+    let mut rn = RosNode::start_with("world", cfg.params.clone())?;
     let ids: Vec<AgentId> = (0..game.n_drones())
         .map(AgentId::drone)
         .chain((0..game.n_rangers()).map(AgentId::ranger))

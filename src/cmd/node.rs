@@ -142,6 +142,13 @@ pub struct AllocatorArgs {
     kappa: Option<f64>,
 }
 
+use gsg_msgs::ros2_client::ParameterValue as PV;
+
+/// A path option as a string parameter ("" when not given).
+fn path_param(p: &Option<PathBuf>) -> String {
+    p.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
+}
+
 extern "C" fn on_signal(_: libc::c_int) {
     gsg_nodes::common::STOP.store(true, Ordering::Relaxed);
 }
@@ -160,7 +167,17 @@ pub fn run(a: Args) -> Result<()> {
     match a.node {
         Node::World(w) => {
             let l = super::load_scenario(&w.scenario, w.beta, w.kappa)?;
+            let mut params = gsg_nodes::common::scenario_params(&w.scenario, &l.game);
+            params.extend([
+                ("seed".to_string(), PV::Integer(w.seed as i64)),
+                ("episodes".to_string(), PV::Integer(w.episodes as i64)),
+                ("step_timeout_ms".to_string(), PV::Integer(w.step_timeout_ms as i64)),
+                ("startup_timeout_s".to_string(), PV::Integer(w.startup_timeout_s as i64)),
+                ("trace".to_string(), PV::String(path_param(&w.trace))),
+                ("wait_for_recorder".to_string(), PV::Boolean(w.wait_for_recorder)),
+            ]);
             gsg_nodes::world::run(gsg_nodes::world::WorldConfig {
+                params,
                 game: l.game,
                 episodes: w.episodes,
                 seed: w.seed,
@@ -190,7 +207,15 @@ pub fn run(a: Args) -> Result<()> {
             if !matches!(g.role, RoleArg::Attacker) && g.policy.is_none() && !g.random_patrol {
                 bail!("{id} needs a patrol policy: --policy DIR (a `gsg train patrol` folder), or --random-patrol");
             }
+            let mut params = gsg_nodes::common::scenario_params(&g.scenario, &l.game);
+            params.extend([
+                ("role".to_string(), PV::String(id.role.name().to_string())),
+                ("id".to_string(), PV::Integer(g.id as i64)),
+                ("policy".to_string(), PV::String(path_param(&g.policy))),
+                ("team_timeout_ms".to_string(), PV::Integer(g.team_timeout_ms as i64)),
+            ]);
             let r = gsg_nodes::agent::run(gsg_nodes::agent::AgentConfig {
+                params,
                 game: l.game,
                 id,
                 policy: g.policy,
@@ -217,7 +242,10 @@ pub fn run(a: Args) -> Result<()> {
         }
         Node::Allocator(al) => {
             let l = super::load_scenario(&al.scenario, al.beta, al.kappa)?;
+            let mut params = gsg_nodes::common::scenario_params(&al.scenario, &l.game);
+            params.push(("alloc_policy".to_string(), PV::String(path_param(&al.alloc_policy))));
             gsg_nodes::allocator::run(gsg_nodes::allocator::AllocatorConfig {
+                params,
                 game: l.game,
                 alloc_policy: al.alloc_policy,
             })

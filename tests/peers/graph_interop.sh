@@ -44,7 +44,7 @@ wait "$launch_pid"; launch_rc=$?
 wait "$peer_pid"; peer_rc=$?
 set -e
 echo "---- gsg launch (no ranger_1), exit $launch_rc"; grep -v ' ready (' "$logs/launch.log" | tail -n 12
-echo "---- graph_peer (Python, Cyclone DDS), exit $peer_rc"; grep -E '^PEER (node|ok|FAILED|service)' "$logs/peer.log" || tail -n 20 "$logs/peer.log"
+echo "---- graph_peer (Python, Cyclone DDS), exit $peer_rc"; grep -E '^PEER (node|ok|FAILED|service|param)' "$logs/peer.log" || tail -n 20 "$logs/peer.log"
 if [ "$launch_rc" = 0 ] && [ "$peer_rc" = 0 ]; then
   echo "graph_interop: ok"
 else

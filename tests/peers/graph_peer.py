@@ -59,6 +59,48 @@ class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::Pa
     node_entities_info_seq: T.sequence[NodeEntitiesInfo] = field(default_factory=list)
 
 
+# rcl_interfaces (ROS 2 Jazzy): what `ros2 param list/get` sends to a node's parameter services.
+@dataclass
+class ListParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Request_"):
+    prefixes: T.sequence[str] = field(default_factory=list)
+    depth: T.uint64 = 0
+
+
+@dataclass
+class ListParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::ListParametersResult_"):
+    names: T.sequence[str] = field(default_factory=list)
+    prefixes: T.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class ListParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Response_"):
+    result: ListParametersResult = field(default_factory=ListParametersResult)
+
+
+@dataclass
+class ParameterValue(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
+    type: T.uint8 = 0
+    bool_value: bool = False
+    integer_value: T.int64 = 0
+    double_value: T.float64 = 0.0
+    string_value: str = ""
+    byte_array_value: T.sequence[T.uint8] = field(default_factory=list)
+    bool_array_value: T.sequence[bool] = field(default_factory=list)
+    integer_array_value: T.sequence[T.int64] = field(default_factory=list)
+    double_array_value: T.sequence[T.float64] = field(default_factory=list)
+    string_array_value: T.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class GetParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
+    names: T.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class GetParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"):
+    values: T.sequence[ParameterValue] = field(default_factory=list)
+
+
 @dataclass
 class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
     clock: m.Time = field(default_factory=m.Time)
@@ -219,6 +261,16 @@ def main():
     rq = DataWriter(dp, topic("rq/gsg/allocator/get_deploymentRequest", m.GetDeployment_Request), qos=QOS)
     rr = DataReader(dp, topic("rr/gsg/allocator/get_deploymentReply", m.GetDeployment_Response), qos=QOS)
 
+    # `ros2 param list /gsg/world` and `ros2 param get /gsg/world seed|scenario|step_timeout_ms`.
+    lp_rq = DataWriter(dp, topic("rq/gsg/world/list_parametersRequest", ListParameters_Request), qos=QOS)
+    lp_rr = DataReader(dp, topic("rr/gsg/world/list_parametersReply", ListParameters_Response), qos=QOS)
+    gp_rq = DataWriter(dp, topic("rq/gsg/world/get_parametersRequest", GetParameters_Request), qos=QOS)
+    gp_rr = DataReader(dp, topic("rr/gsg/world/get_parametersReply", GetParameters_Response), qos=QOS)
+    param_names = ["seed", "scenario", "step_timeout_ms"]
+    listed = None
+    got_params = None
+    last_param_request = 0.0
+
     counts = {k: 0 for k in readers}
     last_clock = None
     map_ok = False
@@ -275,6 +327,18 @@ def main():
             if answered is None:
                 answered = resp
                 print(f"PEER service reply {resp}", flush=True)
+        if (listed is None or got_params is None) and time.monotonic() - last_param_request > 1.0:
+            last_param_request = time.monotonic()
+            lp_rq.write(ListParameters_Request())
+            gp_rq.write(GetParameters_Request(names=param_names))
+        for resp in lp_rr.take(N=10):
+            if listed is None:
+                listed = list(resp.result.names)
+                print(f"PEER param list /gsg/world: {listed}", flush=True)
+        for resp in gp_rr.take(N=10):
+            if got_params is None:
+                got_params = list(resp.values)
+                print(f"PEER param get /gsg/world {param_names}: {got_params}", flush=True)
         time.sleep(0.002)
 
     want_nodes = {"/gsg/world", "/gsg/allocator"} | {f"/gsg/{a}" for a in agents if a != TELEOP}
@@ -300,6 +364,17 @@ def main():
     check(
         answered is not None and answered.ok and len(answered.cells) == DRONES + RANGERS,
         f"allocator service answered: {answered}",
+    )
+    want_params = {"scenario", "grid", "beta", "kappa", "seed", "episodes", "step_timeout_ms", "startup_timeout_s"}
+    check(listed is not None and want_params <= set(listed), f"ros2 param list /gsg/world: {listed}")
+    # ParameterType: 2 integer, 4 string.
+    check(
+        got_params is not None
+        and len(got_params) == 3
+        and (got_params[0].type, got_params[0].integer_value) == (2, 1)
+        and (got_params[1].type, got_params[1].string_value) == (4, "ss-10")
+        and (got_params[2].type, got_params[2].integer_value) == (2, 5000),
+        "ros2 param get /gsg/world: seed 1, scenario ss-10, step_timeout_ms 5000 (as launched)",
     )
     sys.exit(0 if ok else 1)
 

@@ -126,6 +126,70 @@ fn launch_equals_in_process_with_random_patrol_two_attackers() {
     assert_same_trace(&dds, &sim);
 }
 
+#[test]
+fn the_allocator_serves_learned_deployments_as_in_process() {
+    if !in_netns("the_allocator_serves_learned_deployments_as_in_process") {
+        return;
+    }
+    let d = tmpdir("learned-deployments");
+    let alloc = d.join("alloc");
+    let a = alloc.display().to_string();
+    // A tiny coPO allocation policy (the wiring, not its quality, is under test here).
+    let o = run(&[
+        "train",
+        "alloc",
+        "--algo",
+        "copo",
+        "--scenario",
+        "ss-10",
+        "--random-patrol",
+        "--iterations",
+        "3",
+        "--embed-samples",
+        "1500",
+        "--eval-episodes",
+        "2",
+        "--eval-seeds",
+        "1",
+        "--quiet",
+        "--out",
+        &a,
+    ]);
+    ok(&o, "gsg train alloc");
+    let (dds, sim, uni) = (d.join("dds.jsonl"), d.join("sim.jsonl"), d.join("uniform.jsonl"));
+    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("policies/ss-10").display().to_string();
+    let t = dds.display().to_string();
+    let o = run(&[
+        "launch",
+        "--host-network",
+        "--scenario",
+        "ss-10",
+        "--episodes",
+        "3",
+        "--seed",
+        "5",
+        "--policy",
+        &p,
+        "--alloc-policy",
+        &a,
+        "--trace",
+        &t,
+        "--step-timeout-ms",
+        "20000",
+    ]);
+    ok(&o, "gsg launch --alloc-policy");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("allocation source: learned allocation policy"), "{err}");
+    let base = ["--scenario", "ss-10", "--episodes", "3", "--seed", "5", "--defender", "learned", "--policy", &p];
+    let mut learned = base.to_vec();
+    learned.extend(["--alloc-policy", &a]);
+    simulate(&learned, &sim);
+    assert_same_trace(&dds, &sim);
+    // And the learned deployments are not the uniform ones.
+    simulate(&base, &uni);
+    assert_ne!(lines(&dds), lines(&uni), "the learned policy served the uniform allocations");
+}
+
 /// Reads a child's stderr on a thread, keeping every line.
 fn collect_stderr(child: &mut Child) -> std::sync::Arc<std::sync::Mutex<Vec<String>>> {
     let store = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));

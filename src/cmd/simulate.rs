@@ -47,6 +47,10 @@ pub struct Args {
     /// Write the episode-by-episode JSON Lines trace here.
     #[arg(long)]
     trace: Option<PathBuf>,
+    /// Draw both sides' allocations from a learned allocation policy (`gsg train alloc --out`),
+    /// as the allocator node serves them, instead of uniformly.
+    #[arg(long)]
+    alloc_policy: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -83,10 +87,30 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
+    let deployments = match &a.alloc_policy {
+        Some(dir) => Some(
+            gsg_learn::alloc_train::AllocTrainer::load(dir, l.game.clone(), gsg_learn::alloc::Patrol::Random)
+                .with_context(|| format!("loading the allocation policy {}", dir.display()))?
+                .0,
+        ),
+        None => None,
+    };
     let mut rows = Vec::new();
     let mut write_err: Option<anyhow::Error> = None;
     for ep in 0..a.episodes {
-        let alloc = Allocation::uniform(&l.game, a.seed, ep);
+        let alloc = match &deployments {
+            None => Allocation::uniform(&l.game, a.seed, ep),
+            Some(t) => {
+                use gsg_learn::embed::Side;
+                let d = t.sample_deployment(Side::Defender, a.seed, ep);
+                let nd = l.game.n_drones().min(d.len());
+                Allocation {
+                    drones: d[..nd].to_vec(),
+                    rangers: d[nd..].to_vec(),
+                    attackers: t.sample_deployment(Side::Attacker, a.seed, ep),
+                }
+            }
+        };
         let totals = rollout::play_episode(&mut env, policy.as_mut(), a.seed, ep, &alloc, |line| {
             if let (Some((w, p)), None) = (trace.as_mut(), write_err.as_ref()) {
                 let r = serde_json::to_writer(&mut *w, &line)

@@ -390,3 +390,35 @@ fn the_foxglove_layout_refers_to_real_topics_and_fields() {
     }
     assert!(checked >= 8, "only {checked} references checked");
 }
+
+/// Our RIHS01 hashes equal the ones `rosbags` computes: `std_msgs/msg/String` from its ROS 2
+/// Jazzy type store, and every gsg_msgs type from the `.msg` files.
+#[test]
+fn type_hashes_equal_rosbags() {
+    let script = r#"
+import sys
+from pathlib import Path
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+msgs = Path(sys.argv[1])
+print("std_msgs/msg/String", get_typestore(Stores.ROS2_JAZZY).hash_rihs01("std_msgs/msg/String"))
+types = {}
+for p in sorted((msgs / "ros_deps").glob("*/msg/*.msg")):
+    types.update(get_types_from_msg(p.read_text(), f"{p.parent.parent.name}/msg/{p.stem}"))
+for p in sorted((msgs / "msg").glob("*.msg")):
+    types.update(get_types_from_msg(p.read_text(), f"gsg_msgs/msg/{p.stem}"))
+store = get_typestore(Stores.EMPTY)
+store.register(types)
+for p in sorted((msgs / "msg").glob("*.msg")):
+    print(f"gsg_msgs/msg/{p.stem}", store.hash_rihs01(f"gsg_msgs/msg/{p.stem}"))
+"#;
+    let o = Command::new(python()).arg("-c").arg(script).arg(repo().join("msgs")).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}\n{}", String::from_utf8_lossy(&o.stderr));
+    let mut n = 0;
+    for line in out.lines() {
+        let (ty, theirs) = line.split_once(' ').unwrap();
+        assert_eq!(gsg_msgs::rihs01::type_hash(ty).unwrap(), theirs, "{ty}");
+        n += 1;
+    }
+    assert_eq!(n, 1 + gsg_msgs::msg::ALL.len(), "{out}");
+}

@@ -119,3 +119,82 @@ pub fn heatmaps(path: &Path, title: &str, n: usize, panels: &[(String, Vec<f64>)
     root.present().with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
+
+/// Grouped bars: one group per label, one bar per series (`values[group][series]`, `None`: no
+/// bar), with the standard deviation as a whisker. Values may be negative (bars hang from 0).
+pub fn grouped_bars(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    groups: &[String],
+    series: &[String],
+    values: &[Vec<Option<(f64, f64)>>],
+) -> Result<()> {
+    register_font();
+    let all: Vec<f64> = values.iter().flatten().flatten().flat_map(|&(m, s)| [m - s, m + s]).collect();
+    let lo = all.iter().copied().fold(0.0, f64::min);
+    let hi = all.iter().copied().fold(0.0, f64::max);
+    let pad = (hi - lo).max(1.0) * 0.08;
+    // Room below the lowest bar for the legend.
+    let room = (hi - lo).max(1.0) * 0.3;
+    let (w, h) = ((180 + 110 * groups.len() as u32).max(720), 560);
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let k = series.len().max(1) as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(60)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..groups.len() as f64, (lo - room)..(hi + pad))
+        .map_err(|e| anyhow!("{e}"))?;
+    let labels = groups.to_vec();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(groups.len() * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = (*x - 0.5).round();
+            if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
+                labels.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_label)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let palette = [RGBColor(200, 60, 60), RGBColor(150, 150, 150), RGBColor(60, 120, 200), RGBColor(40, 160, 70)];
+    for (si, name) in series.iter().enumerate() {
+        let colour = palette[si % palette.len()];
+        let bars: Vec<(f64, f64, f64)> = values
+            .iter()
+            .enumerate()
+            .filter_map(|(g, row)| row.get(si).copied().flatten().map(|(m, s)| (g as f64, m, s)))
+            .collect();
+        let width = 0.8 / k;
+        chart
+            .draw_series(bars.iter().map(|&(g, m, _)| {
+                let x0 = g + 0.1 + si as f64 * width;
+                Rectangle::new([(x0, 0.0), (x0 + width * 0.9, m)], colour.filled())
+            }))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(name.clone())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled()));
+        chart
+            .draw_series(bars.iter().map(|&(g, m, s)| {
+                let x = g + 0.1 + si as f64 * width + width * 0.45;
+                PathElement::new(vec![(x, m - s), (x, m + s)], BLACK.stroke_width(1))
+            }))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerLeft)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}

@@ -168,3 +168,25 @@ fn bench_env_prints_json_last() {
     assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0);
     assert_eq!(v["scenario"], "ss-10");
 }
+
+#[test]
+fn eval_sweep_writes_the_uncertainty_chart() {
+    let out = std::env::temp_dir().join(format!("gsg-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_gsg"))
+        .args(["eval", "sweep", "--grid", "10", "--settings", "SS", "--levels", "0,0.25", "--episodes", "3"])
+        .args(["--seeds", "1,2", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}\n{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("10x10/uncertainty_sweep.md")).unwrap();
+    // The shipped ss-10 policy gives a learned row at 0; no 10x10 policy at 0.25.
+    let row0 = md.lines().find(|l| l.starts_with("| SS | 0 |")).unwrap();
+    assert!(!row0.contains("not trained"), "{md}");
+    assert!(md.lines().any(|l| l.starts_with("| SS | 0.25 |") && l.contains("not trained")), "{md}");
+    let csv = std::fs::read_to_string(out.join("10x10/uncertainty_sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 + 2, "{csv}");
+    assert!(std::fs::read(out.join("10x10/uncertainty_sweep.png")).unwrap().starts_with(b"\x89PNG"));
+    std::fs::remove_dir_all(&out).ok();
+}

@@ -19,6 +19,9 @@ enum What {
     /// The paper's allocation tables (utility, exploitability, time to converge) and attack
     /// heatmaps, as Markdown, CSV and PNG.
     Table(super::eval_table::Args),
+    /// The uncertainty sweep (the paper's Fig. 5): utility at beta = kappa in {0, 0.25, 0.75},
+    /// as a bar chart, Markdown and CSV.
+    Sweep(super::eval_sweep::Args),
 }
 
 #[derive(ClapArgs)]
@@ -48,6 +51,7 @@ pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Patrol(p) => eval_patrol(p),
         What::Table(t) => super::eval_table::run(t),
+        What::Sweep(s) => super::eval_sweep::run(s),
     }
 }
 

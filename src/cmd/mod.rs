@@ -2,6 +2,7 @@ pub mod alloc;
 pub mod bag;
 pub mod bench;
 pub mod eval;
+pub mod eval_sweep;
 pub mod eval_table;
 pub mod launch;
 pub mod node;

@@ -52,9 +52,13 @@ pub struct Args {
     /// Use random patrol instead of a trained one (for experiments and smoke runs).
     #[arg(long)]
     random_patrol: bool,
-    /// Maximum iterations.
+    /// Maximum iterations (gradient algorithms).
     #[arg(long, default_value_t = 3000)]
     iterations: u64,
+    /// `--algo lp`: maximum double-oracle rounds (each adds a row and a column, simulated against
+    /// every opposing strategy, so rounds get slower as the game grows).
+    #[arg(long, default_value_t = 20)]
+    lp_rounds: usize,
     /// Keep going after the convergence criterion holds.
     #[arg(long)]
     no_stop: bool,
@@ -211,7 +215,7 @@ fn run_lp(a: &Args, l: &gsg_scenario::Loaded, patrol: Patrol, patrol_dir: Option
     use gsg_learn::alloc::PayoffSimulator;
     use gsg_learn::lp::{LpConfig, LpPolicy, double_oracle};
     let start = Instant::now();
-    let cfg = LpConfig { max_rounds: a.iterations.min(1000) as usize, ..LpConfig::default() };
+    let cfg = LpConfig { max_rounds: a.lp_rounds.min(a.iterations.max(1) as usize), ..LpConfig::default() };
     let mut sim = PayoffSimulator::new(l.game.clone(), patrol, a.seed, 16);
     let game = l.game.clone();
     let mut drawn = 0u64;

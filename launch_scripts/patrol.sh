@@ -44,7 +44,15 @@ run="runs/$(date -u +%Y%m%dT%H%M%SZ)"
 mkdir -p "$run"
 echo "patrol: scenario $scenario, policy $policy, run folder $run"
 [ $# -gt 0 ] || set -- --episodes 10 --seed 0
+# Learned deployments when an allocation policy is shipped for the scenario (GSG_ALLOC_POLICY=DIR
+# to choose one), else the allocator serves uniform ones (it says which).
+alloc="${GSG_ALLOC_POLICY:-}"
+name="$(basename "${scenario%.toml}")"
+if [ -z "$alloc" ] && [ -f "policies/alloc/$name/copo/alloc_manifest.json" ]; then alloc="policies/alloc/$name/copo"; fi
+alloc_args=()
+[ -n "$alloc" ] && alloc_args=(--alloc-policy "$alloc")
+echo "patrol: deployments from ${alloc:-the uniform allocation (no allocation policy shipped for $name)}"
 record=(--record "$run/bag")
 [ "${GSG_NO_RECORD:-0}" = 1 ] && record=()
-"$gsg" launch --scenario "$scenario" --policy "$policy" --trace "$run/trace.jsonl" "${record[@]}" "$@"
+"$gsg" launch --scenario "$scenario" --policy "$policy" --trace "$run/trace.jsonl" "${alloc_args[@]}" "${record[@]}" "$@"
 echo "run folder: $run (trace.jsonl${record:+, bag/: gsg bag info $run/bag; gsg render $run/bag --episode 0 --out $run/episode0.gif})"

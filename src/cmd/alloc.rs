@@ -82,6 +82,9 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    // One libtorch thread: with libtorch's default (one per core) two jobs on a 2-core machine
+    // spin against each other and run tens of times slower; the timings are "one core".
+    gsg_learn::tch::set_num_threads(1);
     let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let mut config = match &a.config {
         Some(p) => {

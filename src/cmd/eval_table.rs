@@ -78,6 +78,9 @@ struct Row {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    // One libtorch thread: with libtorch's default (one per core) two jobs on a 2-core machine
+    // spin against each other and run tens of times slower; the timings are "one core".
+    gsg_learn::tch::set_num_threads(1);
     let settings: Vec<String> =
         a.settings.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();
     let algos: Vec<String> = a.algos.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();

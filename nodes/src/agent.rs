@@ -11,19 +11,20 @@
 //! allocation in its sensor and updates its score map, then moves by the heuristic. It never
 //! subscribes `drones/notify`.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow, bail};
+use futures::StreamExt as _;
 use gsg_core::attacker::{AttackerBrain, attractiveness};
 use gsg_core::{AgentId, CHANNELS, Comm, DroneAction, Game, Move, PolicyContext, RandomPatrol, Role, TeamView};
 use gsg_learn::policy::{LearnedPatrol, RoleNet};
 use gsg_msgs::ros2_client::{Publisher, Subscription};
 use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
 
-use crate::common::{RosNode, count_published, drain, from_msg_cell, header, log, nap, set_label, stopping};
+use crate::common::{RosNode, count_published, from_msg_cell, header, log, next_before, set_label, stopping};
 
 pub struct AgentConfig {
     pub game: Arc<Game>,
@@ -74,6 +75,30 @@ struct Known {
 
 fn comm_of(code: u8) -> Option<Comm> {
     Comm::ALL.get(code as usize).copied()
+}
+
+/// What an agent hears, merged from its subscriptions into one stream that it waits on.
+enum Inbound {
+    Sensor(AgentSensor),
+    Team(TeamState),
+    /// A drone's signal or notify: heard (the subscriptions exist, so the graph shows them and
+    /// the samples are taken), not used by the learned patrol's observation.
+    Comm,
+    /// An undecodable sample (logged and counted, never fatal).
+    Bad(String),
+}
+
+fn inbound<'a, M: 'static + serde::de::DeserializeOwned>(
+    sub: &'a Subscription<M>,
+    what: &'static str,
+    wrap: fn(M) -> Inbound,
+) -> futures::stream::LocalBoxStream<'a, Inbound> {
+    sub.async_stream()
+        .map(move |r| match r {
+            Ok((m, _)) => wrap(m),
+            Err(e) => Inbound::Bad(format!("undecodable sample on {what}: {e:?}")),
+        })
+        .boxed_local()
 }
 
 fn run_defender(cfg: AgentConfig) -> Result<()> {
@@ -133,24 +158,30 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     let mut errors = 0u32;
     let mut obs = vec![0.0f32; CHANNELS * cells];
 
-    let file_team = |inbox: &mut HashMap<(u64, u32), Vec<Option<TeamState>>>, errors: &mut u32| {
-        for m in drain(&team_sub, "team/state", errors) {
-            let Some(k) = AgentId::parse(&m.agent_id).and_then(slot) else {
-                log(&format!("ignored a team state from unknown agent {:?}", m.agent_id));
-                continue;
-            };
-            if k == me_k {
-                continue;
-            }
-            let row = inbox.entry((m.episode, m.t)).or_insert_with(|| (0..nd + nr).map(|_| None).collect());
-            row[k] = Some(m);
-            // Bounded, whatever peers send: keep the earliest steps.
-            while inbox.len() > 64 {
-                let Some(&last) = inbox.keys().max() else { break };
-                inbox.remove(&last);
-            }
+    let file_team = |inbox: &mut HashMap<(u64, u32), Vec<Option<TeamState>>>, m: TeamState| {
+        let Some(k) = AgentId::parse(&m.agent_id).and_then(slot) else {
+            log(&format!("ignored a team state from unknown agent {:?}", m.agent_id));
+            return;
+        };
+        if k == me_k {
+            return;
+        }
+        let row = inbox.entry((m.episode, m.t)).or_insert_with(|| (0..nd + nr).map(|_| None).collect());
+        row[k] = Some(m);
+        // Bounded, whatever peers send: keep the earliest steps.
+        while inbox.len() > 64 {
+            let Some(&last) = inbox.keys().max() else { break };
+            inbox.remove(&last);
         }
     };
+    let mut events = futures::stream::select_all([
+        inbound(&sensor_sub, "sensor", Inbound::Sensor),
+        inbound(&team_sub, "team/state", Inbound::Team),
+        inbound(&signal_sub, "drones/signal", |_| Inbound::Comm),
+        inbound(&notify_sub, "drones/notify", |_| Inbound::Comm),
+    ]);
+    // Sensor messages that arrived while this agent waited for its team.
+    let mut pending: VecDeque<AgentSensor> = VecDeque::new();
 
     // The last team state is sent again every RESEND until the next sensor message: a teammate
     // whose subscription matched late (discovery at startup, a restart) still gets it. Receivers
@@ -170,16 +201,30 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     };
 
     while !stopping() {
-        let _ = drain(&signal_sub, "drones/signal", &mut errors);
-        let _ = drain(&notify_sub, "drones/notify", &mut errors);
-        file_team(&mut inbox, &mut errors);
-        let sensors = drain(&sensor_sub, "sensor", &mut errors);
-        if sensors.is_empty() {
-            resend(&last_ts, &mut last_sent);
-            nap();
-            continue;
-        }
-        for s in sensors {
+        let s = match pending.pop_front() {
+            Some(s) => s,
+            None => {
+                let until = if last_ts.is_some() { last_sent + RESEND } else { Instant::now() + RESEND };
+                match next_before(&mut events, until) {
+                    Some(Inbound::Sensor(s)) => s,
+                    Some(Inbound::Team(m)) => {
+                        file_team(&mut inbox, m);
+                        continue;
+                    }
+                    Some(Inbound::Comm) => continue,
+                    Some(Inbound::Bad(why)) => {
+                        errors += 1;
+                        log(&why);
+                        continue;
+                    }
+                    None => {
+                        resend(&last_ts, &mut last_sent);
+                        continue;
+                    }
+                }
+            }
+        };
+        {
             if s.agent_id != name {
                 log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
                 continue;
@@ -224,14 +269,21 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             // Wait for the teammates of this step.
             let deadline = Instant::now() + cfg.team_timeout;
             loop {
-                file_team(&mut inbox, &mut errors);
                 let row = inbox.get(&(s.episode, s.t));
                 let have = row.map_or(0, |r| r.iter().filter(|x| x.is_some()).count());
                 if have + 1 >= nd + nr || Instant::now() >= deadline || stopping() {
                     break;
                 }
-                resend(&last_ts, &mut last_sent);
-                nap();
+                match next_before(&mut events, deadline.min(last_sent + RESEND)) {
+                    Some(Inbound::Team(m)) => file_team(&mut inbox, m),
+                    Some(Inbound::Sensor(next)) => pending.push_back(next),
+                    Some(Inbound::Comm) => {}
+                    Some(Inbound::Bad(why)) => {
+                        errors += 1;
+                        log(&why);
+                    }
+                    None => resend(&last_ts, &mut last_sent),
+                }
             }
             let row = inbox.remove(&(s.episode, s.t)).unwrap_or_default();
             inbox.retain(|&(e, t), _| (e, t) > (s.episode, s.t));
@@ -362,6 +414,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             }
         }
     }
+    if errors > 0 {
+        log(&format!("stopping ({errors} undecodable samples dropped)"));
+    }
     Ok(())
 }
 
@@ -384,14 +439,25 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     let mut acted: Option<(u64, u32)> = None;
     let mut errors = 0u32;
     let mut signals = 0usize;
+    let mut events = futures::stream::select_all([
+        inbound(&sensor_sub, "sensor", Inbound::Sensor),
+        inbound(&signal_sub, "drones/signal", |_| Inbound::Comm),
+    ]);
     while !stopping() {
-        signals += drain(&signal_sub, "drones/signal", &mut errors).len();
-        let sensors = drain(&sensor_sub, "sensor", &mut errors);
-        if sensors.is_empty() {
-            nap();
-            continue;
-        }
-        for s in sensors {
+        let s = match next_before(&mut events, Instant::now() + Duration::from_millis(100)) {
+            Some(Inbound::Sensor(s)) => s,
+            Some(Inbound::Comm) => {
+                signals += 1;
+                continue;
+            }
+            Some(Inbound::Bad(why)) => {
+                errors += 1;
+                log(&why);
+                continue;
+            }
+            Some(Inbound::Team(_)) | None => continue,
+        };
+        {
             if s.agent_id != name {
                 log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
                 continue;
@@ -439,6 +505,6 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
             acted = Some((s.episode, s.t));
         }
     }
-    log(&format!("stopping ({signals} drone signals seen)"));
+    log(&format!("stopping ({signals} drone signals seen, {errors} undecodable samples dropped)"));
     Ok(())
 }

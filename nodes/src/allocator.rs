@@ -6,6 +6,7 @@
 
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow};
 use gsg_core::{Allocation, Game, Grid};
@@ -14,7 +15,7 @@ use gsg_learn::alloc_train::AllocTrainer;
 use gsg_learn::embed::Side;
 use gsg_msgs::{GetDeployment, GetDeployment_Request as Req, GetDeployment_Response as Resp, RosService, qos, topics};
 
-use crate::common::{RosNode, log, nap, set_label, stopping, to_msg_cell};
+use crate::common::{RosNode, log, next_before, set_label, stopping, to_msg_cell};
 
 pub struct AllocatorConfig {
     pub game: Arc<Game>,
@@ -113,9 +114,10 @@ pub fn run(cfg: AllocatorConfig) -> Result<()> {
         GetDeployment::ROS_TYPE_NAME,
         source.describe()
     ));
+    let mut requests = server.receive_request_stream();
     while !stopping() {
-        match server.receive_request() {
-            Ok(Some((id, req))) => {
+        match next_before(&mut requests, Instant::now() + Duration::from_millis(100)) {
+            Some(Ok((id, req))) => {
                 let resp = answer(&cfg.game, &source, &req);
                 if !resp.ok {
                     log(&format!("request {req:?} refused: {}", resp.message));
@@ -124,13 +126,11 @@ pub fn run(cfg: AllocatorConfig) -> Result<()> {
                     log(&format!("sending a response failed: {e:?}"));
                 }
             }
-            Ok(None) => nap(),
-            Err(e) => {
-                log(&format!("undecodable request: {e:?}"));
-                nap();
-            }
+            Some(Err(e)) => log(&format!("undecodable request: {e:?}")),
+            None => {}
         }
     }
+    drop(requests);
     drop(server);
     Ok(())
 }

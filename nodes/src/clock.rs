@@ -8,12 +8,14 @@
 //! It still appears in `ros_discovery_info` (tests/peers/graph_peer.py lists it), but it has no
 //! parameter services (those come with the spinner).
 
+use std::time::{Duration, Instant};
+
 use anyhow::{Result, anyhow};
 use gsg_msgs::ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
 pub use gsg_msgs::std_types::Clock;
 use gsg_msgs::{WorldState, qos, topics};
 
-use crate::common::{domain_id, drain, log, nap, set_label, stopping};
+use crate::common::{domain_id, log, set_label, stopping};
 
 pub fn run() -> Result<()> {
     set_label("clock");
@@ -37,18 +39,19 @@ pub fn run() -> Result<()> {
         .map_err(|e| anyhow!("topic /clock: {e}"))?;
     let clock = node.create_publisher::<Clock>(&clock_topic, Some(q)).map_err(|e| anyhow!("publisher /clock: {e}"))?;
     log("publishing /clock (rosgraph_msgs/msg/Clock) from /gsg/world/state stamps; no spinner");
-    let mut errors = 0;
+    let mut stamps = Box::pin(states.async_stream());
     while !stopping() {
-        let got = drain(&states, "world/state", &mut errors);
-        if got.is_empty() {
-            nap();
-            continue;
-        }
-        for s in got {
-            match clock.publish(Clock { clock: s.header.stamp }) {
-                Ok(()) => crate::common::count_published("/clock"),
-                Err(e) => log(&format!("publishing /clock failed: {e:?}")),
+        let s = match crate::common::next_before(&mut stamps, Instant::now() + Duration::from_millis(100)) {
+            Some(Ok((s, _))) => s,
+            Some(Err(e)) => {
+                log(&format!("undecodable sample on world/state: {e:?}"));
+                continue;
             }
+            None => continue,
+        };
+        match clock.publish(Clock { clock: s.header.stamp }) {
+            Ok(()) => crate::common::count_published("/clock"),
+            Err(e) => log(&format!("publishing /clock failed: {e:?}")),
         }
     }
     Ok(())

@@ -2,8 +2,9 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::task::{Context as TaskContext, Poll, Wake, Waker};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result, anyhow};
 use gsg_core::{Game, Grid};
@@ -170,7 +171,49 @@ pub fn stopping() -> bool {
     STOP.load(Ordering::Relaxed)
 }
 
-/// A short sleep of a polling loop.
+/// Wakes a thread parked in [`wait_until`] (a sample arrived: RustDDS calls the reader's waker).
+struct Unpark(std::thread::Thread);
+
+impl Wake for Unpark {
+    fn wake(self: Arc<Self>) {
+        self.0.unpark();
+    }
+    fn wake_by_ref(self: &Arc<Self>) {
+        self.0.unpark();
+    }
+}
+
+/// The longest a wait sleeps before it looks at [`stopping`] again (Ctrl-C stays prompt).
+const STOP_CHECK: Duration = Duration::from_millis(50);
+
+/// Drives `fut` on this thread until it is ready or `deadline` passes (`None`), sleeping in
+/// between: the thread wakes when a sample arrives, not on a polling timer. This is what keeps
+/// the lockstep fast on few cores: ten processes that nap-and-poll spend the CPU the step needs.
+/// A deadline in the past polls once. Returns `None` as well when the process is stopping.
+pub fn wait_until<F: std::future::Future + Unpin>(fut: &mut F, deadline: Instant) -> Option<F::Output> {
+    let waker = Waker::from(Arc::new(Unpark(std::thread::current())));
+    let mut cx = TaskContext::from_waker(&waker);
+    loop {
+        if let Poll::Ready(out) = std::pin::Pin::new(&mut *fut).poll(&mut cx) {
+            return Some(out);
+        }
+        let now = Instant::now();
+        if now >= deadline || stopping() {
+            return None;
+        }
+        // A spurious or stale unpark only costs one more poll.
+        std::thread::park_timeout((deadline - now).min(STOP_CHECK));
+    }
+}
+
+/// The next item of `stream` before `deadline` (see [`wait_until`]); `None` at the deadline.
+pub fn next_before<S: futures::Stream + Unpin>(stream: &mut S, deadline: Instant) -> Option<S::Item> {
+    use futures::StreamExt as _;
+    wait_until(&mut stream.next(), deadline).flatten()
+}
+
+/// A short sleep of a polling loop (startup and discovery waits only; the per-step paths wait
+/// on samples with [`next_before`]).
 pub fn nap() {
     std::thread::sleep(Duration::from_micros(300));
 }

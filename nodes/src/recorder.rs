@@ -20,7 +20,7 @@ use gsg_msgs::ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeO
 use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid};
 use gsg_msgs::{Action, AgentSensor, EpisodeSummary, Notify, RosMessage, Signal, TeamState, WorldState, qos, topics};
 
-use crate::common::{domain_id, log, nap, set_label, stopping};
+use crate::common::{domain_id, log, set_label, stopping};
 
 pub struct RecorderConfig {
     pub game: std::sync::Arc<Game>,
@@ -187,7 +187,9 @@ pub fn run(cfg: RecorderConfig) -> Result<()> {
             break;
         }
         if got == 0 {
-            nap();
+            // Off the lockstep's path: a longer nap leaves the cores to the protocol (the reader
+            // caches hold far more than a millisecond of the graph's traffic; nothing is lost).
+            std::thread::sleep(Duration::from_millis(1));
         }
     }
     let counts = bag.counts();

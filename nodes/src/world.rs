@@ -15,6 +15,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result, anyhow, bail};
+use futures::StreamExt as _;
 use gsg_core::{AgentId, Allocation, AttackerStatus, Comm, DroneAction, Game, JointAction, Move, Role, World, trace};
 use gsg_msgs::ros2_client::{Client, MessageTypeName, Publisher, Subscription};
 use gsg_msgs::{
@@ -23,7 +24,8 @@ use gsg_msgs::{
 };
 
 use crate::common::{
-    RosNode, count_published, drain, from_msg_cell, header, log, nap, set_label, sim_time, stopping, to_msg_cell,
+    RosNode, count_published, from_msg_cell, header, log, next_before, set_label, sim_time, stopping, to_msg_cell,
+    wait_until,
 };
 
 pub struct WorldConfig {
@@ -151,16 +153,11 @@ fn deployment(client: &Client<Req, Resp>, req: Req, deadline: Instant) -> Result
             }
         };
         let wait = (Instant::now() + Duration::from_secs(1)).min(deadline);
-        while Instant::now() < wait {
-            match client.receive_response() {
-                Ok(Some((rid, resp))) if rid == id => return Ok(resp),
-                Ok(Some(_)) => {}
-                Ok(None) => nap(),
-                Err(e) => {
-                    log(&format!("undecodable response: {e:?}"));
-                    nap();
-                }
-            }
+        let mut answer = Box::pin(client.async_receive_response(id));
+        match wait_until(&mut answer, wait) {
+            Some(Ok(resp)) => return Ok(resp),
+            Some(Err(e)) => log(&format!("undecodable response: {e:?}")),
+            None => {}
         }
         if tries % 5 == 0 {
             log(&format!("still no answer from the allocator to {req:?} ({tries} tries)"));
@@ -303,6 +300,10 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     let mut rangers = vec![Move::Stay; nr];
     let mut attackers = vec![Move::Stay; game.n_attackers()];
     let mut read_errors = 0u32;
+    // Every agent's action topic as one stream of (peer index, sample).
+    let mut actions = futures::stream::select_all(
+        peers.iter().enumerate().map(|(k, p)| p.action.async_stream().map(move |r| (k, r)).boxed_local()),
+    );
     for episode in 0..cfg.episodes {
         if stopping() {
             break;
@@ -329,9 +330,14 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             }
             let mut got: Vec<Option<u8>> = vec![None; n];
             let deadline = Instant::now() + cfg.step_timeout;
+            // Wait on the samples themselves; once every action is in, take what else is already
+            // waiting (duplicates, strays) without sleeping, so it counts against this step.
             loop {
-                for (k, p) in peers.iter().enumerate() {
-                    for msg in drain(&p.action, &p.name, &mut read_errors) {
+                let until = if got.iter().all(Option::is_some) { Instant::now() } else { deadline };
+                let Some((k, sample)) = next_before(&mut actions, until) else { break };
+                let p = &peers[k];
+                match sample {
+                    Ok((msg, _)) => {
                         match check(&PeerId { id: p.id, name: p.name.clone() }, &known, &msg, episode, t, got[k]) {
                             Ok(true) => got[k] = Some(msg.action),
                             Ok(false) => {}
@@ -341,11 +347,11 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
                             }
                         }
                     }
+                    Err(e) => {
+                        read_errors += 1;
+                        log(&format!("undecodable sample on {}: {e:?}", p.name));
+                    }
                 }
-                if got.iter().all(Option::is_some) || Instant::now() >= deadline || stopping() {
-                    break;
-                }
-                nap();
             }
             if read_errors > 0 {
                 rejected += read_errors;

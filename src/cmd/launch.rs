@@ -433,14 +433,19 @@ pub fn bench_dds(
     if record {
         cmd.env("GSG_REPORT_PUBLISHED", "1");
     }
-    let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::null()).spawn()?;
+    // The graph's log is kept only when a step timed out, so a slow run explains itself.
+    let log_path = std::env::temp_dir().join(format!("gsg-bench-dds-{}.log", std::process::id()));
+    let log_file = std::fs::File::create(&log_path).with_context(|| format!("creating {}", log_path.display()))?;
+    let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(log_file).spawn()?;
     let out = child.stdout.take().context("launch stdout")?;
     let mut stamps: Vec<(Instant, usize)> = Vec::new();
+    let mut missing_actions = 0u64;
     for line in std::io::BufReader::new(out).lines() {
         let line = line?;
         if let Some(j) = line.strip_prefix("summary ") {
             let v: serde_json::Value = serde_json::from_str(j)?;
             stamps.push((Instant::now(), v["steps"].as_u64().unwrap_or(0) as usize));
+            missing_actions += v["missing_actions"].as_u64().unwrap_or(0);
         }
         if let Some(j) = line.strip_prefix("published ") {
             let m: std::collections::BTreeMap<String, u64> = serde_json::from_str(j)?;
@@ -457,7 +462,7 @@ pub fn bench_dds(
     }
     let st = child.wait()?;
     if !st.success() || stamps.len() < 2 {
-        bail!("gsg launch failed ({st}; {} summaries)", stamps.len());
+        bail!("gsg launch failed ({st}; {} summaries); its log: {}", stamps.len(), log_path.display());
     }
     let dds_secs = stamps.last().map(|s| s.0).unwrap_or_else(Instant::now).duration_since(stamps[0].0).as_secs_f64();
     let dds_steps: usize = stamps[1..].iter().map(|s| s.1).sum();
@@ -479,6 +484,12 @@ pub fn bench_dds(
         serde_json::json!({"published": p, "recorded": r, "missing": p.saturating_sub(r), "topics": topics})
     });
     let _ = std::fs::remove_dir_all(&bag_dir);
+    let kept_log = if missing_actions > 0 {
+        Some(log_path.display().to_string())
+    } else {
+        let _ = std::fs::remove_file(&log_path);
+        None
+    };
     let mut v = serde_json::json!({
         "scenario": l.origin,
         "policy": policy_name,
@@ -488,7 +499,8 @@ pub fn bench_dds(
         "in_process": {"steps": steps_in, "seconds": in_secs, "steps_per_s": rate_in,
                        "timed": "episodes 1.., batch-1 decisions, one libtorch thread"},
         "dds": {"steps": dds_steps, "seconds": dds_secs, "steps_per_s": rate_dds,
-                "timed": "episodes 1.. (between the first and last episode summary)"},
+                "timed": "episodes 1.. (between the first and last episode summary)",
+                "missing_actions": missing_actions, "log": kept_log},
         "slowdown": rate_in / rate_dds.max(1e-9),
     });
     if let Some(r) = &recording {
@@ -502,6 +514,12 @@ pub fn bench_dds(
             l.origin,
             rate_in / rate_dds.max(1e-9)
         );
+        if let Some(log) = &kept_log {
+            println!(
+                "warning: {missing_actions} actions timed out (each costs a step timeout): the rate is not the \
+                 protocol's; the graph's log is {log}"
+            );
+        }
         if let Some(r) = &recording {
             println!(
                 "recorder: {} messages published, {} recorded, {} missing",

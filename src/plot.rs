@@ -164,7 +164,14 @@ pub fn grouped_bars(
         .y_desc(y_label)
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    let palette = [RGBColor(200, 60, 60), RGBColor(150, 150, 150), RGBColor(60, 120, 200), RGBColor(40, 160, 70)];
+    let palette = [
+        RGBColor(200, 60, 60),
+        RGBColor(150, 150, 150),
+        RGBColor(60, 120, 200),
+        RGBColor(40, 160, 70),
+        RGBColor(230, 150, 30),
+        RGBColor(130, 70, 170),
+    ];
     for (si, name) in series.iter().enumerate() {
         let colour = palette[si % palette.len()];
         let bars: Vec<(f64, f64, f64)> = values

@@ -181,12 +181,18 @@ fn eval_sweep_writes_the_uncertainty_chart() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{text}\n{}", String::from_utf8_lossy(&o.stderr));
     let md = std::fs::read_to_string(out.join("10x10/uncertainty_sweep.md")).unwrap();
-    // The shipped ss-10 policy gives a learned row at 0; no 10x10 policy at 0.25.
+    // The shipped ss-10 patrol and allocation policies give learned and allocation columns at 0;
+    // no 10x10 policy at 0.25.
     let row0 = md.lines().find(|l| l.starts_with("| SS | 0 |")).unwrap();
     assert!(!row0.contains("not trained"), "{md}");
     assert!(md.lines().any(|l| l.starts_with("| SS | 0.25 |") && l.contains("not trained")), "{md}");
     let csv = std::fs::read_to_string(out.join("10x10/uncertainty_sweep.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 3 + 2, "{csv}");
+    assert_eq!(csv.lines().count(), 1 + 3 + 2 + 2, "{csv}");
+    for name in ["random_allocation", "copo_allocation"] {
+        let line = csv.lines().find(|l| l.starts_with(&format!("SS,0,{name},"))).unwrap_or_else(|| panic!("{csv}"));
+        let mean: f64 = line.split(',').nth(3).unwrap().parse().unwrap();
+        assert!(mean < 0.0 && mean.is_finite(), "{line}");
+    }
     assert!(std::fs::read(out.join("10x10/uncertainty_sweep.png")).unwrap().starts_with(b"\x89PNG"));
     std::fs::remove_dir_all(&out).ok();
 }

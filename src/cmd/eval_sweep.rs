@@ -4,17 +4,22 @@
 //! Per setting and level it plays the shipped patrol policy of that level (`policies/<s>-<N>` at
 //! 0, `policies/<s>-<N>-b<L>-k<L>` otherwise) against random patrol and the sweep heuristic, all
 //! with uniform random allocations of both sides on the same seeds: the patrolling stage of the
-//! sweep. (The paper's full figure also varies the allocation algorithm; that needs allocation
-//! policies trained at every level, which are not shipped yet.) A level without a shipped patrol
-//! policy gets no learned bar and says so.
+//! sweep. Where allocation policies of the level are shipped (`policies/alloc/<name>/random` and
+//! `.../copo`, trained with that level's patrol policy) it also plays the allocation stage: the
+//! Random and coPO defender allocations, each against its co-trained attacker allocation, with
+//! the level's learned patrol — CombSGPO under uncertainty, the paper's bars. A level without a
+//! shipped policy gets no bar and says so.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args as ClapArgs;
-use gsg_core::rollout;
+use gsg_core::rollout::{self, MeanSd};
+use gsg_learn::alloc::{Patrol, PayoffSimulator};
 use gsg_learn::policy::LearnedPatrol;
+
+use super::eval_table::{Strategy, utility_per_seed};
 
 #[derive(ClapArgs)]
 pub struct Args {
@@ -33,6 +38,9 @@ pub struct Args {
     /// Folder of patrol policies.
     #[arg(long, default_value = "policies")]
     policies: PathBuf,
+    /// Folder of allocation policies: `<root>/<name>/{random,copo}/`.
+    #[arg(long, default_value = "policies/alloc")]
+    alloc_policies: PathBuf,
     #[arg(long, default_value = "results")]
     out: PathBuf,
 }
@@ -53,7 +61,13 @@ pub fn run(a: Args) -> Result<()> {
         .map(|s| s.trim().parse::<f64>().with_context(|| format!("--levels: {s:?} is not a number")))
         .collect::<Result<_>>()?;
     let settings: Vec<String> = a.settings.split(',').map(|s| s.trim().to_uppercase()).collect();
-    let series = ["random patrol".to_string(), "sweep heuristic".to_string(), "learned patrol (DDQN)".to_string()];
+    let series = [
+        "random patrol".to_string(),
+        "sweep heuristic".to_string(),
+        "learned patrol (DDQN)".to_string(),
+        "Random allocation + DDQN".to_string(),
+        "coPO allocation + DDQN (CombSGPO)".to_string(),
+    ];
     let mut groups = Vec::new();
     let mut values = Vec::new();
     let mut md = String::new();
@@ -61,9 +75,12 @@ pub fn run(a: Args) -> Result<()> {
     writeln!(
         md,
         "# Uncertainty sweep, {g}x{g}\n\n`gsg eval sweep --grid {g} --settings {} --levels {} --episodes {} --seeds {}`: mean \
-         defender utility over {} seeds x {} episodes (standard deviation over seeds), uniform random allocations of \
-         both sides, greedy learned patrol.\n\n| setting | beta = kappa | random patrol | sweep heuristic | learned patrol \
-         | learned / random |\n|---|---|---|---|---|---|",
+         defender utility over {} seeds x {} episodes (standard deviation over seeds). Patrolling stage: uniform random \
+         allocations of both sides, greedy learned patrol; *learned / random*: learned patrol over random patrol. \
+         Allocation stage (the level's learned patrol playing): the Random and coPO defender allocation policies, each \
+         against its co-trained attacker allocation; *coPO / Random*: the paper's ratio.\n\n| setting | beta = kappa \
+         | random patrol | sweep heuristic | learned patrol | learned / random | Random allocation | coPO allocation \
+         | coPO / Random |\n|---|---|---|---|---|---|---|---|---|",
         a.settings,
         a.levels,
         a.episodes,
@@ -87,6 +104,28 @@ pub fn run(a: Args) -> Result<()> {
                 eprintln!("{s} at {level}: no patrol policy {} (no learned bar)", dir.display());
                 None
             };
+            // The allocation stage at this level, where both policies are shipped.
+            let alloc_root = a.alloc_policies.join(policy_name(s, a.grid, level));
+            let alloc = match (&learned, alloc_root.join("random").is_dir() && alloc_root.join("copo").is_dir()) {
+                (Some(_), true) => {
+                    let (p, _) = LearnedPatrol::load(&dir, &l.scenario)
+                        .with_context(|| format!("loading patrol policy {}", dir.display()))?;
+                    let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(p)), 7, 16);
+                    let mut out = Vec::new();
+                    for algo in ["random", "copo"] {
+                        let (st, _) = Strategy::load(&alloc_root.join(algo), l.game.clone())?;
+                        out.push(MeanSd::of(&utility_per_seed(&st, &mut sim, &seeds, a.episodes)));
+                    }
+                    Some((out[0].clone(), out[1].clone()))
+                }
+                _ => {
+                    eprintln!(
+                        "{s} at {level}: no allocation policies {}/{{random,copo}} (no allocation bars)",
+                        alloc_root.display()
+                    );
+                    None
+                }
+            };
             let cell = |e: &Option<rollout::Evaluation>| match e {
                 Some(e) => format!("{:.2} ({:.2})", e.utility.mean, e.utility.sd),
                 None => "not trained".to_string(),
@@ -94,12 +133,20 @@ pub fn run(a: Args) -> Result<()> {
             let ratio = learned.as_ref().map(|e| format!("{:.2}", e.utility.mean / random.utility.mean));
             writeln!(
                 md,
-                "| {s} | {level} | {} | {} | {} | {} |",
+                "| {s} | {level} | {} | {} | {} | {} | {} | {} | {} |",
                 cell(&Some(random.clone())),
                 cell(&Some(sweep.clone())),
                 cell(&learned),
-                ratio.unwrap_or_else(|| "-".into())
+                ratio.unwrap_or_else(|| "-".into()),
+                alloc.as_ref().map_or("not trained".into(), |(r, _)| format!("{:.2} ({:.2})", r.mean, r.sd)),
+                alloc.as_ref().map_or("not trained".into(), |(_, c)| format!("{:.2} ({:.2})", c.mean, c.sd)),
+                alloc.as_ref().map_or("-".into(), |(r, c)| format!("{:.2}", c.mean / r.mean)),
             )?;
+            if let Some((r, c)) = &alloc {
+                for (name, m) in [("random_allocation", r), ("copo_allocation", c)] {
+                    writeln!(csv, "{s},{level},{name},{},{},,", m.mean, m.sd)?;
+                }
+            }
             for (name, e) in [("random", Some(&random)), ("sweep", Some(&sweep)), ("learned", learned.as_ref())] {
                 if let Some(e) = e {
                     writeln!(
@@ -117,7 +164,14 @@ pub fn run(a: Args) -> Result<()> {
             );
             groups.push(format!("{s} {level}"));
             let v = |e: &rollout::Evaluation| Some((e.utility.mean, e.utility.sd));
-            values.push(vec![v(&random), v(&sweep), learned.as_ref().and_then(v)]);
+            let m = |x: &MeanSd| Some((x.mean, x.sd));
+            values.push(vec![
+                v(&random),
+                v(&sweep),
+                learned.as_ref().and_then(v),
+                alloc.as_ref().and_then(|(r, _)| m(r)),
+                alloc.as_ref().and_then(|(_, c)| m(c)),
+            ]);
         }
     }
     let dir = a.out.join(format!("{g}x{g}", g = a.grid));

@@ -44,13 +44,14 @@ pub struct Args {
     out: PathBuf,
 }
 
-enum Strategy {
+/// A shipped allocation strategy of either kind: a trained policy pair or the LP's mixed strategies.
+pub(super) enum Strategy {
     Learned(Box<AllocTrainer>),
     Lp(Box<LpPolicy>),
 }
 
 impl Strategy {
-    fn load(dir: &Path, game: std::sync::Arc<gsg_core::Game>) -> Result<(Strategy, Option<f64>)> {
+    pub(super) fn load(dir: &Path, game: std::sync::Arc<gsg_core::Game>) -> Result<(Strategy, Option<f64>)> {
         if dir.join(LP_FILE).exists() {
             let p = LpPolicy::load(dir)?;
             let t = p.wall_time_s;
@@ -67,6 +68,28 @@ impl Strategy {
             Strategy::Lp(p) => p.sample(side == Side::Defender, seed, episode),
         }
     }
+}
+
+/// Mean defender utility per seed: `episodes` pairs of sampled deployments (defender and its
+/// co-trained attacker) per seed, each played through the patrolling stage by `sim`.
+pub(super) fn utility_per_seed(
+    strategy: &Strategy,
+    sim: &mut PayoffSimulator,
+    seeds: &[u64],
+    episodes: u64,
+) -> Vec<f64> {
+    seeds
+        .iter()
+        .map(|&seed| {
+            let pairs: Vec<(SideCells, SideCells)> = (0..episodes)
+                .filter_map(|e| {
+                    Some((strategy.sample(Side::Defender, seed, e)?, strategy.sample(Side::Attacker, seed, e)?))
+                })
+                .collect();
+            let r = sim.play(&pairs);
+            r.iter().sum::<f64>() / r.len().max(1) as f64
+        })
+        .collect()
 }
 
 struct Row {
@@ -108,16 +131,8 @@ pub fn run(a: Args) -> Result<()> {
                 continue;
             }
             let (strategy, converge_s) = Strategy::load(&dir, l.game.clone())?;
-            let mut per_seed = Vec::new();
-            for seed in 1..=a.seeds {
-                let pairs: Vec<(SideCells, SideCells)> = (0..a.episodes)
-                    .filter_map(|e| {
-                        Some((strategy.sample(Side::Defender, seed, e)?, strategy.sample(Side::Attacker, seed, e)?))
-                    })
-                    .collect();
-                let r = sim.play(&pairs);
-                per_seed.push(r.iter().sum::<f64>() / r.len().max(1) as f64);
-            }
+            let seeds: Vec<u64> = (1..=a.seeds).collect();
+            let per_seed = utility_per_seed(&strategy, &mut sim, &seeds, a.episodes);
             let exploit = (a.exploit_episodes > 0).then(|| {
                 let draw = |e: u64| strategy.sample(Side::Defender, 9_999, e).unwrap_or_default();
                 gsg_learn::exploit::best_response_attacker(&l.game, a.exploit_episodes, &draw, &mut |p| sim.play(p))

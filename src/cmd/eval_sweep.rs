@@ -116,7 +116,7 @@ pub fn run(a: Args) -> Result<()> {
                         let (st, _) = Strategy::load(&alloc_root.join(algo), l.game.clone())?;
                         out.push(MeanSd::of(&utility_per_seed(&st, &mut sim, &seeds, a.episodes)));
                     }
-                    Some((out[0].clone(), out[1].clone()))
+                    Some((out[0], out[1]))
                 }
                 _ => {
                     eprintln!(

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Regenerates the results folder from the shipped policies (no training): the paper's Tables 1
+# and 2 with exploitability and time to converge, the attack heatmaps (Fig. 6) and the
+# uncertainty sweep (Fig. 5), as Markdown, CSV and PNG under results/.
+# Installs what it needs (the cached PyTorch for tch), builds the release binary, then runs
+#   gsg eval table --grid 10 ...   -> results/10x10/table.{md,csv}, heatmap_*.png
+#   gsg eval table --grid 15 ...   -> results/15x15/table.{md,csv}, heatmap_*.png
+#   gsg eval sweep --grid 15 ...   -> results/15x15/uncertainty_sweep.{md,csv,png}
+# About 45 minutes on a 2-core machine (one libtorch thread per job). Idempotent.
+# Environment: GSG_RESULTS_OUT (default results), GSG_EPISODES (150), GSG_SEEDS (5).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/torch-env.sh
+cargo build --release --locked
+gsg=target/release/gsg
+out="${GSG_RESULTS_OUT:-results}"
+episodes="${GSG_EPISODES:-150}"
+seeds="${GSG_SEEDS:-5}"
+for grid in 10 15; do
+  "$gsg" eval table --grid "$grid" --settings SS,SR,MS,MR --algos random,pg,optgradfp,lp,copo \
+    --episodes "$episodes" --seeds "$seeds" --out "$out"
+done
+"$gsg" eval sweep --grid 15 --settings SS,MS --levels 0,0.25,0.75 --episodes "$episodes" \
+  --seeds "$(seq -s, 1 "$seeds")" --out "$out"
+echo "results written to $out/10x10 and $out/15x15"

@@ -6,7 +6,8 @@
 #   gsg eval table --grid 10 ...   -> results/10x10/table.{md,csv}, heatmap_*.png
 #   gsg eval table --grid 15 ...   -> results/15x15/table.{md,csv}, heatmap_*.png
 #   gsg eval sweep --grid 15 ...   -> results/15x15/uncertainty_sweep.{md,csv,png}
-# About 45 minutes on a 2-core machine (one libtorch thread per job). Idempotent.
+# One libtorch thread per job. Timed separately on 2026-12-15 (2 cores, other jobs running): the
+# 10x10 table about 5 min, the 15x15 table about 23 min, the sweep about 8 min. Idempotent.
 # Environment: GSG_RESULTS_OUT (default results), GSG_EPISODES (150), GSG_SEEDS (5).
 set -euo pipefail
 cd "$(dirname "$0")/.."

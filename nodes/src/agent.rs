@@ -224,193 +224,181 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 }
             }
         };
-        {
-            if s.agent_id != name {
-                log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
+        if s.agent_id != name {
+            log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
+            continue;
+        }
+        let Some(pos) = from_msg_cell(grid, &s.position) else {
+            log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
+            continue;
+        };
+        if s.done {
+            // The episode is over: nothing left to tell the team.
+            last_ts = None;
+            continue;
+        }
+        if acted == Some((s.episode, s.t)) {
+            continue;
+        }
+        if episode != Some(s.episode) || s.episode_start {
+            episode = Some(s.episode);
+            visit_counts.iter_mut().for_each(|v| *v = 0);
+            own_visited.iter_mut().for_each(|v| *v = false);
+            known.iter_mut().for_each(|k| *k = None);
+            my_comm = Comm::None;
+            inbox.retain(|(e, _), _| *e >= s.episode);
+        }
+        let stamp = s.header.stamp;
+        let detected = id.role == Role::Drone && s.detected;
+        let ts = TeamState {
+            header: header(stamp),
+            episode: s.episode,
+            t: s.t,
+            agent_id: name.clone(),
+            position: s.position.clone(),
+            detected,
+            last_comm: my_comm as u8,
+        };
+        match team_pub.publish(ts.clone()) {
+            Ok(()) => count_published(topics::TEAM_STATE),
+            Err(e) => log(&format!("publishing the team state failed: {e:?}")),
+        }
+        last_ts = Some(ts);
+        last_sent = Instant::now();
+        // Wait for the teammates of this step.
+        let deadline = Instant::now() + cfg.team_timeout;
+        loop {
+            let row = inbox.get(&(s.episode, s.t));
+            let have = row.map_or(0, |r| r.iter().filter(|x| x.is_some()).count());
+            if have + 1 >= nd + nr || Instant::now() >= deadline || stopping() {
+                break;
+            }
+            match next_before(&mut events, deadline.min(last_sent + RESEND)) {
+                Some(Inbound::Team(m)) => file_team(&mut inbox, m),
+                Some(Inbound::Sensor(next)) => pending.push_back(next),
+                Some(Inbound::Comm) => {}
+                Some(Inbound::Bad(why)) => {
+                    errors += 1;
+                    log(&why);
+                }
+                None => resend(&last_ts, &mut last_sent),
+            }
+        }
+        let row = inbox.remove(&(s.episode, s.t)).unwrap_or_default();
+        inbox.retain(|&(e, t), _| (e, t) > (s.episode, s.t));
+        let mut absent = Vec::new();
+        for (k, slot_k) in known.iter_mut().enumerate() {
+            if k == me_k {
+                *slot_k = Some(Known { pos, detected, comm: my_comm });
                 continue;
             }
-            let Some(pos) = from_msg_cell(grid, &s.position) else {
-                log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
-                continue;
-            };
-            if s.done {
-                // The episode is over: nothing left to tell the team.
-                last_ts = None;
-                continue;
-            }
-            if acted == Some((s.episode, s.t)) {
-                continue;
-            }
-            if episode != Some(s.episode) || s.episode_start {
-                episode = Some(s.episode);
-                visit_counts.iter_mut().for_each(|v| *v = 0);
-                own_visited.iter_mut().for_each(|v| *v = false);
-                known.iter_mut().for_each(|k| *k = None);
-                my_comm = Comm::None;
-                inbox.retain(|(e, _), _| *e >= s.episode);
-            }
-            let stamp = s.header.stamp;
-            let detected = id.role == Role::Drone && s.detected;
-            let ts = TeamState {
-                header: header(stamp),
-                episode: s.episode,
-                t: s.t,
-                agent_id: name.clone(),
-                position: s.position.clone(),
-                detected,
-                last_comm: my_comm as u8,
-            };
-            match team_pub.publish(ts.clone()) {
-                Ok(()) => count_published(topics::TEAM_STATE),
-                Err(e) => log(&format!("publishing the team state failed: {e:?}")),
-            }
-            last_ts = Some(ts);
-            last_sent = Instant::now();
-            // Wait for the teammates of this step.
-            let deadline = Instant::now() + cfg.team_timeout;
-            loop {
-                let row = inbox.get(&(s.episode, s.t));
-                let have = row.map_or(0, |r| r.iter().filter(|x| x.is_some()).count());
-                if have + 1 >= nd + nr || Instant::now() >= deadline || stopping() {
-                    break;
-                }
-                match next_before(&mut events, deadline.min(last_sent + RESEND)) {
-                    Some(Inbound::Team(m)) => file_team(&mut inbox, m),
-                    Some(Inbound::Sensor(next)) => pending.push_back(next),
-                    Some(Inbound::Comm) => {}
-                    Some(Inbound::Bad(why)) => {
-                        errors += 1;
-                        log(&why);
+            match row.get(k).and_then(Option::as_ref) {
+                Some(m) => match from_msg_cell(grid, &m.position) {
+                    Some(p) => {
+                        let is_drone = k < nd;
+                        *slot_k = Some(Known {
+                            pos: p,
+                            detected: is_drone && m.detected,
+                            comm: if is_drone { comm_of(m.last_comm).unwrap_or(Comm::None) } else { Comm::None },
+                        })
                     }
-                    None => resend(&last_ts, &mut last_sent),
-                }
-            }
-            let row = inbox.remove(&(s.episode, s.t)).unwrap_or_default();
-            inbox.retain(|&(e, t), _| (e, t) > (s.episode, s.t));
-            let mut absent = Vec::new();
-            for (k, slot_k) in known.iter_mut().enumerate() {
-                if k == me_k {
-                    *slot_k = Some(Known { pos, detected, comm: my_comm });
-                    continue;
-                }
-                match row.get(k).and_then(Option::as_ref) {
-                    Some(m) => match from_msg_cell(grid, &m.position) {
-                        Some(p) => {
-                            let is_drone = k < nd;
-                            *slot_k = Some(Known {
-                                pos: p,
-                                detected: is_drone && m.detected,
-                                comm: if is_drone { comm_of(m.last_comm).unwrap_or(Comm::None) } else { Comm::None },
-                            })
-                        }
-                        None => log(&format!("ignored {}'s off-grid team state {:?}", m.agent_id, m.position)),
-                    },
-                    None => {
-                        absent.push(k);
-                        // A silent teammate stays where it was last seen (the world makes it stay),
-                        // with no detection and no comm.
-                        if let Some(kn) = slot_k.as_mut() {
-                            kn.detected = false;
-                            kn.comm = Comm::None;
-                        }
+                    None => log(&format!("ignored {}'s off-grid team state {:?}", m.agent_id, m.position)),
+                },
+                None => {
+                    absent.push(k);
+                    // A silent teammate stays where it was last seen (the world makes it stay),
+                    // with no detection and no comm.
+                    if let Some(kn) = slot_k.as_mut() {
+                        kn.detected = false;
+                        kn.comm = Comm::None;
                     }
                 }
             }
-            if !absent.is_empty() && s.t > 0 {
-                log(&format!(
-                    "episode {} t {}: no team state from {} teammate(s) in time",
-                    s.episode,
-                    s.t,
-                    absent.len()
-                ));
-            }
-            // Team view: positions (a teammate never heard of this episode is put on our own cell,
-            // then taken out of channels 2 and 3 again), detections, comms, visit counts.
-            let mut positions = vec![pos; nd + nr];
-            let mut det = vec![false; nd];
-            let mut comm = vec![Comm::None; nd];
-            let mut unknown = Vec::new();
-            for k in 0..nd + nr {
-                match &known[k] {
-                    Some(kn) => {
-                        positions[k] = kn.pos;
-                        visit_counts[kn.pos] += 1;
-                        if k < nd {
-                            det[k] = kn.detected;
-                            comm[k] = kn.comm;
-                        }
+        }
+        if !absent.is_empty() && s.t > 0 {
+            log(&format!("episode {} t {}: no team state from {} teammate(s) in time", s.episode, s.t, absent.len()));
+        }
+        // Team view: positions (a teammate never heard of this episode is put on our own cell,
+        // then taken out of channels 2 and 3 again), detections, comms, visit counts.
+        let mut positions = vec![pos; nd + nr];
+        let mut det = vec![false; nd];
+        let mut comm = vec![Comm::None; nd];
+        let mut unknown = Vec::new();
+        for k in 0..nd + nr {
+            match &known[k] {
+                Some(kn) => {
+                    positions[k] = kn.pos;
+                    visit_counts[kn.pos] += 1;
+                    if k < nd {
+                        det[k] = kn.detected;
+                        comm[k] = kn.comm;
                     }
-                    None => unknown.push(k),
                 }
+                None => unknown.push(k),
             }
-            own_visited[pos] = true;
-            let view = TeamView {
-                cells,
-                horizon: game.horizon(),
-                drones: &positions[..nd],
-                rangers: &positions[nd..],
-                drone_detected: &det,
-                drone_comm: &comm,
-                visit_counts: &visit_counts,
-            };
-            gsg_core::write_observation(&view, id, &own_visited, game.density_f32(), &mut obs);
-            for k in unknown {
-                let ch = if k < nd { 2 } else { 3 };
-                obs[ch * cells + pos] -= 1.0;
-            }
-            let ctx = PolicyContext { seed: s.seed, episode: s.episode, t: s.t as usize };
-            let action: usize = match (&brain, id.role) {
-                (Brain::Learned(p), Role::Drone) => greedy(&p.drone, &obs, DroneAction::STAY.index()),
-                (Brain::Learned(p), _) => greedy(&p.ranger, &obs, Move::Stay.index()),
-                (Brain::Random, Role::Drone) => RandomPatrol::drone_action(&ctx, id.index).index(),
-                (Brain::Random, _) => RandomPatrol::ranger_move(&ctx, id.index).index(),
-            };
-            let msg = Action {
-                header: header(stamp),
-                episode: s.episode,
-                t: s.t,
-                agent_id: name.clone(),
-                action: action as u8,
-            };
-            match action_pub.publish(msg) {
-                Ok(()) => count_published(&topics::action(&name)),
-                Err(e) => log(&format!("publishing the action failed: {e:?}")),
-            }
-            acted = Some((s.episode, s.t));
-            if id.role == Role::Drone {
-                let a = DroneAction::from_index(action).unwrap_or(DroneAction::STAY);
-                my_comm = a.comm;
-                match a.comm {
-                    Comm::Signal => {
-                        if let Some(p) = &signal_pub {
-                            let m = Signal {
-                                header: header(stamp),
-                                episode: s.episode,
-                                t: s.t,
-                                drone_id: name.clone(),
-                                cell: s.position.clone(),
-                            };
-                            if p.publish(m).is_ok() {
-                                count_published(topics::DRONES_SIGNAL);
-                            }
+        }
+        own_visited[pos] = true;
+        let view = TeamView {
+            cells,
+            horizon: game.horizon(),
+            drones: &positions[..nd],
+            rangers: &positions[nd..],
+            drone_detected: &det,
+            drone_comm: &comm,
+            visit_counts: &visit_counts,
+        };
+        gsg_core::write_observation(&view, id, &own_visited, game.density_f32(), &mut obs);
+        for k in unknown {
+            let ch = if k < nd { 2 } else { 3 };
+            obs[ch * cells + pos] -= 1.0;
+        }
+        let ctx = PolicyContext { seed: s.seed, episode: s.episode, t: s.t as usize };
+        let action: usize = match (&brain, id.role) {
+            (Brain::Learned(p), Role::Drone) => greedy(&p.drone, &obs, DroneAction::STAY.index()),
+            (Brain::Learned(p), _) => greedy(&p.ranger, &obs, Move::Stay.index()),
+            (Brain::Random, Role::Drone) => RandomPatrol::drone_action(&ctx, id.index).index(),
+            (Brain::Random, _) => RandomPatrol::ranger_move(&ctx, id.index).index(),
+        };
+        let msg =
+            Action { header: header(stamp), episode: s.episode, t: s.t, agent_id: name.clone(), action: action as u8 };
+        match action_pub.publish(msg) {
+            Ok(()) => count_published(&topics::action(&name)),
+            Err(e) => log(&format!("publishing the action failed: {e:?}")),
+        }
+        acted = Some((s.episode, s.t));
+        if id.role == Role::Drone {
+            let a = DroneAction::from_index(action).unwrap_or(DroneAction::STAY);
+            my_comm = a.comm;
+            match a.comm {
+                Comm::Signal => {
+                    if let Some(p) = &signal_pub {
+                        let m = Signal {
+                            header: header(stamp),
+                            episode: s.episode,
+                            t: s.t,
+                            drone_id: name.clone(),
+                            cell: s.position.clone(),
+                        };
+                        if p.publish(m).is_ok() {
+                            count_published(topics::DRONES_SIGNAL);
                         }
                     }
-                    Comm::Notify => {
-                        if let Some(p) = &notify_pub {
-                            let m = Notify {
-                                header: header(stamp),
-                                episode: s.episode,
-                                t: s.t,
-                                drone_id: name.clone(),
-                                cell: s.position.clone(),
-                            };
-                            if p.publish(m).is_ok() {
-                                count_published(topics::DRONES_NOTIFY);
-                            }
-                        }
-                    }
-                    Comm::None => {}
                 }
+                Comm::Notify => {
+                    if let Some(p) = &notify_pub {
+                        let m = Notify {
+                            header: header(stamp),
+                            episode: s.episode,
+                            t: s.t,
+                            drone_id: name.clone(),
+                            cell: s.position.clone(),
+                        };
+                        if p.publish(m).is_ok() {
+                            count_published(topics::DRONES_NOTIFY);
+                        }
+                    }
+                }
+                Comm::None => {}
             }
         }
     }
@@ -457,53 +445,51 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
             }
             Some(Inbound::Team(_)) | None => continue,
         };
-        {
-            if s.agent_id != name {
-                log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
-                continue;
-            }
-            let Some(pos) = from_msg_cell(grid, &s.position) else {
-                log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
-                continue;
-            };
-            if s.done || acted == Some((s.episode, s.t)) {
-                continue;
-            }
-            if s.episode_start || episode != Some(s.episode) {
-                episode = Some(s.episode);
-                let cells: Option<Vec<usize>> = s.defender_allocation.iter().map(|c| from_msg_cell(grid, c)).collect();
-                match cells {
-                    Some(c) if s.episode_start && c.len() == game.n_defenders() => {
-                        let s_av = attractiveness(&game, &c);
-                        brain.begin_episode(&s_av, game.scenario().attacker.score_rate, pos);
-                    }
-                    _ => log(&format!(
-                        "episode {}: joined without the defenders' allocation (t {}); keeping the old score map",
-                        s.episode, s.t
-                    )),
-                }
-            }
-            if s.t > 0 {
-                brain.observe(pos);
-            }
-            let mv = if s.status == AgentSensor::STATUS_ACTIVE {
-                brain.choose(&game, pos, s.seed, s.episode, s.t as usize)
-            } else {
-                Move::Stay
-            };
-            let msg = Action {
-                header: header(s.header.stamp),
-                episode: s.episode,
-                t: s.t,
-                agent_id: name.clone(),
-                action: mv.index() as u8,
-            };
-            match action_pub.publish(msg) {
-                Ok(()) => count_published(&topics::action(&name)),
-                Err(e) => log(&format!("publishing the action failed: {e:?}")),
-            }
-            acted = Some((s.episode, s.t));
+        if s.agent_id != name {
+            log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
+            continue;
         }
+        let Some(pos) = from_msg_cell(grid, &s.position) else {
+            log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
+            continue;
+        };
+        if s.done || acted == Some((s.episode, s.t)) {
+            continue;
+        }
+        if s.episode_start || episode != Some(s.episode) {
+            episode = Some(s.episode);
+            let cells: Option<Vec<usize>> = s.defender_allocation.iter().map(|c| from_msg_cell(grid, c)).collect();
+            match cells {
+                Some(c) if s.episode_start && c.len() == game.n_defenders() => {
+                    let s_av = attractiveness(&game, &c);
+                    brain.begin_episode(&s_av, game.scenario().attacker.score_rate, pos);
+                }
+                _ => log(&format!(
+                    "episode {}: joined without the defenders' allocation (t {}); keeping the old score map",
+                    s.episode, s.t
+                )),
+            }
+        }
+        if s.t > 0 {
+            brain.observe(pos);
+        }
+        let mv = if s.status == AgentSensor::STATUS_ACTIVE {
+            brain.choose(&game, pos, s.seed, s.episode, s.t as usize)
+        } else {
+            Move::Stay
+        };
+        let msg = Action {
+            header: header(s.header.stamp),
+            episode: s.episode,
+            t: s.t,
+            agent_id: name.clone(),
+            action: mv.index() as u8,
+        };
+        match action_pub.publish(msg) {
+            Ok(()) => count_published(&topics::action(&name)),
+            Err(e) => log(&format!("publishing the action failed: {e:?}")),
+        }
+        acted = Some((s.episode, s.t));
     }
     log(&format!("stopping ({signals} drone signals seen, {errors} undecodable samples dropped)"));
     Ok(())

@@ -96,20 +96,23 @@ pub fn run(a: Args) -> Result<()> {
             let dir = a.policies.join(policy_name(s, a.grid, level));
             let random = rollout::evaluate(&l.game, &mut gsg_core::RandomPatrol, &seeds, a.episodes)?;
             let sweep = rollout::evaluate(&l.game, &mut gsg_core::SweepPatrol::new(&l.game), &seeds, a.episodes)?;
-            let learned = if dir.join(gsg_learn::policy::MANIFEST).is_file() {
-                let (mut p, _) = LearnedPatrol::load(&dir, &l.scenario)
+            // The level's patrol policy, loaded once: evaluated alone, then playing the allocations.
+            let mut patrol = if dir.join(gsg_learn::policy::MANIFEST).is_file() {
+                let (p, _) = LearnedPatrol::load(&dir, &l.scenario)
                     .with_context(|| format!("loading patrol policy {}", dir.display()))?;
-                Some(rollout::evaluate(&l.game, &mut p, &seeds, a.episodes)?)
+                Some(p)
             } else {
                 eprintln!("{s} at {level}: no patrol policy {} (no learned bar)", dir.display());
                 None
             };
+            let learned = match patrol.as_mut() {
+                Some(p) => Some(rollout::evaluate(&l.game, p, &seeds, a.episodes)?),
+                None => None,
+            };
             // The allocation stage at this level, where both policies are shipped.
             let alloc_root = a.alloc_policies.join(policy_name(s, a.grid, level));
-            let alloc = match (&learned, alloc_root.join("random").is_dir() && alloc_root.join("copo").is_dir()) {
-                (Some(_), true) => {
-                    let (p, _) = LearnedPatrol::load(&dir, &l.scenario)
-                        .with_context(|| format!("loading patrol policy {}", dir.display()))?;
+            let alloc = match (patrol, alloc_root.join("random").is_dir() && alloc_root.join("copo").is_dir()) {
+                (Some(p), true) => {
                     let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(p)), 7, 16);
                     let mut out = Vec::new();
                     for algo in ["random", "copo"] {

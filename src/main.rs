@@ -40,6 +40,8 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Library diagnostics (RustDDS, ros2-client) only when asked for: RUST_LOG=rustdds=warn.
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("off")).init();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Scenario(a) => cmd::scenario::run(a),

@@ -107,3 +107,29 @@ fn a_missing_patrol_policy_is_a_clear_error() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("/nonexistent/policy") && e.contains("--random-patrol"), "{e}");
 }
+
+/// `gsg eval table` measures each algorithm from a restart of the simulator (fresh worlds, a
+/// burn-in on that algorithm's own deployments): a row does not depend on which algorithms were
+/// evaluated before it (it did, before the restart: ss-15 coPO -21.76 alone vs -22.23 after four
+/// others).
+#[test]
+fn a_table_row_does_not_depend_on_the_rows_before_it() {
+    let root = std::env::temp_dir().join(format!("gsg-alloc-order-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let row = |algos: &str, out: &str| {
+        let results = root.join(out);
+        let args = ["eval", "table", "--grid", "10", "--settings", "MR", "--algos", algos, "--episodes", "8"];
+        let rest = ["--seeds", "2", "--exploit-episodes", "0", "--heatmap-episodes", "2", "--burn-in", "48"];
+        let mut all: Vec<&str> = args.iter().chain(rest.iter()).copied().collect();
+        all.extend(["--out", results.to_str().unwrap()]);
+        ok(&gsg(&all));
+        let csv = std::fs::read_to_string(results.join("10x10/table.csv")).unwrap();
+        csv.lines()
+            .find(|l| l.starts_with("MR,copo,"))
+            .map(|l| l.split(',').take(4).collect::<Vec<_>>().join(","))
+            .unwrap()
+    };
+    let alone = row("copo", "alone");
+    let after = row("random,pg,copo", "after");
+    assert_eq!(alone, after, "the coPO row changed with the rows evaluated before it");
+}

@@ -187,8 +187,10 @@ fn eval_sweep_writes_the_uncertainty_chart() {
     assert!(!row0.contains("not trained"), "{md}");
     assert!(md.lines().any(|l| l.starts_with("| SS | 0.25 |") && l.contains("not trained")), "{md}");
     let csv = std::fs::read_to_string(out.join("10x10/uncertainty_sweep.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 3 + 2 + 2, "{csv}");
-    for name in ["random_allocation", "copo_allocation"] {
+    // Header, three patrol rows at 0, two at 0.25 (no learned patrol), and one allocation row per
+    // shipped ss-10 allocation algorithm.
+    assert_eq!(csv.lines().count(), 1 + 3 + 2 + 5, "{csv}");
+    for name in ["random_allocation", "pg_allocation", "optgradfp_allocation", "lp_allocation", "copo_allocation"] {
         let line = csv.lines().find(|l| l.starts_with(&format!("SS,0,{name},"))).unwrap_or_else(|| panic!("{csv}"));
         let mean: f64 = line.split(',').nth(3).unwrap().parse().unwrap();
         assert!(mean < 0.0 && mean.is_finite(), "{line}");

@@ -303,15 +303,17 @@ fn bad_actions_are_rejected_and_counted() {
     let out = ok(&o, "gsg launch");
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
     let mut sent = 0;
+    let mut injector_log = String::new();
     for i in injectors {
         let io = i.wait_with_output().unwrap();
         let s = ok(&io, "gsg node inject");
+        injector_log.push_str(&String::from_utf8_lossy(&io.stderr));
         sent += s.trim().strip_prefix("injected ").and_then(|n| n.parse::<u64>().ok()).unwrap_or(0);
     }
     let s = summaries(&out);
     assert_eq!(s.len(), 4, "every episode completes:\n{out}\n{err}");
     let rejected: u64 = s.iter().map(|x| x["rejected_messages"].as_u64().unwrap()).sum();
-    assert!(sent >= 3, "the injectors sent too little ({sent})");
+    assert!(sent >= 3, "the injectors sent too little ({sent}):\n{injector_log}\n{out}\n{err}");
     assert!(rejected >= 3, "rejected {rejected} of {sent} bad actions\n{err}");
     for what in ["unknown agent id \"drone_99\"", "for a past step", "sent action 200"] {
         assert!(err.contains(what), "no rejection logged for {what:?}:\n{err}");
@@ -319,6 +321,32 @@ fn bad_actions_are_rejected_and_counted() {
     // And they changed nothing: the run is still the in-process one.
     simulate(&["--scenario", "ss-10", "--episodes", "4", "--seed", "2", "--defender", "random"], &sim);
     assert_same_trace(&dds, &sim);
+}
+
+#[test]
+fn a_lost_agent_is_waited_for_only_briefly() {
+    if !in_netns("a_lost_agent_is_waited_for_only_briefly") {
+        return;
+    }
+    // drone_2 never comes up: after three full step timeouts the world waits a tenth of one for
+    // it, once the others have acted (it would be heard again at once: see the restart test).
+    let o = Command::new(GSG)
+        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--seed", "4"])
+        .args(["--step-timeout-ms", "1000", "--startup-timeout-s", "5", "--without", "drone_2"])
+        .output()
+        .expect("run gsg launch");
+    let out = ok(&o, "gsg launch");
+    let err = String::from_utf8_lossy(&o.stderr);
+    let s = summaries(&out);
+    assert_eq!(s.len(), 1, "{out}\n{err}");
+    let steps = s[0]["steps"].as_u64().unwrap() as usize;
+    assert!(steps > 3, "a short episode ({steps} steps) cannot show it:\n{err}");
+    let misses: Vec<&str> = err.lines().filter(|l| l.contains("drone_2: no action")).collect();
+    assert_eq!(misses.len(), steps, "drone_2 missed every step:\n{err}");
+    assert!(misses[..3].iter().all(|l| l.contains("within 1000 ms")), "{err}");
+    assert!(misses[3..].iter().all(|l| l.contains("within 100 ms")), "{err}");
+    assert!(err.contains("drone_2: silent for 3 steps"), "{err}");
+    assert_eq!(s[0]["missing_actions"].as_u64().unwrap() as usize, steps, "{out}");
 }
 
 /// The node pids `gsg launch` reports (`name[pid]`).

@@ -24,7 +24,7 @@ use gsg_learn::policy::{LearnedPatrol, RoleNet};
 use gsg_msgs::ros2_client::{Publisher, Subscription};
 use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
 
-use crate::common::{RosNode, count_published, from_msg_cell, header, log, next_before, set_label, stopping};
+use crate::common::{RosNode, count_published, from_msg_cell, header, log, merge, next_before, set_label, stopping};
 
 pub struct AgentConfig {
     pub game: Arc<Game>,
@@ -174,7 +174,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             inbox.remove(&last);
         }
     };
-    let mut events = futures::stream::select_all([
+    let mut events = merge(vec![
         inbound(&sensor_sub, "sensor", Inbound::Sensor),
         inbound(&team_sub, "team/state", Inbound::Team),
         inbound(&signal_sub, "drones/signal", |_| Inbound::Comm),
@@ -427,7 +427,7 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     let mut acted: Option<(u64, u32)> = None;
     let mut errors = 0u32;
     let mut signals = 0usize;
-    let mut events = futures::stream::select_all([
+    let mut events = merge(vec![
         inbound(&sensor_sub, "sensor", Inbound::Sensor),
         inbound(&signal_sub, "drones/signal", |_| Inbound::Comm),
     ]);

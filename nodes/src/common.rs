@@ -55,8 +55,20 @@ impl RosNode {
     /// start).
     pub fn start_with(name: &str, params: Params) -> Result<RosNode> {
         let domain = domain_id()?;
-        let context = Context::with_options(ContextOptions::new().domain_id(domain))
-            .map_err(|e| anyhow!("creating the DDS context (domain {domain}): {e}"))?;
+        // RustDDS gives its discovery thread 10 s to start; on a starved machine (a cold debug
+        // build, many nodes starting at once on two cores) that can fail once. Try again before
+        // giving up, so one slow start does not leave the graph without this node.
+        let mut tries = 0;
+        let context = loop {
+            tries += 1;
+            match Context::with_options(ContextOptions::new().domain_id(domain)) {
+                Ok(c) => break c,
+                Err(e) if tries < 3 => {
+                    log(&format!("creating the DDS context (domain {domain}) failed, retrying: {e}"))
+                }
+                Err(e) => return Err(anyhow!("creating the DDS context (domain {domain}), {tries} tries: {e}")),
+            }
+        };
         let node_name = NodeName::new(topics::NAMESPACE, name).map_err(|e| anyhow!("node name {name:?}: {e}"))?;
         // The validator also sees the declarations at creation: accept those, refuse later sets.
         let created = Arc::new(AtomicBool::new(false));
@@ -212,6 +224,42 @@ pub fn next_before<S: futures::Stream + Unpin>(stream: &mut S, deadline: Instant
     wait_until(&mut stream.next(), deadline).flatten()
 }
 
+/// Several sample streams read as one (see [`merge`]).
+pub struct Merged<'a, T> {
+    streams: Vec<Option<futures::stream::LocalBoxStream<'a, T>>>,
+    next: usize,
+}
+
+/// Merges sample streams so that every poll polls each of them, from a rotating start (no
+/// reader starves). Unlike `futures::stream::select_all`, which re-polls only the streams whose
+/// waker fired, a re-poll after a [`wait_until`] timeout looks at every reader again: a wake-up
+/// lost between RustDDS and this process costs one stop-check period, not the rest of the step.
+pub fn merge<'a, T>(streams: Vec<futures::stream::LocalBoxStream<'a, T>>) -> Merged<'a, T> {
+    Merged { streams: streams.into_iter().map(Some).collect(), next: 0 }
+}
+
+impl<T> futures::Stream for Merged<'_, T> {
+    type Item = T;
+
+    fn poll_next(mut self: std::pin::Pin<&mut Self>, cx: &mut TaskContext<'_>) -> Poll<Option<T>> {
+        use futures::StreamExt as _;
+        let n = self.streams.len();
+        for i in 0..n {
+            let k = (self.next + i) % n;
+            let Some(stream) = self.streams[k].as_mut() else { continue };
+            match stream.poll_next_unpin(cx) {
+                Poll::Ready(Some(item)) => {
+                    self.next = (k + 1) % n;
+                    return Poll::Ready(Some(item));
+                }
+                Poll::Ready(None) => self.streams[k] = None,
+                Poll::Pending => {}
+            }
+        }
+        if self.streams.iter().all(Option::is_none) { Poll::Ready(None) } else { Poll::Pending }
+    }
+}
+
 /// A short sleep of a polling loop (startup and discovery waits only; the per-step paths wait
 /// on samples with [`next_before`]).
 pub fn nap() {
@@ -245,5 +293,61 @@ pub fn print_published() {
         && !m.is_empty()
     {
         println!("published {}", serde_json::to_string(&*m).unwrap_or_default());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use futures::StreamExt as _;
+
+    /// A reader whose samples can appear without a wake-up (a lost notification).
+    struct Silent(Arc<std::sync::Mutex<Vec<u32>>>);
+
+    impl futures::Stream for Silent {
+        type Item = u32;
+        fn poll_next(self: std::pin::Pin<&mut Self>, _: &mut TaskContext<'_>) -> Poll<Option<u32>> {
+            match self.0.lock().unwrap().pop() {
+                Some(x) => Poll::Ready(Some(x)),
+                None => Poll::Pending,
+            }
+        }
+    }
+
+    #[test]
+    fn a_sample_that_arrives_without_a_wake_up_is_still_seen() {
+        let queue = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let mut merged =
+            merge(vec![Silent(Arc::clone(&queue)).boxed_local(), futures::stream::pending().boxed_local()]);
+        assert_eq!(next_before(&mut merged, Instant::now()), None);
+        let q = Arc::clone(&queue);
+        let late = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(20));
+            q.lock().unwrap().push(7);
+        });
+        assert_eq!(next_before(&mut merged, Instant::now() + Duration::from_secs(2)), Some(7));
+        late.join().unwrap();
+        // futures' select_all, by contrast, never polls the silent stream again.
+        let queue = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let mut select = futures::stream::select_all(vec![Silent(Arc::clone(&queue)).boxed_local()]);
+        assert_eq!(next_before(&mut select, Instant::now()), None);
+        queue.lock().unwrap().push(7);
+        assert_eq!(next_before(&mut select, Instant::now() + Duration::from_millis(150)), None);
+    }
+
+    #[test]
+    fn merged_streams_take_turns_and_end_together() {
+        let a = futures::stream::iter([1, 2, 3]).boxed_local();
+        let b = futures::stream::iter([10, 20]).boxed_local();
+        let got: Vec<i32> = futures::executor::block_on(merge(vec![a, b]).collect());
+        assert_eq!(got, vec![1, 10, 2, 20, 3]);
+    }
+
+    #[test]
+    fn a_wait_ends_at_its_deadline() {
+        let mut never = merge::<u8>(vec![futures::stream::pending().boxed_local()]);
+        let t = Instant::now();
+        assert_eq!(next_before(&mut never, t + Duration::from_millis(80)), None);
+        assert!(t.elapsed() >= Duration::from_millis(80));
     }
 }

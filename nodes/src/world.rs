@@ -24,8 +24,8 @@ use gsg_msgs::{
 };
 
 use crate::common::{
-    RosNode, count_published, from_msg_cell, header, log, next_before, set_label, sim_time, stopping, to_msg_cell,
-    wait_until,
+    RosNode, count_published, from_msg_cell, header, log, merge, next_before, set_label, sim_time, stopping,
+    to_msg_cell, wait_until,
 };
 
 pub struct WorldConfig {
@@ -300,9 +300,15 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     let mut rangers = vec![Move::Stay; nr];
     let mut attackers = vec![Move::Stay; game.n_attackers()];
     let mut read_errors = 0u32;
+    // Consecutive steps each agent missed. An agent silent for SILENT_AFTER steps (dead, never
+    // discovered) is waited for only a tenth of the step timeout once everyone else has acted,
+    // so one lost node does not slow the whole graph to a step per timeout; any message on its
+    // action topic under its own name makes it a full member again from the next step.
+    const SILENT_AFTER: u32 = 3;
+    let mut silent = vec![0u32; peers.len()];
     // Every agent's action topic as one stream of (peer index, sample).
-    let mut actions = futures::stream::select_all(
-        peers.iter().enumerate().map(|(k, p)| p.action.async_stream().map(move |r| (k, r)).boxed_local()),
+    let mut actions = merge(
+        peers.iter().enumerate().map(|(k, p)| p.action.async_stream().map(move |r| (k, r)).boxed_local()).collect(),
     );
     for episode in 0..cfg.episodes {
         if stopping() {
@@ -330,14 +336,24 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             }
             let mut got: Vec<Option<u8>> = vec![None; n];
             let deadline = Instant::now() + cfg.step_timeout;
+            let mut grace: Option<Instant> = None;
             // Wait on the samples themselves; once every action is in, take what else is already
             // waiting (duplicates, strays) without sleeping, so it counts against this step.
             loop {
-                let until = if got.iter().all(Option::is_some) { Instant::now() } else { deadline };
+                let until = if got.iter().all(Option::is_some) {
+                    Instant::now()
+                } else if got.iter().zip(&silent).all(|(g, &m)| g.is_some() || m >= SILENT_AFTER) {
+                    *grace.get_or_insert_with(|| (Instant::now() + cfg.step_timeout / 10).min(deadline))
+                } else {
+                    deadline
+                };
                 let Some((k, sample)) = next_before(&mut actions, until) else { break };
                 let p = &peers[k];
                 match sample {
                     Ok((msg, _)) => {
+                        if msg.agent_id == p.name {
+                            silent[k] = 0;
+                        }
                         match check(&PeerId { id: p.id, name: p.name.clone() }, &known, &msg, episode, t, got[k]) {
                             Ok(true) => got[k] = Some(msg.action),
                             Ok(false) => {}
@@ -357,15 +373,50 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
                 rejected += read_errors;
                 read_errors = 0;
             }
+            if got.iter().all(Option::is_none) {
+                // Nobody acted: say what the world sees of its readers, to tell a lost graph
+                // (discovery) from lost samples.
+                let seen: Vec<String> = peers
+                    .iter()
+                    .map(|p| {
+                        format!(
+                            "{} {}/{}",
+                            p.name,
+                            p.sensor.get_subscription_count(&rn.node),
+                            p.action.get_publisher_count(&rn.node)
+                        )
+                    })
+                    .collect();
+                log(&format!(
+                    "episode {episode} t {t}: no agent acted; sensor readers/action writers seen: {}",
+                    seen.join(", ")
+                ));
+            }
             for (k, p) in peers.iter().enumerate() {
                 let a = match got[k] {
-                    Some(a) => a as usize,
+                    Some(a) => {
+                        silent[k] = 0;
+                        a as usize
+                    }
                     None => {
                         missing += 1;
+                        silent[k] += 1;
+                        if silent[k] == SILENT_AFTER {
+                            log(&format!(
+                                "{}: silent for {SILENT_AFTER} steps; waiting at most {} ms for it until it is heard again",
+                                p.name,
+                                (cfg.step_timeout / 10).as_millis()
+                            ));
+                        }
+                        let waited = if grace.is_some() && silent[k] > SILENT_AFTER {
+                            cfg.step_timeout / 10
+                        } else {
+                            cfg.step_timeout
+                        };
                         log(&format!(
                             "{}: no action for episode {episode} t {t} within {} ms: it stays, no comm",
                             p.name,
-                            cfg.step_timeout.as_millis()
+                            waited.as_millis()
                         ));
                         p.id.role.n_actions() - 1
                     }

@@ -5,10 +5,10 @@
 //! 0, `policies/<s>-<N>-b<L>-k<L>` otherwise) against random patrol and the sweep heuristic, all
 //! with uniform random allocations of both sides on the same seeds: the patrolling stage of the
 //! sweep. Where allocation policies of the level are shipped (`policies/alloc/<name>/random` and
-//! `.../copo`, trained with that level's patrol policy) it also plays the allocation stage: the
-//! Random and coPO defender allocations, each against its co-trained attacker allocation, with
-//! the level's learned patrol — CombSGPO under uncertainty, the paper's bars. A level without a
-//! shipped policy gets no bar and says so.
+//! `.../copo`, ..., trained with that level's patrol policy) it also plays the allocation stage:
+//! each algorithm's defender allocation (Random, PG, OptGradFP, LP, coPO), against its co-trained
+//! attacker allocation, with the level's learned patrol — CombSGPO under uncertainty and its
+//! baselines. A level without a shipped policy gets no bar and says so.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -41,8 +41,27 @@ pub struct Args {
     /// Folder of allocation policies: `<root>/<name>/{random,copo}/`.
     #[arg(long, default_value = "policies/alloc")]
     alloc_policies: PathBuf,
+    /// Allocation algorithms of the allocation stage (each where its policy of the level is shipped).
+    #[arg(long, default_value = "random,pg,optgradfp,lp,copo")]
+    alloc_algos: String,
     #[arg(long, default_value = "results")]
     out: PathBuf,
+    /// Episodes each allocation strategy plays, unmeasured, before its evaluation (see
+    /// `gsg eval table --burn-in`).
+    #[arg(long, default_value_t = super::eval_table::BURN_IN_EPISODES)]
+    burn_in: u64,
+}
+
+/// How the tables name an allocation algorithm.
+fn algo_label(algo: &str) -> String {
+    match algo {
+        "random" => "Random".into(),
+        "pg" => "PG".into(),
+        "optgradfp" => "OptGradFP".into(),
+        "lp" => "LP".into(),
+        "copo" => "coPO".into(),
+        other => other.to_string(),
+    }
 }
 
 fn policy_name(setting: &str, grid: usize, level: f64) -> String {
@@ -61,13 +80,16 @@ pub fn run(a: Args) -> Result<()> {
         .map(|s| s.trim().parse::<f64>().with_context(|| format!("--levels: {s:?} is not a number")))
         .collect::<Result<_>>()?;
     let settings: Vec<String> = a.settings.split(',').map(|s| s.trim().to_uppercase()).collect();
-    let series = [
-        "random patrol".to_string(),
-        "sweep heuristic".to_string(),
-        "learned patrol (DDQN)".to_string(),
-        "Random allocation + DDQN".to_string(),
-        "coPO allocation + DDQN (CombSGPO)".to_string(),
-    ];
+    let algos: Vec<String> =
+        a.alloc_algos.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();
+    let mut series =
+        vec!["random patrol".to_string(), "sweep heuristic".to_string(), "learned patrol (DDQN)".to_string()];
+    series.extend(algos.iter().map(|al| match al.as_str() {
+        "copo" => "coPO allocation + DDQN (CombSGPO)".to_string(),
+        other => format!("{} allocation + DDQN", algo_label(other)),
+    }));
+    let alloc_header: String = algos.iter().map(|al| format!(" {} allocation |", algo_label(al))).collect();
+    let alloc_rule: String = algos.iter().map(|_| "---|").collect();
     let mut groups = Vec::new();
     let mut values = Vec::new();
     let mut md = String::new();
@@ -77,16 +99,17 @@ pub fn run(a: Args) -> Result<()> {
         "# Uncertainty sweep, {g}x{g}\n\n`gsg eval sweep --grid {g} --settings {} --levels {} --episodes {} --seeds {}`: mean \
          defender utility over {} seeds x {} episodes (standard deviation over seeds). Patrolling stage: uniform random \
          allocations of both sides, greedy learned patrol; *learned / random*: learned patrol over random patrol. \
-         Allocation stage (the level's learned patrol playing): the Random and coPO defender allocation policies, each \
-         against its co-trained attacker allocation; *coPO / Random*: the paper's ratio.\n\n| setting | beta = kappa \
-         | random patrol | sweep heuristic | learned patrol | learned / random | Random allocation | coPO allocation \
-         | coPO / Random |\n|---|---|---|---|---|---|---|---|---|",
+         Allocation stage (the level's learned patrol playing): each algorithm's defender allocation policy trained \
+         with that patrol policy, against its co-trained attacker allocation, after {} unmeasured burn-in episodes \
+         (docs/allocation.md); *coPO / Random*: the paper's ratio.\n\n| setting | beta = kappa | random patrol | \
+         sweep heuristic | learned patrol | learned / random |{alloc_header} coPO / Random |\n|---|---|---|---|---|---|{alloc_rule}---|",
         a.settings,
         a.levels,
         a.episodes,
         a.seeds,
         seeds.len(),
         a.episodes,
+        a.burn_in,
         g = a.grid
     )?;
     for s in &settings {
@@ -111,24 +134,37 @@ pub fn run(a: Args) -> Result<()> {
             };
             // The allocation stage at this level, where both policies are shipped.
             let alloc_root = a.alloc_policies.join(policy_name(s, a.grid, level));
-            let alloc = match (patrol, alloc_root.join("random").is_dir() && alloc_root.join("copo").is_dir()) {
-                (Some(p), true) => {
+            let shipped: Vec<bool> = algos.iter().map(|al| alloc_root.join(al).is_dir()).collect();
+            let mut alloc: Vec<Option<MeanSd>> = vec![None; algos.len()];
+            match patrol {
+                Some(p) if shipped.iter().any(|&x| x) => {
                     let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(p)), 7, 16);
-                    let mut out = Vec::new();
-                    for algo in ["random", "copo"] {
-                        let (st, _) = Strategy::load(&alloc_root.join(algo), l.game.clone())?;
-                        out.push(MeanSd::of(&utility_per_seed(&st, &mut sim, &seeds, a.episodes)));
+                    for (k, al) in algos.iter().enumerate() {
+                        if !shipped[k] {
+                            eprintln!(
+                                "{s} at {level}: no {al} allocation policy {} (no bar)",
+                                alloc_root.join(al).display()
+                            );
+                            continue;
+                        }
+                        let (st, _) = Strategy::load(&alloc_root.join(al), l.game.clone())?;
+                        alloc[k] = Some(MeanSd::of(&utility_per_seed(&st, &mut sim, &seeds, a.episodes, a.burn_in)));
                     }
-                    Some((out[0], out[1]))
                 }
-                _ => {
-                    eprintln!(
-                        "{s} at {level}: no allocation policies {}/{{random,copo}} (no allocation bars)",
-                        alloc_root.display()
-                    );
-                    None
-                }
+                _ => eprintln!(
+                    "{s} at {level}: no allocation policies under {} (no allocation bars)",
+                    alloc_root.display()
+                ),
+            }
+            let of = |name: &str| algos.iter().position(|al| al == name).and_then(|k| alloc[k]);
+            let alloc_ratio = match (of("random"), of("copo")) {
+                (Some(r), Some(c)) => format!("{:.2}", c.mean / r.mean),
+                _ => "-".into(),
             };
+            let alloc_cells: String = alloc
+                .iter()
+                .map(|m| m.map_or(" not trained |".into(), |m| format!(" {:.2} ({:.2}) |", m.mean, m.sd)))
+                .collect();
             let cell = |e: &Option<rollout::Evaluation>| match e {
                 Some(e) => format!("{:.2} ({:.2})", e.utility.mean, e.utility.sd),
                 None => "not trained".to_string(),
@@ -136,18 +172,15 @@ pub fn run(a: Args) -> Result<()> {
             let ratio = learned.as_ref().map(|e| format!("{:.2}", e.utility.mean / random.utility.mean));
             writeln!(
                 md,
-                "| {s} | {level} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {s} | {level} | {} | {} | {} | {} |{alloc_cells} {alloc_ratio} |",
                 cell(&Some(random.clone())),
                 cell(&Some(sweep.clone())),
                 cell(&learned),
                 ratio.unwrap_or_else(|| "-".into()),
-                alloc.as_ref().map_or("not trained".into(), |(r, _)| format!("{:.2} ({:.2})", r.mean, r.sd)),
-                alloc.as_ref().map_or("not trained".into(), |(_, c)| format!("{:.2} ({:.2})", c.mean, c.sd)),
-                alloc.as_ref().map_or("-".into(), |(r, c)| format!("{:.2}", c.mean / r.mean)),
             )?;
-            if let Some((r, c)) = &alloc {
-                for (name, m) in [("random_allocation", r), ("copo_allocation", c)] {
-                    writeln!(csv, "{s},{level},{name},{},{},,", m.mean, m.sd)?;
+            for (al, m) in algos.iter().zip(&alloc) {
+                if let Some(m) = m {
+                    writeln!(csv, "{s},{level},{al}_allocation,{},{},,", m.mean, m.sd)?;
                 }
             }
             for (name, e) in [("random", Some(&random)), ("sweep", Some(&sweep)), ("learned", learned.as_ref())] {
@@ -167,14 +200,9 @@ pub fn run(a: Args) -> Result<()> {
             );
             groups.push(format!("{s} {level}"));
             let v = |e: &rollout::Evaluation| Some((e.utility.mean, e.utility.sd));
-            let m = |x: &MeanSd| Some((x.mean, x.sd));
-            values.push(vec![
-                v(&random),
-                v(&sweep),
-                learned.as_ref().and_then(v),
-                alloc.as_ref().and_then(|(r, _)| m(r)),
-                alloc.as_ref().and_then(|(_, c)| m(c)),
-            ]);
+            let mut row = vec![v(&random), v(&sweep), learned.as_ref().and_then(v)];
+            row.extend(alloc.iter().map(|m| m.map(|x| (x.mean, x.sd))));
+            values.push(row);
         }
     }
     let dir = a.out.join(format!("{g}x{g}", g = a.grid));

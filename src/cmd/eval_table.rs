@@ -42,6 +42,9 @@ pub struct Args {
     patrol_policies: PathBuf,
     #[arg(long, default_value = "results")]
     out: PathBuf,
+    /// Episodes each strategy plays, unmeasured, before its evaluation (attackers adapt).
+    #[arg(long, default_value_t = BURN_IN_EPISODES)]
+    burn_in: u64,
 }
 
 /// A shipped allocation strategy of either kind: a trained policy pair or the LP's mixed strategies.
@@ -70,14 +73,31 @@ impl Strategy {
     }
 }
 
+/// Burn-in of [`utility_per_seed`]: episodes played and discarded before measuring, 30 per batch
+/// slot of 16, so each slot's attacker score map (an average with rate 0.1, SPEC) has forgotten
+/// all but 0.9^30 = 4% of its fresh start.
+pub const BURN_IN_EPISODES: u64 = 480;
+
 /// Mean defender utility per seed: `episodes` pairs of sampled deployments (defender and its
 /// co-trained attacker) per seed, each played through the patrolling stage by `sim`.
+///
+/// The protocol (docs/allocation.md): restart `sim` (fresh worlds, episode 0), play `burn_in`
+/// episodes of this strategy's own deployments (seed 0, not an evaluation seed) so the
+/// persistent attackers have adapted to it, then measure seed by seed. Every strategy is
+/// measured on the same episode numbers, and the result does not depend on what `sim` played
+/// before.
 pub(super) fn utility_per_seed(
     strategy: &Strategy,
     sim: &mut PayoffSimulator,
     seeds: &[u64],
     episodes: u64,
+    burn_in: u64,
 ) -> Vec<f64> {
+    sim.restart();
+    let warm: Vec<(SideCells, SideCells)> = (0..burn_in)
+        .filter_map(|e| Some((strategy.sample(Side::Defender, 0, e)?, strategy.sample(Side::Attacker, 0, e)?)))
+        .collect();
+    sim.play(&warm);
     seeds
         .iter()
         .map(|&seed| {
@@ -110,8 +130,8 @@ pub fn run(a: Args) -> Result<()> {
     let out = a.out.join(format!("{0}x{0}", a.grid));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut md = format!(
-        "# Defender utility, {0}x{0}\n\n`gsg eval table --grid {0} --settings {1} --algos {2} --episodes {3} --seeds {4}`: mean defender utility over {4} seeds x {3} episodes (standard deviation over seeds), each defender against its co-trained attacker; *exploit.*: utility against the best-response attacker allocation (see docs/allocation.md); *ratio*: utility / Random's.\n\n",
-        a.grid, a.settings, a.algos, a.episodes, a.seeds
+        "# Defender utility, {0}x{0}\n\n`gsg eval table --grid {0} --settings {1} --algos {2} --episodes {3} --seeds {4}`: mean defender utility over {4} seeds x {3} episodes (standard deviation over seeds), each defender against its co-trained attacker, each algorithm measured from a fresh simulator after {5} unmeasured burn-in episodes of its own deployments (docs/allocation.md); *exploit.*: utility against the best-response attacker allocation (see docs/allocation.md); *ratio*: utility / Random's.\n\n",
+        a.grid, a.settings, a.algos, a.episodes, a.seeds, a.burn_in
     );
     let mut csv =
         String::from("setting,algo,utility_mean,utility_sd,ratio_to_random,exploitability,time_to_converge_s\n");
@@ -132,7 +152,7 @@ pub fn run(a: Args) -> Result<()> {
             }
             let (strategy, converge_s) = Strategy::load(&dir, l.game.clone())?;
             let seeds: Vec<u64> = (1..=a.seeds).collect();
-            let per_seed = utility_per_seed(&strategy, &mut sim, &seeds, a.episodes);
+            let per_seed = utility_per_seed(&strategy, &mut sim, &seeds, a.episodes, a.burn_in);
             let exploit = (a.exploit_episodes > 0).then(|| {
                 let draw = |e: u64| strategy.sample(Side::Defender, 9_999, e).unwrap_or_default();
                 gsg_learn::exploit::best_response_attacker(&l.game, a.exploit_episodes, &draw, &mut |p| sim.play(p))

@@ -248,6 +248,7 @@ pub fn run(mut a: Args) -> Result<()> {
         return Ok(());
     };
     let mut exited = vec![false; children.len()];
+    let mut early: Vec<String> = Vec::new();
     let status: Option<ExitStatus> = loop {
         if gsg_nodes::common::STOP.load(Ordering::Relaxed) {
             eprintln!("launch: interrupted; stopping every node");
@@ -263,6 +264,7 @@ pub fn run(mut a: Args) -> Result<()> {
                     continue;
                 }
                 eprintln!("launch: node {name} exited early ({st})");
+                early.push(format!("{name} ({st})"));
             }
         }
         if exited[wi] {
@@ -281,6 +283,10 @@ pub fn run(mut a: Args) -> Result<()> {
     shutdown(pgid, &mut children);
     if let Some(bag) = &a.record {
         eprintln!("launch: patrol recorded in {} (gsg bag info {})", bag.display(), bag.display());
+    }
+    if !early.is_empty() {
+        // Said again at the end: the episodes ran without these nodes (their actions missing).
+        eprintln!("launch: {} node(s) exited before the world finished: {}", early.len(), early.join(", "));
     }
     match status {
         Some(st) if st.success() => {

@@ -2,6 +2,7 @@
 //! running the `gsg` binary.
 #![allow(dead_code)]
 
+use std::os::unix::process::CommandExt as _;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -27,17 +28,54 @@ pub fn in_netns(name: &str) -> bool {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let root = Command::new("id").arg("-u").output().map(|o| o.stdout.starts_with(b"0\n")).unwrap_or(false);
     let exe = std::env::current_exe().expect("test binary");
-    let o = Command::new("unshare")
+    let child = Command::new("unshare")
         .arg(if root { "-n" } else { "-rn" })
         .arg(&exe)
         .args(["--exact", name, "--nocapture", "--test-threads", "1", "--include-ignored"])
         .env(IN_NETNS, "1")
-        .output()
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .process_group(0)
+        .spawn()
         .expect("run unshare (util-linux) for a private network namespace");
+    let limit = std::env::var("GSG_TEST_NETNS_TIMEOUT_S").ok().and_then(|v| v.parse().ok()).unwrap_or(900);
+    let (o, timed_out) = output_within(child, std::time::Duration::from_secs(limit));
     let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(!timed_out, "{name} did not finish within {limit} s in its network namespace (killed):\n{out}\n{err}");
     assert!(o.status.success(), "{name} failed in its network namespace:\n{out}\n{err}");
     assert!(out.contains("1 passed"), "{name} did not run in its namespace:\n{out}\n{err}");
     false
+}
+
+/// Waits for `child` (the leader of its own process group) at most `limit`; past it, kills the
+/// whole group. Returns what it printed and whether it was killed.
+pub fn output_within(mut child: std::process::Child, limit: std::time::Duration) -> (Output, bool) {
+    fn drain(mut r: impl std::io::Read + Send + 'static) -> std::thread::JoinHandle<Vec<u8>> {
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            let _ = r.read_to_end(&mut buf);
+            buf
+        })
+    }
+    let out = child.stdout.take().map(drain);
+    let err = child.stderr.take().map(drain);
+    let deadline = std::time::Instant::now() + limit;
+    let mut timed_out = false;
+    let status = loop {
+        if let Some(st) = child.try_wait().expect("wait for a child") {
+            break st;
+        }
+        if std::time::Instant::now() >= deadline {
+            timed_out = true;
+            // SAFETY: signals a process group this test started.
+            unsafe { libc::killpg(child.id() as i32, libc::SIGKILL) };
+            break child.wait().expect("wait for a killed child");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    let join =
+        |h: Option<std::thread::JoinHandle<Vec<u8>>>| h.map(|h| h.join().unwrap_or_default()).unwrap_or_default();
+    (Output { status, stdout: join(out), stderr: join(err) }, timed_out)
 }
 
 pub fn tmpdir(name: &str) -> PathBuf {

@@ -235,6 +235,16 @@ impl PayoffSimulator {
         }
     }
 
+    /// Starts over: fresh worlds in every batch slot (attackers with no score-map memory) and
+    /// the episode counter back at 0, as right after [`PayoffSimulator::new`]. An evaluation that
+    /// restarts before each strategy plays every strategy on the same episode numbers (the same
+    /// detection, signal and tie-break draws), whatever was evaluated before.
+    pub fn restart(&mut self) {
+        let b = self.venv.len();
+        self.venv = VecEnv::new(Arc::clone(&self.game), self.seed, b);
+        self.next_episode = 0;
+    }
+
     /// The defender's payoff `R_d` of one episode per pair (defender cells: drones then
     /// rangers). Pairs are played in chunks of the batch size.
     pub fn play(&mut self, pairs: &[(SideCells, SideCells)]) -> Vec<f64> {

@@ -349,6 +349,49 @@ fn a_lost_agent_is_waited_for_only_briefly() {
     assert_eq!(s[0]["missing_actions"].as_u64().unwrap() as usize, steps, "{out}");
 }
 
+#[test]
+fn the_launcher_respawns_a_node_that_was_killed() {
+    if !in_netns("the_launcher_respawns_a_node_that_was_killed") {
+        return;
+    }
+    let d = tmpdir("respawn");
+    let trace = d.join("dds.jsonl");
+    let t = trace.display().to_string();
+    let mut launch = Command::new(GSG)
+        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "4", "--seed", "5", "--trace", &t])
+        .args(["--step-timeout-ms", "300"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start gsg launch");
+    let log = collect_stderr(&mut launch);
+    wait_until("5 steps", Duration::from_secs(60), || steps_in(&trace) >= 5);
+    let started = log.lock().unwrap().iter().find(|l| l.starts_with("launch: started")).cloned().unwrap_or_default();
+    let pid: i32 = started
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("drone_1[").and_then(|p| p.strip_suffix(']')))
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("no drone_1 pid in {started:?}"));
+    // SAFETY: plain syscall to a node this test's launcher started (SIGKILL: as the OOM killer).
+    unsafe { libc_kill(pid, 9) };
+    let killed_at = steps_in(&trace);
+    wait_until("the respawn", Duration::from_secs(30), || {
+        log.lock().unwrap().iter().any(|l| l.starts_with("launch: respawned drone_1"))
+    });
+    let mut out = String::new();
+    std::io::Read::read_to_string(launch.stdout.as_mut().unwrap(), &mut out).unwrap();
+    let st = launch.wait().unwrap();
+    let log = log.lock().unwrap().join("\n");
+    assert!(st.success(), "gsg launch failed:\n{out}\n{log}");
+    assert_eq!(summaries(&out).len(), 4, "every episode completes:\n{out}\n{log}");
+    assert!(log.contains("launch: node drone_1 exited early (signal: 9"), "{log}");
+    // The respawned drone acts again: it misses far fewer steps than the run had after the kill.
+    let total = steps_in(&trace);
+    let misses = log.lines().filter(|l| l.contains("drone_1: no action")).count();
+    assert!(total > killed_at + 20, "too few steps after the kill to tell ({total})");
+    assert!(misses < (total - killed_at) / 2, "drone_1 did not come back ({misses} misses of {total} steps)\n{log}");
+}
+
 /// The node pids `gsg launch` reports (`name[pid]`).
 fn node_pids(log: &[String]) -> Vec<u32> {
     let line = log.iter().find(|l| l.starts_with("launch: started")).cloned().unwrap_or_default();

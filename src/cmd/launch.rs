@@ -213,7 +213,9 @@ pub fn run(mut a: Args) -> Result<()> {
     let mut children: Vec<(String, Child)> = Vec::new();
     let mut world_idx = None;
     let mut recorder_idx = None;
+    let mut recipes: Vec<Recipe> = Vec::new();
     for (name, mut cmd) in specs {
+        recipes.push(Recipe::of(&cmd));
         cmd.process_group(pgid);
         set_pdeathsig(&mut cmd);
         let child = match cmd.spawn() {
@@ -249,6 +251,7 @@ pub fn run(mut a: Args) -> Result<()> {
     };
     let mut exited = vec![false; children.len()];
     let mut early: Vec<String> = Vec::new();
+    let mut respawns = vec![0u32; children.len()];
     let status: Option<ExitStatus> = loop {
         if gsg_nodes::common::STOP.load(Ordering::Relaxed) {
             eprintln!("launch: interrupted; stopping every node");
@@ -265,6 +268,20 @@ pub fn run(mut a: Args) -> Result<()> {
                 }
                 eprintln!("launch: node {name} exited early ({st})");
                 early.push(format!("{name} ({st})"));
+                // A failed node comes back (ROS 2 launch's `respawn`), a few times at most; one
+                // stopped on purpose (SIGINT/SIGTERM: exit status 0) and the recorder (its bag
+                // is already open) stay down.
+                if !st.success() && Some(k) != recorder_idx && respawns[k] < MAX_RESPAWNS {
+                    respawns[k] += 1;
+                    match recipes[k].spawn(pgid) {
+                        Ok(c) => {
+                            eprintln!("launch: respawned {name} [{}] ({} of {MAX_RESPAWNS})", c.id(), respawns[k]);
+                            *child = c;
+                            exited[k] = false;
+                        }
+                        Err(e) => eprintln!("launch: respawning {name} failed: {e}"),
+                    }
+                }
             }
         }
         if exited[wi] {
@@ -295,6 +312,45 @@ pub fn run(mut a: Args) -> Result<()> {
         }
         Some(st) => bail!("the world node failed ({st})"),
         None => bail!("interrupted"),
+    }
+}
+
+/// How often `gsg launch` restarts a node that failed.
+const MAX_RESPAWNS: u32 = 3;
+
+/// What it takes to start a node again: its command line, environment and folder.
+struct Recipe {
+    program: std::ffi::OsString,
+    args: Vec<std::ffi::OsString>,
+    envs: Vec<(std::ffi::OsString, Option<std::ffi::OsString>)>,
+    dir: Option<PathBuf>,
+}
+
+impl Recipe {
+    fn of(cmd: &Command) -> Recipe {
+        Recipe {
+            program: cmd.get_program().to_owned(),
+            args: cmd.get_args().map(|a| a.to_owned()).collect(),
+            envs: cmd.get_envs().map(|(k, v)| (k.to_owned(), v.map(|v| v.to_owned()))).collect(),
+            dir: cmd.get_current_dir().map(|d| d.to_path_buf()),
+        }
+    }
+
+    fn spawn(&self, pgid: i32) -> std::io::Result<Child> {
+        let mut cmd = Command::new(&self.program);
+        cmd.args(&self.args);
+        for (k, v) in &self.envs {
+            match v {
+                Some(v) => cmd.env(k, v),
+                None => cmd.env_remove(k),
+            };
+        }
+        if let Some(d) = &self.dir {
+            cmd.current_dir(d);
+        }
+        cmd.process_group(pgid);
+        set_pdeathsig(&mut cmd);
+        cmd.spawn()
     }
 }
 

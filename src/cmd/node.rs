@@ -162,8 +162,23 @@ pub fn install_stop_handlers() {
     }
 }
 
+/// A panic on any thread of a node ends the process (exit status 101) after the usual message.
+/// A node whose RustDDS event-loop or discovery thread died would otherwise live on deaf and
+/// mute: never discovered, never acting, holding the graph up. Dead, it is reported by the
+/// launcher, respawned (`gsg launch`), and waited for only briefly by the world.
+pub fn exit_on_any_panic() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        default(info);
+        let thread = std::thread::current();
+        eprintln!("a panic on thread {:?} ends this node", thread.name().unwrap_or("unnamed"));
+        std::process::exit(101);
+    }));
+}
+
 pub fn run(a: Args) -> Result<()> {
     install_stop_handlers();
+    exit_on_any_panic();
     match a.node {
         Node::World(w) => {
             let l = super::load_scenario(&w.scenario, w.beta, w.kappa)?;

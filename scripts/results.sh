@@ -6,8 +6,10 @@
 #   gsg eval table --grid 10 ...   -> results/10x10/table.{md,csv}, heatmap_*.png
 #   gsg eval table --grid 15 ...   -> results/15x15/table.{md,csv}, heatmap_*.png
 #   gsg eval sweep --grid 15 ...   -> results/15x15/uncertainty_sweep.{md,csv,png}
-# One libtorch thread per job. Timed separately on 2026-12-15 (2 cores, other jobs running): the
-# 10x10 table about 5 min, the 15x15 table about 23 min, the sweep about 8 min. Idempotent.
+# One libtorch thread per job. Timed separately on 2026-12-15 (2 cores, one or two other jobs
+# running): the 10x10 table 3-7 min, the 15x15 table 21 min, the sweep 7 min. Run end to end with
+# GSG_EPISODES=2 GSG_SEEDS=1 the same day (25 min: at that budget the burn-in and the
+# best-response search dominate). Idempotent.
 # Environment: GSG_RESULTS_OUT (default results), GSG_EPISODES (150), GSG_SEEDS (5).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -171,6 +171,8 @@ pub fn grouped_bars(
         RGBColor(40, 160, 70),
         RGBColor(230, 150, 30),
         RGBColor(130, 70, 170),
+        RGBColor(150, 100, 50),
+        RGBColor(30, 30, 30),
     ];
     for (si, name) in series.iter().enumerate() {
         let colour = palette[si % palette.len()];

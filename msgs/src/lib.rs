@@ -331,3 +331,50 @@ pub mod qos {
 /// its own parameter services. A peer on `rmw_cyclonedds_cpp` would need
 /// `ros2_client::ServiceMapping::Cyclone` instead.
 pub const SERVICE_MAPPING: ros2_client::ServiceMapping = ros2_client::ServiceMapping::Enhanced;
+
+/// Every type gsg publishes and records, named once: `with_recorded_type!(ros_type, |T| expr)`
+/// is `Some(expr)` with `T` the type whose ROS name (`pkg/msg/Name`) is `ros_type`, `None` for
+/// any other name. The recorder, `gsg bag replay` and the bag decoder dispatch with it, so a new
+/// recorded type is added here and nowhere else.
+#[macro_export]
+macro_rules! with_recorded_type {
+    ($ros_type:expr, |$t:ident| $body:expr) => {
+        $crate::with_recorded_type!(@each $ros_type, $t, $body, [
+            $crate::WorldState,
+            $crate::AgentSensor,
+            $crate::Action,
+            $crate::TeamState,
+            $crate::Signal,
+            $crate::Notify,
+            $crate::EpisodeSummary,
+            $crate::std_types::OccupancyGrid,
+            $crate::std_types::MarkerArray,
+            $crate::std_types::Clock
+        ])
+    };
+    (@each $ros_type:expr, $t:ident, $body:expr, [$($m:ty),*]) => {{
+        let name: &str = $ros_type;
+        $(
+            if name == <$m as $crate::RosMessage>::ROS_TYPE_NAME {
+                type $t = $m;
+                Some($body)
+            } else
+        )* {
+            None
+        }
+    }};
+}
+
+#[cfg(test)]
+mod recorded_type_tests {
+    #[test]
+    fn the_dispatch_names_each_recorded_type_once_and_nothing_else() {
+        use crate::RosMessage;
+        let names =
+            [crate::WorldState::ROS_TYPE_NAME, crate::Action::ROS_TYPE_NAME, crate::std_types::Clock::ROS_TYPE_NAME];
+        for n in names {
+            assert_eq!(with_recorded_type!(n, |T| <T as RosMessage>::ROS_TYPE_NAME), Some(n));
+        }
+        assert_eq!(with_recorded_type!("std_msgs/msg/String", |T| <T as RosMessage>::ROS_TYPE_NAME), None);
+    }
+}

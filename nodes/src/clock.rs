@@ -11,17 +11,15 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow};
-use gsg_msgs::ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
+use gsg_msgs::ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 pub use gsg_msgs::std_types::Clock;
 use gsg_msgs::{WorldState, qos, topics};
 
-use crate::common::{domain_id, log, set_label, stopping};
+use crate::common::{log, set_label, stopping};
 
 pub fn run() -> Result<()> {
     set_label("clock");
-    let domain = domain_id()?;
-    let context =
-        Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| anyhow!("DDS context: {e}"))?;
+    let context = crate::common::new_context()?;
     let mut node = context
         .new_node(NodeName::new(topics::NAMESPACE, "clock").map_err(|e| anyhow!("{e}"))?, NodeOptions::new())
         .map_err(|e| anyhow!("creating node clock: {e}"))?;

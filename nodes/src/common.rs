@@ -37,6 +37,23 @@ pub fn domain_id() -> Result<u16> {
     }
 }
 
+/// The DDS context (one participant) of a node, on the domain of `ROS_DOMAIN_ID`. RustDDS gives
+/// its discovery thread 10 s to start; on a starved machine (a cold debug build, many nodes
+/// starting at once on two cores) that can fail once, so this tries three times before giving
+/// up rather than leave the graph without the node.
+pub fn new_context() -> Result<Context> {
+    let domain = domain_id()?;
+    let mut tries = 0;
+    loop {
+        tries += 1;
+        match Context::with_options(ContextOptions::new().domain_id(domain)) {
+            Ok(c) => return Ok(c),
+            Err(e) if tries < 3 => log(&format!("creating the DDS context (domain {domain}) failed, retrying: {e}")),
+            Err(e) => return Err(anyhow!("creating the DDS context (domain {domain}), {tries} tries: {e}")),
+        }
+    }
+}
+
 /// A running node: the ros2-client node and the thread spinning it (graph discovery,
 /// parameter services, `/rosout`). Stops the spinner when dropped.
 pub struct RosNode {
@@ -54,21 +71,7 @@ impl RosNode {
     /// through ros2-client's parameter services; a `set` is refused: the settings are fixed at
     /// start).
     pub fn start_with(name: &str, params: Params) -> Result<RosNode> {
-        let domain = domain_id()?;
-        // RustDDS gives its discovery thread 10 s to start; on a starved machine (a cold debug
-        // build, many nodes starting at once on two cores) that can fail once. Try again before
-        // giving up, so one slow start does not leave the graph without this node.
-        let mut tries = 0;
-        let context = loop {
-            tries += 1;
-            match Context::with_options(ContextOptions::new().domain_id(domain)) {
-                Ok(c) => break c,
-                Err(e) if tries < 3 => {
-                    log(&format!("creating the DDS context (domain {domain}) failed, retrying: {e}"))
-                }
-                Err(e) => return Err(anyhow!("creating the DDS context (domain {domain}), {tries} tries: {e}")),
-            }
-        };
+        let context = new_context()?;
         let node_name = NodeName::new(topics::NAMESPACE, name).map_err(|e| anyhow!("node name {name:?}: {e}"))?;
         // The validator also sees the declarations at creation: accept those, refuse later sets.
         let created = Arc::new(AtomicBool::new(false));

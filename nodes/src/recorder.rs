@@ -16,11 +16,11 @@ use anyhow::{Context as _, Result, anyhow};
 use gsg_bag::{BagWriter, QosSpec, TopicSpec};
 use gsg_core::{AgentId, Game};
 use gsg_msgs::ros2_client::qos::{Durability, History};
-use gsg_msgs::ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions, Subscription};
+use gsg_msgs::ros2_client::{Name, Node, NodeName, NodeOptions, Subscription};
 use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid};
 use gsg_msgs::{Action, AgentSensor, EpisodeSummary, Notify, RosMessage, Signal, TeamState, WorldState, qos, topics};
 
-use crate::common::{domain_id, log, set_label, stopping};
+use crate::common::{log, set_label, stopping};
 
 pub struct RecorderConfig {
     pub game: std::sync::Arc<Game>,
@@ -134,9 +134,7 @@ where
 
 pub fn run(cfg: RecorderConfig) -> Result<()> {
     set_label("recorder");
-    let domain = domain_id()?;
-    let context =
-        Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| anyhow!("DDS context: {e}"))?;
+    let context = crate::common::new_context()?;
     let node_name = NodeName::new(topics::NAMESPACE, "recorder").map_err(|e| anyhow!("{e}"))?;
     let mut node =
         context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node recorder: {e}"))?;
@@ -144,19 +142,8 @@ pub fn run(cfg: RecorderConfig) -> Result<()> {
     let mut bag = BagWriter::create(&cfg.out, &specs).with_context(|| format!("creating bag {}", cfg.out.display()))?;
     let mut taps: Vec<Box<dyn Tap>> = Vec::new();
     for spec in &specs {
-        let t = match spec.ros_type.as_str() {
-            t if t == WorldState::ROS_TYPE_NAME => tap::<WorldState>(&mut node, &bag, spec)?,
-            t if t == EpisodeSummary::ROS_TYPE_NAME => tap::<EpisodeSummary>(&mut node, &bag, spec)?,
-            t if t == TeamState::ROS_TYPE_NAME => tap::<TeamState>(&mut node, &bag, spec)?,
-            t if t == Signal::ROS_TYPE_NAME => tap::<Signal>(&mut node, &bag, spec)?,
-            t if t == Notify::ROS_TYPE_NAME => tap::<Notify>(&mut node, &bag, spec)?,
-            t if t == OccupancyGrid::ROS_TYPE_NAME => tap::<OccupancyGrid>(&mut node, &bag, spec)?,
-            t if t == MarkerArray::ROS_TYPE_NAME => tap::<MarkerArray>(&mut node, &bag, spec)?,
-            t if t == Clock::ROS_TYPE_NAME => tap::<Clock>(&mut node, &bag, spec)?,
-            t if t == AgentSensor::ROS_TYPE_NAME => tap::<AgentSensor>(&mut node, &bag, spec)?,
-            t if t == Action::ROS_TYPE_NAME => tap::<Action>(&mut node, &bag, spec)?,
-            other => return Err(anyhow!("no recorder for type {other}")),
-        };
+        let t = gsg_msgs::with_recorded_type!(spec.ros_type.as_str(), |T| tap::<T>(&mut node, &bag, spec))
+            .ok_or_else(|| anyhow!("no recorder for type {}", spec.ros_type))??;
         taps.push(t);
     }
     log(&format!("recording {} topics into {}", specs.len(), cfg.out.display()));

@@ -12,11 +12,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result, anyhow, bail};
 use gsg_msgs::ros2_client::qos::{Durability, History};
-use gsg_msgs::ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions, Publisher};
-use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid};
-use gsg_msgs::{Action, AgentSensor, EpisodeSummary, Notify, RosMessage, Signal, TeamState, WorldState, qos, topics};
+use gsg_msgs::ros2_client::{Name, Node, NodeName, NodeOptions, Publisher};
+use gsg_msgs::{RosMessage, qos, topics};
 
-use crate::common::{count_published, domain_id, log, set_label, stopping};
+use crate::common::{count_published, log, set_label, stopping};
 
 pub struct ReplayConfig {
     pub bag: PathBuf,
@@ -55,30 +54,20 @@ pub fn run(cfg: ReplayConfig) -> Result<()> {
         bail!("--rate {} is out of range (0, 1000]", cfg.rate);
     }
     let bag = gsg_bag::read_bag(&cfg.bag).with_context(|| format!("reading bag {}", cfg.bag.display()))?;
-    let domain = domain_id()?;
-    let context =
-        Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| anyhow!("DDS context: {e}"))?;
+    let context = crate::common::new_context()?;
     let node_name = NodeName::new(topics::NAMESPACE, "replay").map_err(|e| anyhow!("{e}"))?;
     let mut node = context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node replay: {e}"))?;
     let mut sends: Vec<Option<Send>> = Vec::new();
     for t in &bag.topics {
         let latched = t.qos_yaml.contains("transient_local");
-        let s = match t.ros_type.as_str() {
-            x if x == WorldState::ROS_TYPE_NAME => Some(publisher::<WorldState>(&mut node, &t.name, latched)?),
-            x if x == EpisodeSummary::ROS_TYPE_NAME => Some(publisher::<EpisodeSummary>(&mut node, &t.name, latched)?),
-            x if x == TeamState::ROS_TYPE_NAME => Some(publisher::<TeamState>(&mut node, &t.name, latched)?),
-            x if x == Signal::ROS_TYPE_NAME => Some(publisher::<Signal>(&mut node, &t.name, latched)?),
-            x if x == Notify::ROS_TYPE_NAME => Some(publisher::<Notify>(&mut node, &t.name, latched)?),
-            x if x == OccupancyGrid::ROS_TYPE_NAME => Some(publisher::<OccupancyGrid>(&mut node, &t.name, latched)?),
-            x if x == MarkerArray::ROS_TYPE_NAME => Some(publisher::<MarkerArray>(&mut node, &t.name, latched)?),
-            x if x == Clock::ROS_TYPE_NAME => Some(publisher::<Clock>(&mut node, &t.name, latched)?),
-            x if x == AgentSensor::ROS_TYPE_NAME => Some(publisher::<AgentSensor>(&mut node, &t.name, latched)?),
-            x if x == Action::ROS_TYPE_NAME => Some(publisher::<Action>(&mut node, &t.name, latched)?),
-            other => {
-                log(&format!("{}: type {other} is not one gsg publishes; its messages are skipped", t.name));
-                None
-            }
-        };
+        let s =
+            match gsg_msgs::with_recorded_type!(t.ros_type.as_str(), |T| publisher::<T>(&mut node, &t.name, latched)) {
+                Some(p) => Some(p?),
+                None => {
+                    log(&format!("{}: type {} is not one gsg publishes; its messages are skipped", t.name, t.ros_type));
+                    None
+                }
+            };
         sends.push(s);
     }
     // Wait for subscribers (discovered readers) on every topic that has messages.

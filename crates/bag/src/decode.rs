@@ -1,8 +1,8 @@
 //! Decoding recorded payloads of every type gsg records into JSON (for `gsg bag dump`, the golden
 //! test and rendering), with the same CDR code ros2-client uses on the wire.
 
-use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid, StringMsg};
-use gsg_msgs::{Action, AgentSensor, EpisodeSummary, Notify, RosMessage, Signal, TeamState, WorldState, from_cdr};
+use gsg_msgs::std_types::StringMsg;
+use gsg_msgs::{RosMessage, from_cdr};
 
 fn to_json<M: RosMessage + serde::Serialize + serde::de::DeserializeOwned>(
     bytes: &[u8],
@@ -11,34 +11,11 @@ fn to_json<M: RosMessage + serde::Serialize + serde::de::DeserializeOwned>(
     serde_json::to_value(&m).map_err(|e| format!("{}: {e}", M::ROS_TYPE_NAME))
 }
 
-macro_rules! dispatch {
-    ($ty:expr, $bytes:expr, [$($m:ty),*]) => {
-        match $ty {
-            $(t if t == <$m as RosMessage>::ROS_TYPE_NAME => Some(to_json::<$m>($bytes)),)*
-            _ => None,
-        }
-    };
-}
-
-/// Decodes one CDR payload of ROS type `ros_type`; `None` for a type gsg does not know.
+/// Decodes one CDR payload of ROS type `ros_type`; `None` for a type gsg does not know. Every
+/// recorded type, and `std_msgs/msg/String`.
 pub fn decode_json(ros_type: &str, bytes: &[u8]) -> Option<Result<serde_json::Value, String>> {
-    dispatch!(
-        ros_type,
-        bytes,
-        [
-            WorldState,
-            AgentSensor,
-            Action,
-            TeamState,
-            Signal,
-            Notify,
-            EpisodeSummary,
-            OccupancyGrid,
-            MarkerArray,
-            Clock,
-            StringMsg
-        ]
-    )
+    gsg_msgs::with_recorded_type!(ros_type, |T| to_json::<T>(bytes))
+        .or_else(|| (ros_type == StringMsg::ROS_TYPE_NAME).then(|| to_json::<StringMsg>(bytes)))
 }
 
 /// Whether [`decode_json`] knows `ros_type`.
@@ -52,7 +29,7 @@ mod tests {
 
     #[test]
     fn decodes_known_types_and_rejects_garbage() {
-        let a = Action { agent_id: "drone_0".into(), action: 3, episode: 1, t: 2, ..Default::default() };
+        let a = gsg_msgs::Action { agent_id: "drone_0".into(), action: 3, episode: 1, t: 2, ..Default::default() };
         let v = decode_json("gsg_msgs/msg/Action", &gsg_msgs::to_cdr(&a).unwrap()).unwrap().unwrap();
         assert_eq!(v["agent_id"], "drone_0");
         assert_eq!(v["action"], 3);

@@ -224,6 +224,16 @@ DISCOVERY_QOS = Qos(
     Policy.History.KeepLast(1),
     CDR1,
 )
+# The reader of `ros_discovery_info` keeps more than one sample: the topic has no key, so a
+# keep-last-1 reader holds one sample for all participants together, and when several nodes'
+# (transient-local) infos arrive between two takes all but the last are lost (a CI run missed
+# /gsg/attacker_0 that way).
+DISCOVERY_READER_QOS = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.TransientLocal,
+    Policy.History.KeepLast(100),
+    CDR1,
+)
 
 DRONES, RANGERS, ATTACKERS = 3, 2, 1  # ss-10
 TELEOP = "ranger_1"
@@ -237,7 +247,9 @@ def main():
     def topic(name, cls):
         return Topic(dp, name, cls, qos=QOS)
 
-    disc = DataReader(dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo, qos=DISCOVERY_QOS), qos=DISCOVERY_QOS)
+    disc = DataReader(
+        dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo, qos=DISCOVERY_QOS), qos=DISCOVERY_READER_QOS
+    )
     agents = [f"drone_{i}" for i in range(DRONES)] + [f"ranger_{i}" for i in range(RANGERS)]
     agents += [f"attacker_{i}" for i in range(ATTACKERS)]
     team_topic = topic("rt/gsg/team/state", m.TeamState)

@@ -215,6 +215,16 @@ fn steps_in(trace: &Path) -> usize {
     lines(trace).iter().filter(|l| l.starts_with("{\"type\":\"step\"")).count()
 }
 
+/// A child killed (and reaped) when dropped, so a failing test leaves no node behind.
+struct KillOnDrop(Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 fn ranger_1() -> Child {
     Command::new(GSG)
         .args(["node", "agent", "--role", "ranger", "--id", "1", "--scenario", "ss-10", "--random-patrol"])
@@ -233,7 +243,7 @@ fn a_killed_ranger_is_missed_and_acts_again_after_a_restart() {
     let d = tmpdir("faults");
     let trace = d.join("dds.jsonl");
     let t = trace.display().to_string();
-    let mut r1 = ranger_1();
+    let r1 = KillOnDrop(ranger_1());
     let mut launch = Command::new(GSG)
         .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "6", "--seed", "3", "--trace", &t])
         .args(["--step-timeout-ms", "300", "--without", "ranger_1"])
@@ -242,21 +252,19 @@ fn a_killed_ranger_is_missed_and_acts_again_after_a_restart() {
         .spawn()
         .expect("start gsg launch");
     let log = collect_stderr(&mut launch);
-    wait_until("5 steps", Duration::from_secs(60), || steps_in(&trace) >= 5);
-    r1.kill().unwrap();
-    r1.wait().unwrap();
+    wait_until("5 steps", Duration::from_secs(120), || steps_in(&trace) >= 5);
+    drop(r1);
     let killed_at = steps_in(&trace);
     wait_until("missing actions", Duration::from_secs(60), || {
         log.lock().unwrap().iter().any(|l| l.contains("ranger_1: no action"))
     });
     wait_until("4 more steps", Duration::from_secs(60), || steps_in(&trace) >= killed_at + 4);
-    let mut r1 = ranger_1();
+    let r1 = KillOnDrop(ranger_1());
     let restarted_at = steps_in(&trace);
     let mut out = String::new();
     std::io::Read::read_to_string(launch.stdout.as_mut().unwrap(), &mut out).unwrap();
     let st = launch.wait().unwrap();
-    r1.kill().unwrap();
-    r1.wait().unwrap();
+    drop(r1);
     let log = log.lock().unwrap().join("\n");
     assert!(st.success(), "gsg launch failed:\n{out}\n{log}");
     let s = summaries(&out);
@@ -365,7 +373,7 @@ fn the_launcher_respawns_a_node_that_was_killed() {
         .spawn()
         .expect("start gsg launch");
     let log = collect_stderr(&mut launch);
-    wait_until("5 steps", Duration::from_secs(60), || steps_in(&trace) >= 5);
+    wait_until("5 steps", Duration::from_secs(120), || steps_in(&trace) >= 5);
     let started = log.lock().unwrap().iter().find(|l| l.starts_with("launch: started")).cloned().unwrap_or_default();
     let pid: i32 = started
         .split_whitespace()

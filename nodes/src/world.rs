@@ -267,9 +267,19 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     // awaited by the first request.
     let deadline = Instant::now() + cfg.startup_timeout;
     loop {
+        // Matched per ros2-client's match events, or present in RustDDS's discovery database:
+        // the match events travel through a bounded status channel that a starved node may
+        // overflow, and an agent must not then look absent for the whole startup timeout (a
+        // suspected cause of a CI run's 60 s startup stall, not confirmed).
         let mut absent: Vec<&str> = peers
             .iter()
-            .filter(|p| p.sensor.get_subscription_count(&rn.node) == 0 || p.action.get_publisher_count(&rn.node) == 0)
+            .filter(|p| {
+                let reads = p.sensor.get_subscription_count(&rn.node) > 0
+                    || rn.node.subscription_count(&format!("/gsg/{}", topics::sensor(&p.name))) > 0;
+                let writes = p.action.get_publisher_count(&rn.node) > 0
+                    || rn.node.publisher_count(&format!("/gsg/{}", topics::action(&p.name))) > 0;
+                !(reads && writes)
+            })
             .map(|p| p.name.as_str())
             .collect();
         if cfg.wait_for_recorder && rn.node.subscription_count(&format!("/gsg/{}", topics::EPISODE_SUMMARY)) == 0 {

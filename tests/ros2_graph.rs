@@ -203,10 +203,14 @@ fn collect_stderr(child: &mut Child) -> std::sync::Arc<std::sync::Mutex<Vec<Stri
     store
 }
 
-fn wait_until(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
+/// Waits for `f`; on timeout fails with the graph's log so far.
+fn wait_until(what: &str, timeout: Duration, log: &std::sync::Mutex<Vec<String>>, mut f: impl FnMut() -> bool) {
     let end = Instant::now() + timeout;
     while !f() {
-        assert!(Instant::now() < end, "timed out waiting for {what}");
+        if Instant::now() >= end {
+            let log = log.lock().map(|l| l.join("\n")).unwrap_or_default();
+            panic!("timed out waiting for {what}; the log so far:\n{log}");
+        }
         std::thread::sleep(Duration::from_millis(50));
     }
 }
@@ -252,13 +256,13 @@ fn a_killed_ranger_is_missed_and_acts_again_after_a_restart() {
         .spawn()
         .expect("start gsg launch");
     let log = collect_stderr(&mut launch);
-    wait_until("5 steps", Duration::from_secs(120), || steps_in(&trace) >= 5);
+    wait_until("5 steps", Duration::from_secs(120), &log, || steps_in(&trace) >= 5);
     drop(r1);
     let killed_at = steps_in(&trace);
-    wait_until("missing actions", Duration::from_secs(60), || {
+    wait_until("missing actions", Duration::from_secs(60), &log, || {
         log.lock().unwrap().iter().any(|l| l.contains("ranger_1: no action"))
     });
-    wait_until("4 more steps", Duration::from_secs(60), || steps_in(&trace) >= killed_at + 4);
+    wait_until("4 more steps", Duration::from_secs(60), &log, || steps_in(&trace) >= killed_at + 4);
     let r1 = KillOnDrop(ranger_1());
     let restarted_at = steps_in(&trace);
     let mut out = String::new();
@@ -373,7 +377,7 @@ fn the_launcher_respawns_a_node_that_was_killed() {
         .spawn()
         .expect("start gsg launch");
     let log = collect_stderr(&mut launch);
-    wait_until("5 steps", Duration::from_secs(120), || steps_in(&trace) >= 5);
+    wait_until("5 steps", Duration::from_secs(120), &log, || steps_in(&trace) >= 5);
     let started = log.lock().unwrap().iter().find(|l| l.starts_with("launch: started")).cloned().unwrap_or_default();
     let pid: i32 = started
         .split_whitespace()
@@ -383,7 +387,7 @@ fn the_launcher_respawns_a_node_that_was_killed() {
     // SAFETY: plain syscall to a node this test's launcher started (SIGKILL: as the OOM killer).
     unsafe { libc_kill(pid, 9) };
     let killed_at = steps_in(&trace);
-    wait_until("the respawn", Duration::from_secs(30), || {
+    wait_until("the respawn", Duration::from_secs(30), &log, || {
         log.lock().unwrap().iter().any(|l| l.starts_with("launch: respawned drone_1"))
     });
     let mut out = String::new();
@@ -443,7 +447,7 @@ fn the_launcher_leaves_no_orphans() {
         .spawn()
         .unwrap();
     let log = collect_stderr(&mut l);
-    wait_until("the nodes", Duration::from_secs(60), || node_pids(&log.lock().unwrap()).len() == 9);
+    wait_until("the nodes", Duration::from_secs(60), &log, || node_pids(&log.lock().unwrap()).len() == 9);
     std::thread::sleep(Duration::from_secs(3));
     let pids = node_pids(&log.lock().unwrap());
     assert!(pids.iter().all(|&p| alive(p)), "a node died early: {:?}", log.lock().unwrap());
@@ -471,13 +475,13 @@ fn a_killed_launcher_takes_its_nodes_along() {
         .spawn()
         .unwrap();
     let log = collect_stderr(&mut l);
-    wait_until("the nodes", Duration::from_secs(60), || node_pids(&log.lock().unwrap()).len() == 9);
+    wait_until("the nodes", Duration::from_secs(60), &log, || node_pids(&log.lock().unwrap()).len() == 9);
     let pids = node_pids(&log.lock().unwrap());
     l.kill().unwrap(); // SIGKILL: no clean-up code runs; PR_SET_PDEATHSIG must do it
     l.wait().unwrap();
     // The nodes are children of the killed launcher, re-parented to this test process's
     // subreaper or init; they must exit (and be reaped by init) within a few seconds.
-    wait_until("the nodes to exit", Duration::from_secs(10), || {
+    wait_until("the nodes to exit", Duration::from_secs(10), &log, || {
         pids.iter().all(|&p| {
             std::fs::read_to_string(format!("/proc/{p}/stat"))
                 .map(|s| s.split_whitespace().nth(2) == Some("Z"))

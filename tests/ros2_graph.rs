@@ -378,14 +378,14 @@ fn the_launcher_respawns_a_node_that_was_killed() {
         .expect("start gsg launch");
     let log = collect_stderr(&mut launch);
     wait_until("5 steps", Duration::from_secs(120), &log, || steps_in(&trace) >= 5);
-    let started = log.lock().unwrap().iter().find(|l| l.starts_with("launch: started")).cloned().unwrap_or_default();
-    let pid: i32 = started
-        .split_whitespace()
-        .find_map(|w| w.strip_prefix("drone_1[").and_then(|p| p.strip_suffix(']')))
-        .and_then(|p| p.parse().ok())
+    let started = started_nodes(&log.lock().unwrap());
+    let pid = started
+        .iter()
+        .find(|(name, _)| name == "drone_1")
+        .map(|&(_, pid)| pid)
         .unwrap_or_else(|| panic!("no drone_1 pid in {started:?}"));
     // SAFETY: plain syscall to a node this test's launcher started (SIGKILL: as the OOM killer).
-    unsafe { libc_kill(pid, 9) };
+    unsafe { libc_kill(pid as i32, 9) };
     let killed_at = steps_in(&trace);
     wait_until("the respawn", Duration::from_secs(30), &log, || {
         log.lock().unwrap().iter().any(|l| l.starts_with("launch: respawned drone_1"))
@@ -406,9 +406,17 @@ fn the_launcher_respawns_a_node_that_was_killed() {
 
 /// The node pids `gsg launch` reports (`name[pid]`).
 fn node_pids(log: &[String]) -> Vec<u32> {
+    started_nodes(log).into_iter().map(|(_, pid)| pid).collect()
+}
+
+/// The `(name, pid)` of each node in the launcher's `launch: started ... name[pid] ...` line.
+fn started_nodes(log: &[String]) -> Vec<(String, u32)> {
     let line = log.iter().find(|l| l.starts_with("launch: started")).cloned().unwrap_or_default();
     line.split_whitespace()
-        .filter_map(|w| w.split_once('[').and_then(|(_, p)| p.strip_suffix(']')).and_then(|p| p.parse().ok()))
+        .filter_map(|w| {
+            let (name, p) = w.split_once('[')?;
+            Some((name.to_string(), p.strip_suffix(']')?.parse().ok()?))
+        })
         .collect()
 }
 

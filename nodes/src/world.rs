@@ -80,6 +80,24 @@ struct Peer {
     action: Subscription<Action>,
 }
 
+impl Peer {
+    /// Readers of this agent's sensor topic and writers of its action topic the world knows of:
+    /// matched per ros2-client's match events, or, should those have been missed, in RustDDS's
+    /// discovery database (so an agent does not look absent for the whole startup timeout; a
+    /// suspected, unconfirmed cause of a CI run's 60 s startup stall).
+    fn seen(&self, node: &gsg_msgs::ros2_client::Node) -> (usize, usize) {
+        let readers = self
+            .sensor
+            .get_subscription_count(node)
+            .max(node.subscription_count(&format!("/gsg/{}", topics::sensor(&self.name))));
+        let writers = self
+            .action
+            .get_publisher_count(node)
+            .max(node.publisher_count(&format!("/gsg/{}", topics::action(&self.name))));
+        (readers, writers)
+    }
+}
+
 /// Why an action was rejected (`None`: accepted or a harmless duplicate).
 fn check(
     peer: &PeerId,
@@ -267,18 +285,11 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     // awaited by the first request.
     let deadline = Instant::now() + cfg.startup_timeout;
     loop {
-        // Matched per ros2-client's match events, or present in RustDDS's discovery database:
-        // the match events travel through a bounded status channel that a starved node may
-        // overflow, and an agent must not then look absent for the whole startup timeout (a
-        // suspected cause of a CI run's 60 s startup stall, not confirmed).
         let mut absent: Vec<&str> = peers
             .iter()
             .filter(|p| {
-                let reads = p.sensor.get_subscription_count(&rn.node) > 0
-                    || rn.node.subscription_count(&format!("/gsg/{}", topics::sensor(&p.name))) > 0;
-                let writes = p.action.get_publisher_count(&rn.node) > 0
-                    || rn.node.publisher_count(&format!("/gsg/{}", topics::action(&p.name))) > 0;
-                !(reads && writes)
+                let (readers, writers) = p.seen(&rn.node);
+                readers == 0 || writers == 0
             })
             .map(|p| p.name.as_str())
             .collect();
@@ -389,12 +400,8 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
                 let seen: Vec<String> = peers
                     .iter()
                     .map(|p| {
-                        format!(
-                            "{} {}/{}",
-                            p.name,
-                            p.sensor.get_subscription_count(&rn.node),
-                            p.action.get_publisher_count(&rn.node)
-                        )
+                        let (readers, writers) = p.seen(&rn.node);
+                        format!("{} {readers}/{writers}", p.name)
                     })
                     .collect();
                 log(&format!(

@@ -25,5 +25,7 @@ echo "== DDS peers: message classes generated from msgs/*.msg (Cyclone DDS, pyth
 echo "== DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
 tests/peers/wire_smoke.sh 8
 tests/peers/service_smoke.sh 8
-echo "== ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service"
+echo "== ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service (both mappings)"
 tests/peers/graph_interop.sh 2
+echo "== ROS 2 launch file: launch_scripts/patrol.launch.py against stand-ins of the launch API, its processes run"
+tests/peers/launch_file_check.sh

@@ -198,3 +198,44 @@ fn eval_sweep_writes_the_uncertainty_chart() {
     assert!(std::fs::read(out.join("10x10/uncertainty_sweep.png")).unwrap().starts_with(b"\x89PNG"));
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// `gsg launch --plan` (what launch_scripts/patrol.launch.py starts): every node of the scenario,
+/// in start order, the service mapping given to world and allocator only, nothing started.
+#[test]
+fn the_launch_plan_lists_every_node_with_its_command() {
+    let bag = tmpdir("plan").join("bag");
+    let b = bag.display().to_string();
+    let o = gsg(&["launch", "--plan", "--scenario", "ms-10", "--service-mapping", "cyclone", "--record", &b]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan: serde_json::Value = serde_json::from_slice(&o.stdout).expect("plan JSON");
+    let nodes = plan["nodes"].as_array().unwrap();
+    let names: Vec<&str> = nodes.iter().map(|n| n["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "recorder",
+            "allocator",
+            "clock",
+            "drone_0",
+            "drone_1",
+            "drone_2",
+            "ranger_0",
+            "ranger_1",
+            "attacker_0",
+            "attacker_1",
+            "world"
+        ]
+    );
+    for n in nodes {
+        let cmd: Vec<&str> = n["cmd"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
+        assert_eq!(cmd[0], env!("CARGO_BIN_EXE_gsg"));
+        assert_eq!(cmd[1], "node");
+        let mapped = cmd.windows(2).any(|w| w == ["--service-mapping", "cyclone"]);
+        let name = n["name"].as_str().unwrap();
+        assert_eq!(mapped, name == "world" || name == "allocator", "{name}: {cmd:?}");
+        assert_eq!(n["respawn"].as_bool(), Some(name != "world" && name != "recorder"), "{name}");
+    }
+    assert!(!bag.exists(), "--plan created the bag folder");
+    let bad = gsg(&["launch", "--plan", "--scenario", "ms-10", "--without", "ranger_7"]);
+    assert!(!bad.status.success() && stderr(&bad).contains("--without ranger_7: no such node"), "{}", stderr(&bad));
+}

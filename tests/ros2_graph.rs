@@ -513,3 +513,75 @@ unsafe extern "C" {
     #[link_name = "kill"]
     fn libc_kill(pid: i32, sig: i32) -> i32;
 }
+
+/// The allocator (default "enhanced" mapping) answers a client shaped like ROS 2 Jazzy's default
+/// RMW, `rmw_fastrtps_cpp`: its request carries the `related_sample_identity` inline QoS with the
+/// client's reply-reader GUID and an unknown sequence number, and the client takes a reply only
+/// when the reply's `related_sample_identity` names that reader (or its request writer) and the
+/// request's sequence number. Built on RustDDS directly (no ros2-client service code), so it
+/// checks the wire, not ros2-client against itself.
+#[test]
+fn the_allocator_answers_a_fast_dds_shaped_client() {
+    use gsg_msgs::ros2_client::dds::rustdds::{
+        self, DomainParticipant, QosPolicyBuilder, RTPSEntity as _, SampleIdentity, SequenceNumber, TopicKind,
+        WriteOptionsBuilder, policy,
+    };
+    use gsg_msgs::{GetDeployment_Request as Req, GetDeployment_Response as Resp};
+    if !in_netns("the_allocator_answers_a_fast_dds_shaped_client") {
+        return;
+    }
+    let allocator = Command::new(GSG)
+        .args(["node", "allocator", "--scenario", "ss-10"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start the allocator");
+    let mut allocator = KillOnDrop(allocator);
+    let log = collect_stderr(&mut allocator.0);
+    let dp = DomainParticipant::new(0).expect("participant");
+    let qos = QosPolicyBuilder::new()
+        .reliability(policy::Reliability::Reliable { max_blocking_time: rustdds::Duration::from_millis(100) })
+        .durability(policy::Durability::Volatile)
+        .history(policy::History::KeepLast { depth: 10 })
+        .build();
+    let topic = |name: &str, ty: &str| dp.create_topic(name.into(), ty.into(), &qos, TopicKind::NoKey).unwrap();
+    let rq = topic("rq/gsg/allocator/get_deploymentRequest", "gsg_msgs::srv::dds_::GetDeployment_Request_");
+    let rr = topic("rr/gsg/allocator/get_deploymentReply", "gsg_msgs::srv::dds_::GetDeployment_Response_");
+    let writer = dp.create_publisher(&qos).unwrap().create_datawriter_no_key_cdr::<Req>(&rq, None).unwrap();
+    let mut reader = dp.create_subscriber(&qos).unwrap().create_datareader_no_key_cdr::<Resp>(&rr, None).unwrap();
+    let reply_reader = reader.guid();
+    // rmw_fastrtps_cpp: related_sample_identity = (reply reader GUID, SEQUENCENUMBER_UNKNOWN).
+    let shaped = WriteOptionsBuilder::new()
+        .related_sample_identity(SampleIdentity { writer_guid: reply_reader, sequence_number: SequenceNumber::UNKNOWN })
+        .build();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut asked: Option<SampleIdentity> = None;
+    let mut last_ask = Instant::now() - Duration::from_secs(10);
+    let mut got = None;
+    while got.is_none() && Instant::now() < deadline {
+        // Asked again each second until answered: the allocator may not have matched us yet.
+        if last_ask.elapsed() >= Duration::from_secs(1) {
+            let req = Req { side: Req::SIDE_DEFENDER, episode: 2, seed: 7 };
+            asked = Some(writer.write_with_options(req, shaped.clone()).expect("write the request"));
+            last_ask = Instant::now();
+        }
+        while let Ok(Some(s)) = reader.take_next_sample() {
+            let related = s.sample_info().related_sample_identity();
+            // What rmw_fastrtps_cpp's client accepts as the reply to its last request.
+            let mine = related.is_some_and(|r| {
+                (r.writer_guid == reply_reader || r.writer_guid == writer.guid())
+                    && Some(r.sequence_number) == asked.map(|a| a.sequence_number)
+            });
+            if mine {
+                got = Some((related, s.into_value()));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let Some((related, resp)) = got else {
+        panic!("no reply a Fast DDS client would take within 60 s; allocator log:\n{}", log.lock().unwrap().join("\n"));
+    };
+    assert!(resp.ok, "{resp:?}");
+    assert_eq!(resp.agent_ids, ["drone_0", "drone_1", "drone_2", "ranger_0", "ranger_1"]);
+    assert_eq!(resp.cells.len(), 5);
+    assert_ne!(related.unwrap().sequence_number, SequenceNumber::UNKNOWN);
+}

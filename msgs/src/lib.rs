@@ -326,11 +326,48 @@ pub mod qos {
     }
 }
 
-/// How gsg maps services onto DDS topics (`rq/<name>Request`, `rr/<name>Reply`): the "Enhanced"
-/// RPC-over-DDS mapping, which ROS 2 Jazzy's default RMW (Fast DDS) uses and ros2-client uses for
-/// its own parameter services. A peer on `rmw_cyclonedds_cpp` would need
-/// `ros2_client::ServiceMapping::Cyclone` instead.
+/// How gsg maps services onto DDS topics (`rq/<name>Request`, `rr/<name>Reply`) by default: the
+/// "Enhanced" RPC-over-DDS mapping, which ROS 2 Jazzy's default RMW (`rmw_fastrtps_cpp`, Fast DDS)
+/// uses and ros2-client uses for its own parameter services. A graph served to
+/// `rmw_cyclonedds_cpp` clients runs with [`ServiceMappingName::Cyclone`] instead (the request id
+/// travels in a 16-byte header in front of the payload); the world and the allocator take the
+/// mapping as an option (`--service-mapping`) and a ROS parameter (`service_mapping`).
 pub const SERVICE_MAPPING: ros2_client::ServiceMapping = ros2_client::ServiceMapping::Enhanced;
+
+/// A service mapping by the name the CLI, the launch files and the `service_mapping` parameter
+/// use for it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ServiceMappingName {
+    /// `enhanced`: Fast DDS (`rmw_fastrtps_cpp`, Jazzy's default): the request id is the
+    /// request's sample identity, the reply names it in the `related_sample_identity` inline QoS.
+    #[default]
+    Enhanced,
+    /// `cyclone`: Cyclone DDS (`rmw_cyclonedds_cpp`): a `{guid: u64, seq: i64}` header in front
+    /// of the request and the reply payloads.
+    Cyclone,
+}
+
+impl ServiceMappingName {
+    pub const ALL: [ServiceMappingName; 2] = [ServiceMappingName::Enhanced, ServiceMappingName::Cyclone];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ServiceMappingName::Enhanced => "enhanced",
+            ServiceMappingName::Cyclone => "cyclone",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<ServiceMappingName> {
+        ServiceMappingName::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    pub fn mapping(self) -> ros2_client::ServiceMapping {
+        match self {
+            ServiceMappingName::Enhanced => ros2_client::ServiceMapping::Enhanced,
+            ServiceMappingName::Cyclone => ros2_client::ServiceMapping::Cyclone,
+        }
+    }
+}
 
 /// Every type gsg publishes and records, named once: `with_recorded_type!(ros_type, |T| expr)`
 /// is `Some(expr)` with `T` the type whose ROS name (`pkg/msg/Name`) is `ros_type`, `None` for

@@ -432,6 +432,12 @@ fn qos_is_reliable_volatile_keep_last() {
         assert_eq!(dds.history(), Some(History::KeepLast { depth: qos::DEPTH as i32 }));
     }
     assert_eq!(SERVICE_MAPPING, ros2_client::ServiceMapping::Enhanced);
+    assert_eq!(ServiceMappingName::default().mapping(), SERVICE_MAPPING);
+    for m in ServiceMappingName::ALL {
+        assert_eq!(ServiceMappingName::parse(m.name()), Some(m));
+    }
+    assert_eq!(ServiceMappingName::Cyclone.mapping(), ros2_client::ServiceMapping::Cyclone);
+    assert_eq!(ServiceMappingName::parse("fastdds"), None);
 }
 
 fn check_standard<T: RosMessage + serde::Serialize>(value: T, fields_in_order: &[&str]) {

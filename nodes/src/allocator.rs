@@ -20,6 +20,9 @@ use crate::common::{RosNode, log, next_before, set_label, stopping, to_msg_cell}
 pub struct AllocatorConfig {
     pub game: Arc<Game>,
     pub alloc_policy: Option<PathBuf>,
+    /// How the service maps onto DDS topics (the clients' RMW decides: Fast DDS `enhanced`,
+    /// Cyclone DDS `cyclone`).
+    pub service_mapping: gsg_msgs::ServiceMappingName,
     /// The node's ROS parameters (read-only).
     pub params: crate::common::Params,
 }
@@ -101,7 +104,7 @@ pub fn run(cfg: AllocatorConfig) -> Result<()> {
     let server = rn
         .node
         .create_server::<Req, Resp>(
-            gsg_msgs::SERVICE_MAPPING,
+            cfg.service_mapping.mapping(),
             &topics::name(topics::GET_DEPLOYMENT),
             &GetDeployment::service_type_name(),
             qos::service(),
@@ -109,9 +112,10 @@ pub fn run(cfg: AllocatorConfig) -> Result<()> {
         )
         .map_err(|e| anyhow!("service server /gsg/{}: {e}", topics::GET_DEPLOYMENT))?;
     log(&format!(
-        "serving /gsg/{} ({}); source: {}",
+        "serving /gsg/{} ({}, {} service mapping); source: {}",
         topics::GET_DEPLOYMENT,
         GetDeployment::ROS_TYPE_NAME,
+        cfg.service_mapping.name(),
         source.describe()
     ));
     let mut requests = server.receive_request_stream();

@@ -41,6 +41,8 @@ pub struct WorldConfig {
     /// Also wait at startup for a recorder (a subscriber of `/gsg/episode/summary`), so that the
     /// bag has the first episode from its first message.
     pub wait_for_recorder: bool,
+    /// The allocator service's mapping onto DDS topics (the same as the allocator's).
+    pub service_mapping: gsg_msgs::ServiceMappingName,
     /// The node's ROS parameters (read-only; `ros2 param list /gsg/world`).
     pub params: crate::common::Params,
 }
@@ -272,7 +274,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     let client = rn
         .node
         .create_client::<Req, Resp>(
-            gsg_msgs::SERVICE_MAPPING,
+            cfg.service_mapping.mapping(),
             &topics::name(topics::GET_DEPLOYMENT),
             &GetDeployment::service_type_name(),
             qos::service(),

@@ -61,6 +61,14 @@ pub struct Args {
     /// Record every /gsg topic and /clock into this new rosbag2 folder (MCAP storage).
     #[arg(long)]
     record: Option<PathBuf>,
+    /// The allocator service's mapping onto DDS, as its clients' RMW expects: `enhanced` (Fast
+    /// DDS, ROS 2 Jazzy's default) or `cyclone` (`rmw_cyclonedds_cpp`). World and allocator get it.
+    #[arg(long, value_enum, default_value_t)]
+    service_mapping: super::node::ServiceMappingArg,
+    /// Print every node's command line as JSON (`{"nodes": [{"name", "cmd", "respawn"}]}`) and start
+    /// nothing: the ROS 2 launch file `launch_scripts/patrol.launch.py` starts what this prints.
+    #[arg(long)]
+    plan: bool,
 }
 
 fn args_of(a: &Args) -> Vec<String> {
@@ -99,6 +107,8 @@ fn args_of(a: &Args) -> Vec<String> {
     if a.no_clock {
         v.push("--no-clock".into());
     }
+    v.push("--service-mapping".into());
+    v.push(a.service_mapping.name().name().into());
     v.push("--host-network".into());
     v
 }
@@ -125,7 +135,7 @@ pub fn run(mut a: Args) -> Result<()> {
     a.trace = absolute(&a.trace);
     a.record = absolute(&a.record);
     let exe = std::env::current_exe().context("finding the gsg binary")?;
-    if !a.host_network && std::env::var(IN_NETNS).as_deref() != Ok("1") {
+    if !a.plan && !a.host_network && std::env::var(IN_NETNS).as_deref() != Ok("1") {
         return reexec_in_netns(&exe, &a);
     }
     let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
@@ -161,6 +171,8 @@ pub fn run(mut a: Args) -> Result<()> {
     if let Some(p) = &a.alloc_policy {
         alloc.arg("--alloc-policy").arg(p);
     }
+    let mapping = a.service_mapping.name().name();
+    alloc.args(["--service-mapping", mapping]);
     specs.push(("allocator".into(), alloc));
     if !a.no_clock {
         let mut clock = Command::new(&exe);
@@ -191,6 +203,7 @@ pub fn run(mut a: Args) -> Result<()> {
     world.args(["node", "world", "--episodes", &a.episodes.to_string(), "--seed", &a.seed.to_string()]);
     world.args(["--step-timeout-ms", &a.step_timeout_ms.to_string()]);
     world.args(["--startup-timeout-s", &a.startup_timeout_s.to_string()]);
+    world.args(["--service-mapping", mapping]);
     common(&mut world);
     if let Some(t) = &a.trace {
         world.arg("--trace").arg(t);
@@ -208,6 +221,10 @@ pub fn run(mut a: Args) -> Result<()> {
         }
     }
     specs.retain(|(n, _)| !a.without.contains(n));
+    if a.plan {
+        println!("{}", plan_json(&specs)?);
+        return Ok(());
+    }
 
     let mut pgid: i32 = 0;
     let mut children: Vec<(String, Child)> = Vec::new();
@@ -319,6 +336,30 @@ pub fn run(mut a: Args) -> Result<()> {
 const MAX_RESPAWNS: u32 = 3;
 
 /// What it takes to start a node again: its command line, environment and folder.
+/// `--plan`: the nodes in start order, each with its full command line and whether a launcher
+/// should respawn it when it fails (every node but the world and the recorder).
+fn plan_json(specs: &[(String, Command)]) -> Result<String> {
+    let text = |s: &std::ffi::OsStr| {
+        s.to_str().map(str::to_string).with_context(|| format!("--plan: a command line word is not UTF-8: {s:?}"))
+    };
+    let mut nodes = Vec::new();
+    for (name, cmd) in specs {
+        let mut words = vec![text(cmd.get_program())?];
+        for a in cmd.get_args() {
+            words.push(text(a)?);
+        }
+        if cmd.get_envs().next().is_some() || cmd.get_current_dir().is_some() {
+            bail!("--plan: node {name} needs an environment or a working directory the plan cannot carry");
+        }
+        nodes.push(serde_json::json!({
+            "name": name,
+            "cmd": words,
+            "respawn": name != "world" && name != "recorder",
+        }));
+    }
+    Ok(serde_json::json!({ "nodes": nodes }).to_string())
+}
+
 struct Recipe {
     program: std::ffi::OsString,
     args: Vec<std::ffi::OsString>,

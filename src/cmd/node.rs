@@ -31,6 +31,27 @@ enum Node {
     Inject(InjectArgs),
 }
 
+/// `--service-mapping`: how the allocator service maps onto DDS topics; the RMW of the service's
+/// clients decides (see `gsg_msgs::ServiceMappingName`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum ServiceMappingArg {
+    /// Fast DDS (`rmw_fastrtps_cpp`, ROS 2 Jazzy's default RMW): the request id is the request's
+    /// sample identity, the reply carries it as `related_sample_identity`.
+    #[default]
+    Enhanced,
+    /// Cyclone DDS (`rmw_cyclonedds_cpp`): a 16-byte request-id header in front of request and reply.
+    Cyclone,
+}
+
+impl ServiceMappingArg {
+    pub fn name(self) -> gsg_msgs::ServiceMappingName {
+        match self {
+            ServiceMappingArg::Enhanced => gsg_msgs::ServiceMappingName::Enhanced,
+            ServiceMappingArg::Cyclone => gsg_msgs::ServiceMappingName::Cyclone,
+        }
+    }
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum FaultArg {
     UnknownAgent,
@@ -79,6 +100,9 @@ pub struct WorldArgs {
     /// Also wait at startup for a recorder (a subscriber of /gsg/episode/summary).
     #[arg(long)]
     wait_for_recorder: bool,
+    /// The allocator service's mapping onto DDS (the same as the allocator's).
+    #[arg(long, value_enum, default_value_t)]
+    service_mapping: ServiceMappingArg,
 }
 
 #[derive(ClapArgs)]
@@ -134,6 +158,9 @@ pub struct AllocatorArgs {
     /// A learned allocation policy folder; without one: `Allocation::uniform(game, seed, episode)`.
     #[arg(long)]
     alloc_policy: Option<PathBuf>,
+    /// How the service maps onto DDS: as the clients' RMW expects (Fast DDS: enhanced, Cyclone DDS: cyclone).
+    #[arg(long, value_enum, default_value_t)]
+    service_mapping: ServiceMappingArg,
     /// Override the scenario's detection uncertainty (every node gets the same).
     #[arg(long)]
     beta: Option<f64>,
@@ -190,6 +217,7 @@ pub fn run(a: Args) -> Result<()> {
                 ("startup_timeout_s".to_string(), PV::Integer(w.startup_timeout_s as i64)),
                 ("trace".to_string(), PV::String(path_param(&w.trace))),
                 ("wait_for_recorder".to_string(), PV::Boolean(w.wait_for_recorder)),
+                ("service_mapping".to_string(), PV::String(w.service_mapping.name().name().to_string())),
             ]);
             gsg_nodes::world::run(gsg_nodes::world::WorldConfig {
                 params,
@@ -200,6 +228,7 @@ pub fn run(a: Args) -> Result<()> {
                 startup_timeout: Duration::from_secs(w.startup_timeout_s),
                 trace: w.trace,
                 wait_for_recorder: w.wait_for_recorder,
+                service_mapping: w.service_mapping.name(),
             })?;
             gsg_nodes::common::print_published();
             Ok(())
@@ -259,10 +288,12 @@ pub fn run(a: Args) -> Result<()> {
             let l = super::load_scenario(&al.scenario, al.beta, al.kappa)?;
             let mut params = gsg_nodes::common::scenario_params(&al.scenario, &l.game);
             params.push(("alloc_policy".to_string(), PV::String(path_param(&al.alloc_policy))));
+            params.push(("service_mapping".to_string(), PV::String(al.service_mapping.name().name().to_string())));
             gsg_nodes::allocator::run(gsg_nodes::allocator::AllocatorConfig {
                 params,
                 game: l.game,
                 alloc_policy: al.alloc_policy,
+                service_mapping: al.service_mapping.name(),
             })
         }
     }

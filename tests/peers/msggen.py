@@ -201,6 +201,27 @@ def _build(defn: MsgDef, done: Dict[str, type], pending: Dict[str, MsgDef], stac
     return cls
 
 
+def with_cyclone_header(cls: type) -> type:
+    """A service request or reply class as `rmw_cyclonedds_cpp` puts it on the wire: the same DDS
+    type name, its fields behind a request-id header `{uint64 guid; int64 seq}` (Cyclone's
+    `cdds_request_header_t`). Only one of the two classes can be used in a process (same name)."""
+    annotations = {"request_guid": T.uint64, "request_seq": T.int64}
+    defaults: Dict[str, Any] = {"request_guid": 0, "request_seq": 0}
+    for f in dataclasses.fields(cls):
+        annotations[f.name] = cls.__annotations__[f.name]
+        defaults[f.name] = f if f.default is dataclasses.MISSING else f.default
+    namespace = IdlMeta.__prepare__(cls.__name__, (IdlStruct,), typename=cls.DDS_TYPE_NAME)
+    for name, ann in annotations.items():
+        namespace["__annotations__"][name] = ann
+        d = defaults[name]
+        namespace[name] = dataclasses.field(default_factory=d.default_factory) if isinstance(d, dataclasses.Field) else d
+    out = dataclasses.dataclass(IdlMeta(cls.__name__, (IdlStruct,), namespace, typename=cls.DDS_TYPE_NAME))
+    for k, v in vars(cls).items():
+        if k.isupper():
+            setattr(out, k, v)
+    return out
+
+
 def load(msgs_dir: Optional[Path] = None) -> Interfaces:
     """Parses every definition and builds its class."""
     root = Path(msgs_dir) if msgs_dir else MSGS

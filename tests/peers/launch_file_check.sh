@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The ROS 2 launch file launch_scripts/patrol.launch.py, checked without a ROS 2 install
+# (tests/peers/test_launch_file.py: stand-ins for the `launch` API, the processes it would start
+# compared with `gsg launch --plan`, then those processes run and shut down with SIGINT) inside a
+# private network namespace (loopback only). Standard-library Python only.
+#
+# Usage: tests/peers/launch_file_check.sh
+#   GSG_BIN=path  use this gsg binary instead of building it (cargo build -p gsg)
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/../.." && pwd)"
+
+if [ "${GSG_LAUNCH_FILE_IN_NETNS:-}" != 1 ]; then
+  if [ -z "${GSG_BIN:-}" ]; then
+    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
+    GSG_BIN="$root/target/debug/gsg"
+  fi
+  [ -x "$GSG_BIN" ] || { echo "launch_file_check: no gsg binary at $GSG_BIN" >&2; exit 2; }
+  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
+  exec env GSG_LAUNCH_FILE_IN_NETNS=1 GSG_BIN="$GSG_BIN" "${ns[@]}" "$0"
+fi
+
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
+if ip -o link | grep -v ' lo:' | grep -q .; then
+  echo "launch_file_check: the namespace has interfaces besides lo; refusing to run" >&2
+  exit 2
+fi
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-0}"
+python3 "$here/test_launch_file.py" "$GSG_BIN"

@@ -585,3 +585,26 @@ fn the_allocator_answers_a_fast_dds_shaped_client() {
     assert_eq!(resp.cells.len(), 5);
     assert_ne!(related.unwrap().sequence_number, SequenceNumber::UNKNOWN);
 }
+
+/// `gsg bench dds --phases`: the graph's nodes stamp their part of every step and the bench says
+/// where a step's time goes.
+#[test]
+fn the_dds_bench_reports_where_a_steps_time_goes() {
+    if !in_netns("the_dds_bench_reports_where_a_steps_time_goes") {
+        return;
+    }
+    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("policies/ss-10").display().to_string();
+    let o = run(&["bench", "dds", "--scenario", "ss-10", "--episodes", "3", "--policy", &p, "--phases", "--json"]);
+    ok(&o, "gsg bench dds --phases");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("bench JSON");
+    let ph = &v["phases"];
+    let steps = ph["steps"].as_u64().unwrap();
+    assert!(steps >= 10, "{ph}");
+    let median = |k: &str| ph["us_from_step_start"][k]["median"].as_f64().unwrap_or_else(|| panic!("no {k}: {ph}"));
+    for k in gsg_nodes::timing::PHASES {
+        assert!(median(k) > 0.0, "{k}: {ph}");
+    }
+    // Per step: first sensor before the last, a defender's team before its action.
+    assert!(median("sensor_first") <= median("sensor_last"), "{ph}");
+    assert!(median("team_last") <= median("acted_last"), "{ph}");
+}

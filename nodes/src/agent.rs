@@ -25,6 +25,7 @@ use gsg_msgs::ros2_client::{Publisher, Subscription};
 use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
 
 use crate::common::{RosNode, count_published, from_msg_cell, header, log, merge, next_before, set_label, stopping};
+use crate::timing::step_timing;
 
 pub struct AgentConfig {
     pub game: Arc<Game>,
@@ -248,6 +249,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             my_comm = Comm::None;
             inbox.retain(|(e, _), _| *e >= s.episode);
         }
+        step_timing("sensor", s.episode, s.t);
         let stamp = s.header.stamp;
         let detected = id.role == Role::Drone && s.detected;
         let ts = TeamState {
@@ -284,6 +286,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 None => resend(&last_ts, &mut last_sent),
             }
         }
+        step_timing("team", s.episode, s.t);
         let row = inbox.remove(&(s.episode, s.t)).unwrap_or_default();
         inbox.retain(|&(e, t), _| (e, t) > (s.episode, s.t));
         let mut absent = Vec::new();
@@ -359,12 +362,14 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             (Brain::Random, Role::Drone) => RandomPatrol::drone_action(&ctx, id.index).index(),
             (Brain::Random, _) => RandomPatrol::ranger_move(&ctx, id.index).index(),
         };
+        step_timing("decided", s.episode, s.t);
         let msg =
             Action { header: header(stamp), episode: s.episode, t: s.t, agent_id: name.clone(), action: action as u8 };
         match action_pub.publish(msg) {
             Ok(()) => count_published(&topics::action(&name)),
             Err(e) => log(&format!("publishing the action failed: {e:?}")),
         }
+        step_timing("acted", s.episode, s.t);
         acted = Some((s.episode, s.t));
         if id.role == Role::Drone {
             let a = DroneAction::from_index(action).unwrap_or(DroneAction::STAY);
@@ -470,6 +475,7 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
                 )),
             }
         }
+        step_timing("sensor", s.episode, s.t);
         if s.t > 0 {
             brain.observe(pos);
         }
@@ -489,6 +495,7 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
             Ok(()) => count_published(&topics::action(&name)),
             Err(e) => log(&format!("publishing the action failed: {e:?}")),
         }
+        step_timing("acted", s.episode, s.t);
         acted = Some((s.episode, s.t));
     }
     log(&format!("stopping ({signals} drone signals seen, {errors} undecodable samples dropped)"));

@@ -152,6 +152,11 @@ pub fn log(msg: &str) {
 
 static NODE_LABEL: std::sync::OnceLock<String> = std::sync::OnceLock::new();
 
+/// The node name [`log`] prefixes its lines with ("gsg" before [`set_label`]).
+pub fn label() -> &'static str {
+    NODE_LABEL.get().map(String::as_str).unwrap_or("gsg")
+}
+
 pub fn set_label(name: &str) {
     let _ = NODE_LABEL.set(name.to_string());
 }

@@ -10,6 +10,8 @@
 //! - [`allocator`]: the `allocator` node serving `/gsg/allocator/get_deployment`.
 //! - [`recorder`]: the `recorder` node writing every `/gsg` topic and `/clock` to a rosbag2 bag
 //!   (MCAP storage); [`replay`] publishes a recorded bag again.
+//! - [`timing`]: per-step timestamps of every node (`GSG_STEP_TIMING=1`) and where a step's
+//!   time goes (`gsg bench dds --phases`).
 //!
 //! Nothing here panics on network input: every message is checked and, when wrong, logged and
 //! counted.
@@ -22,4 +24,5 @@ pub mod inject;
 pub mod recorder;
 pub mod replay;
 pub mod ros_types;
+pub mod timing;
 pub mod world;

@@ -27,6 +27,7 @@ use crate::common::{
     RosNode, count_published, from_msg_cell, header, log, merge, next_before, set_label, sim_time, stopping,
     to_msg_cell, wait_until,
 };
+use crate::timing::step_timing;
 
 pub struct WorldConfig {
     pub game: Arc<Game>,
@@ -350,6 +351,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             world.drones().iter().chain(world.rangers()).map(|&c| to_msg_cell(g, c)).collect();
         loop {
             let t = world.t();
+            step_timing("step", episode, t as u32);
             for p in &peers {
                 let msg = sensor(&world, p.id, episode, cfg.seed, false, &defender_allocation);
                 match p.sensor.publish(msg) {
@@ -392,6 +394,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
                     }
                 }
             }
+            step_timing("actions", episode, t as u32);
             if read_errors > 0 {
                 rejected += read_errors;
                 read_errors = 0;

@@ -54,6 +54,11 @@ enum What {
         /// versus recorded.
         #[arg(long)]
         record: bool,
+        /// Also stamp every node's part of each step (`GSG_STEP_TIMING=1`) and report where a
+        /// step's time goes: sensor hop, team exchange, decision, action hop (medians, p90).
+        /// The stamps cost a write per event, so the rate of such a run is a little lower.
+        #[arg(long)]
+        phases: bool,
         #[arg(long)]
         json: bool,
     },
@@ -74,8 +79,8 @@ pub fn run(a: Args) -> Result<()> {
         What::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
         What::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
         What::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
-        What::Dds { scenario, episodes, seed, policy, record, json } => {
-            super::launch::bench_dds(&scenario, episodes, seed, policy, record, json)
+        What::Dds { scenario, episodes, seed, policy, record, phases, json } => {
+            super::launch::bench_dds(&scenario, episodes, seed, policy, record, phases, json)
         }
     }
 }

@@ -488,6 +488,7 @@ pub fn bench_dds(
     seed: u64,
     policy: Option<PathBuf>,
     record: bool,
+    phases: bool,
     json: bool,
 ) -> Result<()> {
     use std::io::BufRead;
@@ -535,6 +536,9 @@ pub fn bench_dds(
     let mut recorded: std::collections::BTreeMap<String, u64> = Default::default();
     if record {
         cmd.env("GSG_REPORT_PUBLISHED", "1");
+    }
+    if phases {
+        cmd.env(gsg_nodes::timing::STEP_TIMING_ENV, "1");
     }
     // The graph's log is kept only when a step timed out, so a slow run explains itself.
     let log_path = std::env::temp_dir().join(format!("gsg-bench-dds-{}.log", std::process::id()));
@@ -587,6 +591,17 @@ pub fn bench_dds(
         serde_json::json!({"published": p, "recorded": r, "missing": p.saturating_sub(r), "topics": topics})
     });
     let _ = std::fs::remove_dir_all(&bag_dir);
+    let step_phases = if phases {
+        let log = std::fs::read_to_string(&log_path).with_context(|| format!("reading {}", log_path.display()))?;
+        let agents: Vec<String> = (0..g.n_drones())
+            .map(|i| format!("drone_{i}"))
+            .chain((0..g.n_rangers()).map(|i| format!("ranger_{i}")))
+            .chain((0..g.n_attackers()).map(|i| format!("attacker_{i}")))
+            .collect();
+        Some(gsg_nodes::timing::phases(&log, &agents, 1))
+    } else {
+        None
+    };
     let kept_log = if missing_actions > 0 {
         Some(log_path.display().to_string())
     } else {
@@ -609,6 +624,14 @@ pub fn bench_dds(
     if let Some(r) = &recording {
         v["recording"] = r.clone();
     }
+    if let Some(p) = &step_phases {
+        let us: serde_json::Map<String, serde_json::Value> =
+            p.us.iter().map(|(k, (m, q))| (k.clone(), serde_json::json!({"median": m, "p90": q}))).collect();
+        v["phases"] = serde_json::json!({
+            "steps": p.steps, "incomplete": p.incomplete, "us_from_step_start": us,
+            "stamps": "GSG_STEP_TIMING=1: world step/actions; agents sensor, team, decided, acted"
+        });
+    }
     if json {
         println!("{v}");
     } else {
@@ -617,6 +640,15 @@ pub fn bench_dds(
             l.origin,
             rate_in / rate_dds.max(1e-9)
         );
+        if let Some(p) = &step_phases {
+            println!("where a step's time goes ({} steps; µs from the world's step start):", p.steps);
+            println!("  {:<13} {:>8} {:>8}", "phase", "median", "p90");
+            for k in gsg_nodes::timing::PHASES {
+                if let Some((m, q)) = p.us.get(k) {
+                    println!("  {k:<13} {m:>8.0} {q:>8.0}");
+                }
+            }
+        }
         if let Some(log) = &kept_log {
             println!(
                 "warning: {missing_actions} actions timed out (each costs a step timeout): the rate is not the \

@@ -9,7 +9,8 @@ machine (no ROS 2 there). Start the graph where this machine can see it:
     python3 dashboards/dashboard.py
 
 Subscribes /gsg/world/state (gsg_msgs/msg/WorldState), /gsg/map (nav_msgs/msg/OccupancyGrid,
-transient local: the density map x 100) and /gsg/episode/summary
+transient local: the density map x 100), /gsg/deployment (gsg_msgs/msg/Deployment, transient
+local: the episode's start cells and where they came from) and /gsg/episode/summary
 (gsg_msgs/msg/EpisodeSummary), and redraws a text view of the park after every step.
 """
 
@@ -17,7 +18,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from gsg_msgs.msg import EpisodeSummary, WorldState
+from gsg_msgs.msg import Deployment, EpisodeSummary, WorldState
 from nav_msgs.msg import OccupancyGrid
 
 STATUS = {0: "active", 1: "fleeing", 2: "captured", 3: "fled"}
@@ -32,9 +33,16 @@ class Dashboard(Node):
         self.grid = None  # density x 100, row-major
         self.n = 0
         self.summaries = []
+        self.deployment = None
         self.create_subscription(WorldState, "world/state", self.on_state, reliable)
         self.create_subscription(OccupancyGrid, "map", self.on_map, latched)
         self.create_subscription(EpisodeSummary, "episode/summary", self.on_summary, reliable)
+        self.create_subscription(Deployment, "deployment", self.on_deployment, latched)
+
+    def on_deployment(self, msg):
+        self.deployment = msg
+        cells = ", ".join(f"{a}@({c.row},{c.col})" for a, c in zip(msg.agent_ids, msg.cells))
+        self.get_logger().info(f"episode {msg.episode} deployment ({msg.source}): {cells}")
 
     def on_map(self, msg):
         self.n = msg.info.width
@@ -74,6 +82,8 @@ class Dashboard(Node):
         print(f"episode {msg.episode}  t {msg.t}  utility {msg.defender_utility:.2f}  "
               f"captures {msg.captures}  fled {msg.fled}  attackers: {status}")
         print(f"missing actions {msg.missing_actions}  rejected messages {msg.rejected_messages}")
+        if self.deployment is not None and self.deployment.episode == msg.episode:
+            print(f"deployment: {self.deployment.source}")
         print("\n".join(rows), flush=True)
 
 

@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Notify.msg"
   "msg/WorldState.msg"
   "msg/EpisodeSummary.msg"
+  "msg/Deployment.msg"
   "srv/GetDeployment.srv"
   DEPENDENCIES std_msgs builtin_interfaces
 )

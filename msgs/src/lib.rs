@@ -14,7 +14,8 @@
 //! Topics and nodes (SPEC §3): every node is in namespace `/gsg`; topics `world/state`
 //! ([`msg::WorldState`]), `<agent_id>/sensor` ([`msg::AgentSensor`]), `<agent_id>/action`
 //! ([`msg::Action`]), `team/state` ([`msg::TeamState`]), `drones/signal` ([`msg::Signal`]),
-//! `drones/notify` ([`msg::Notify`]), `episode/summary` ([`msg::EpisodeSummary`]); service
+//! `drones/notify` ([`msg::Notify`]), `episode/summary` ([`msg::EpisodeSummary`]), `deployment`
+//! ([`msg::Deployment`], transient local); service
 //! `allocator/get_deployment` ([`srv::GetDeployment`]). [`topics`] names them.
 
 pub mod idl;
@@ -281,6 +282,8 @@ pub mod topics {
     pub const DRONES_NOTIFY: &str = "drones/notify";
     /// [`crate::msg::EpisodeSummary`]
     pub const EPISODE_SUMMARY: &str = "episode/summary";
+    /// [`crate::msg::Deployment`] (transient local, keep last 1: [`crate::qos::latched`])
+    pub const DEPLOYMENT: &str = "deployment";
     /// Service [`crate::srv::GetDeployment`]
     pub const GET_DEPLOYMENT: &str = "allocator/get_deployment";
 
@@ -317,6 +320,12 @@ pub mod qos {
             .reliability_reliable(WhenFull::DEFAULT)
             .durability(Durability::Volatile)
             .history(History::KeepLast { depth: DEPTH })
+    }
+
+    /// Reliable, transient local, keep last 1 (a "latched" topic: a late subscriber gets the
+    /// last sample): `/gsg/map` and `/gsg/deployment`.
+    pub fn latched() -> QosProfile {
+        reliable().durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
     }
 
     /// The request and response QoS of gsg's services (ROS 2's `rmw_qos_profile_services_default`:
@@ -384,6 +393,7 @@ macro_rules! with_recorded_type {
             $crate::Signal,
             $crate::Notify,
             $crate::EpisodeSummary,
+            $crate::Deployment,
             $crate::std_types::OccupancyGrid,
             $crate::std_types::MarkerArray,
             $crate::std_types::Clock

@@ -103,6 +103,17 @@ fn parser_reads_every_file_as_designed() {
                 ("rejected_messages", "uint32"),
             ],
         ),
+        (
+            "Deployment",
+            &[
+                HEADER,
+                ("episode", "uint64"),
+                ("seed", "uint64"),
+                ("source", "string"),
+                ("agent_ids", "string[]"),
+                ("cells", "gsg_msgs/Cell[]"),
+            ],
+        ),
     ];
     let mut on_disk: Vec<String> = std::fs::read_dir(dir().join("msg"))
         .unwrap()
@@ -204,6 +215,7 @@ fn type_names_and_definitions() {
     check_names::<Notify>("msg", "Notify");
     check_names::<WorldState>("msg", "WorldState");
     check_names::<EpisodeSummary>("msg", "EpisodeSummary");
+    check_names::<Deployment>("msg", "Deployment");
     check_names::<GetDeployment_Request>("srv", "GetDeployment_Request");
     check_names::<GetDeployment_Response>("srv", "GetDeployment_Response");
     check_names::<Header>("msg", "Header");
@@ -389,6 +401,14 @@ fn cdr_round_trip_of_every_type() {
     round_trip(es);
     round_trip(rq);
     round_trip(rs);
+    round_trip(Deployment {
+        header: header(10),
+        episode: 3,
+        seed: 9,
+        source: "learned allocation policy policies/alloc/ss-10/copo".into(),
+        agent_ids: vec!["drone_0".into(), "attacker_0".into()],
+        cells: vec![cell(2, 3), cell(9, 0)],
+    });
     round_trip(header(9));
     round_trip(Time { sec: -5, nanosec: 1 });
 }
@@ -431,6 +451,10 @@ fn qos_is_reliable_volatile_keep_last() {
         assert_eq!(dds.durability(), Some(Durability::Volatile));
         assert_eq!(dds.history(), Some(History::KeepLast { depth: qos::DEPTH as i32 }));
     }
+    let latched = QosPolicies::from(&qos::latched());
+    assert!(matches!(latched.reliability(), Some(Reliability::Reliable { .. })));
+    assert_eq!(latched.durability(), Some(Durability::TransientLocal));
+    assert_eq!(latched.history(), Some(History::KeepLast { depth: 1 }));
     assert_eq!(SERVICE_MAPPING, ros2_client::ServiceMapping::Enhanced);
     assert_eq!(ServiceMappingName::default().mapping(), SERVICE_MAPPING);
     for m in ServiceMappingName::ALL {

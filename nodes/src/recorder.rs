@@ -18,7 +18,9 @@ use gsg_core::{AgentId, Game};
 use gsg_msgs::ros2_client::qos::{Durability, History};
 use gsg_msgs::ros2_client::{Name, Node, NodeName, NodeOptions, Subscription};
 use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid};
-use gsg_msgs::{Action, AgentSensor, EpisodeSummary, Notify, RosMessage, Signal, TeamState, WorldState, qos, topics};
+use gsg_msgs::{
+    Action, AgentSensor, Deployment, EpisodeSummary, Notify, RosMessage, Signal, TeamState, WorldState, qos, topics,
+};
 
 use crate::common::{log, set_label, stopping};
 
@@ -30,7 +32,7 @@ pub struct RecorderConfig {
 }
 
 /// Every topic the runtime publishes for `game`, with its offered QoS: world state, team state,
-/// signal, notify, episode summary, map (latched), markers, `/clock`, and every agent's sensor
+/// signal, notify, episode summary, map and deployment (latched), markers, `/clock`, and every agent's sensor
 /// and action.
 pub fn recorded_topics(game: &Game) -> Vec<TopicSpec> {
     let g = |rel: &str| format!("{}/{rel}", topics::NAMESPACE);
@@ -41,6 +43,7 @@ pub fn recorded_topics(game: &Game) -> Vec<TopicSpec> {
         TopicSpec::of::<Signal>(&g(topics::DRONES_SIGNAL), QosSpec::RELIABLE),
         TopicSpec::of::<Notify>(&g(topics::DRONES_NOTIFY), QosSpec::RELIABLE),
         TopicSpec::of::<OccupancyGrid>(&g("map"), QosSpec::LATCHED),
+        TopicSpec::of::<Deployment>(&g(topics::DEPLOYMENT), QosSpec::LATCHED),
         TopicSpec::of::<MarkerArray>(&g("markers"), QosSpec::RELIABLE),
         TopicSpec::of::<Clock>("/clock", QosSpec::RELIABLE),
     ];

@@ -19,8 +19,8 @@ use futures::StreamExt as _;
 use gsg_core::{AgentId, Allocation, AttackerStatus, Comm, DroneAction, Game, JointAction, Move, Role, World, trace};
 use gsg_msgs::ros2_client::{Client, MessageTypeName, Publisher, Subscription};
 use gsg_msgs::{
-    Action, AgentSensor, EpisodeSummary, GetDeployment, GetDeployment_Request as Req, GetDeployment_Response as Resp,
-    RosService, WorldState, qos, topics,
+    Action, AgentSensor, Deployment, EpisodeSummary, GetDeployment, GetDeployment_Request as Req,
+    GetDeployment_Response as Resp, RosService, WorldState, qos, topics,
 };
 
 use crate::common::{
@@ -191,11 +191,20 @@ fn deployment(client: &Client<Req, Resp>, req: Req, deadline: Instant) -> Result
     )
 }
 
-fn allocation(game: &Game, client: &Client<Req, Resp>, seed: u64, episode: u64, wait: Duration) -> Result<Allocation> {
+/// The episode's allocation from the allocator (both sides), and where it came from (the
+/// defender answer's `message`).
+fn allocation(
+    game: &Game,
+    client: &Client<Req, Resp>,
+    seed: u64,
+    episode: u64,
+    wait: Duration,
+) -> Result<(Allocation, String)> {
     let deadline = Instant::now() + wait;
     let g = game.grid();
     let (nd, nr, na) = (game.n_drones(), game.n_rangers(), game.n_attackers());
     let mut sides = Vec::new();
+    let mut source = String::new();
     for (side, n) in [(Req::SIDE_DEFENDER, nd + nr), (Req::SIDE_ATTACKER, na)] {
         let resp = deployment(client, Req { side, episode, seed }, deadline)?;
         if !resp.ok {
@@ -208,8 +217,11 @@ fn allocation(game: &Game, client: &Client<Req, Resp>, seed: u64, episode: u64, 
             resp.cells.iter().map(|c| from_msg_cell(g, c).map(|i| g.cell(i))).collect::<Option<Vec<_>>>().ok_or_else(
                 || anyhow!("the allocator gave a cell outside the {0}x{0} grid: {1:?}", g.size(), resp.cells),
             )?;
-        if episode == 0 && side == Req::SIDE_DEFENDER {
-            log(&format!("allocation source: {}", resp.message));
+        if side == Req::SIDE_DEFENDER {
+            if episode == 0 {
+                log(&format!("allocation source: {}", resp.message));
+            }
+            source = resp.message.clone();
         }
         sides.push(cells);
     }
@@ -218,7 +230,20 @@ fn allocation(game: &Game, client: &Client<Req, Resp>, seed: u64, episode: u64, 
     let rangers = def.split_off(nd.min(def.len()));
     let a = Allocation { drones: def, rangers, attackers };
     a.validate(game).map_err(|e| anyhow!("the allocator's cells for episode {episode} are invalid: {e}"))?;
-    Ok(a)
+    Ok((a, source))
+}
+
+/// `/gsg/deployment`: the episode's allocation, every agent's start cell.
+fn deployment_msg(game: &Game, ids: &[AgentId], a: &Allocation, seed: u64, episode: u64, source: String) -> Deployment {
+    let g = game.grid();
+    Deployment {
+        header: header(sim_time(game, episode, 0)),
+        episode,
+        seed,
+        source,
+        agent_ids: ids.iter().map(|id| id.to_string()).collect(),
+        cells: a.drones.iter().chain(&a.rangers).chain(&a.attackers).map(|&c| to_msg_cell(g, g.index(c))).collect(),
+    }
 }
 
 pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
@@ -244,10 +269,21 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     let known: Vec<String> = peers.iter().map(|p| p.name.clone()).collect();
     let state_pub = rn.publisher::<WorldState>(topics::WORLD_STATE)?;
     let summary_pub = rn.publisher::<EpisodeSummary>(topics::EPISODE_SUMMARY)?;
-    // The density map, once, transient local (late joiners get it too).
-    let map_qos = qos::reliable()
-        .durability(gsg_msgs::ros2_client::qos::Durability::TransientLocal)
-        .history(gsg_msgs::ros2_client::qos::History::KeepLast { depth: 1 });
+    // The density map, once, and each episode's deployment: transient local (late joiners get
+    // the last one too).
+    let map_qos = qos::latched();
+    let deployment_topic = rn
+        .node
+        .create_topic(
+            &topics::name(topics::DEPLOYMENT),
+            <Deployment as gsg_msgs::RosMessage>::message_type_name(),
+            &map_qos,
+        )
+        .map_err(|e| anyhow!("topic /gsg/{}: {e}", topics::DEPLOYMENT))?;
+    let deployment_pub = rn
+        .node
+        .create_publisher::<Deployment>(&deployment_topic, Some(map_qos.clone()))
+        .map_err(|e| anyhow!("publisher /gsg/{}: {e}", topics::DEPLOYMENT))?;
     let map_topic = rn
         .node
         .create_topic(&topics::name("map"), MessageTypeName::new("nav_msgs", "OccupancyGrid"), &map_qos)
@@ -339,8 +375,12 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             break;
         }
         let wait = if episode == 0 { cfg.startup_timeout } else { Duration::from_secs(10) };
-        let alloc = allocation(&game, &client, cfg.seed, episode, wait)?;
+        let (alloc, source) = allocation(&game, &client, cfg.seed, episode, wait)?;
         world.reset(episode, &alloc).map_err(|e| anyhow!("episode {episode}: {e}"))?;
+        match deployment_pub.publish(deployment_msg(&game, &ids, &alloc, cfg.seed, episode, source)) {
+            Ok(()) => count_published(topics::DEPLOYMENT),
+            Err(e) => log(&format!("publishing the deployment failed: {e:?}")),
+        }
         if let Some(t) = tracer.as_mut() {
             t.line(&trace::episode_record(&world))?;
         }

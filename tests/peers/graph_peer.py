@@ -6,7 +6,8 @@ network namespace. With the types msggen.py builds from msgs/, it
      defined below: ROS 2 Jazzy's 16-byte Gid),
   2. subscribes and decodes every /gsg topic (world/state, team/state, episode/summary,
      drones/signal, drones/notify, each agent's sensor and action) and /clock
-     (rosgraph_msgs/msg/Clock), /gsg/map (nav_msgs/msg/OccupancyGrid, transient local) and
+     (rosgraph_msgs/msg/Clock), /gsg/map (nav_msgs/msg/OccupancyGrid, transient local),
+     /gsg/deployment (transient local; each episode's cells, checked against the sensors) and
      /gsg/markers (visualization_msgs/msg/MarkerArray, Jazzy's Marker),
   3. tele-operates ranger_1 (the launch has no ranger_1 node): answers each of its sensor
      messages with a TeamState and an Action, which the world must accept,
@@ -262,6 +263,7 @@ def main():
         "/clock": DataReader(dp, topic("rt/clock", Clock), qos=QOS),
         "markers": DataReader(dp, topic("rt/gsg/markers", MarkerArray), qos=QOS),
         "map": DataReader(dp, Topic(dp, "rt/gsg/map", OccupancyGrid, qos=DISCOVERY_QOS), qos=DISCOVERY_QOS),
+        "deployment": DataReader(dp, Topic(dp, "rt/gsg/deployment", m.Deployment, qos=DISCOVERY_QOS), qos=DISCOVERY_QOS),
     }
     action_topics = {}
     for a in agents:
@@ -286,6 +288,8 @@ def main():
     counts = {k: 0 for k in readers}
     last_clock = None
     map_ok = False
+    deployments = {}
+    sensor_allocations = {}
     markers_ok = False
     nodes = set()
     summaries = []
@@ -304,6 +308,10 @@ def main():
         for key, r in readers.items():
             for msg in r.take(N=100):
                 counts[key] += 1
+                if key == "deployment":
+                    deployments[msg.episode] = msg
+                if key.endswith("/sensor") and msg.episode_start:
+                    sensor_allocations[msg.episode] = [(c.row, c.col) for c in msg.defender_allocation]
                 if key == "map" and counts[key] == 1:
                     print(f"PEER map {msg.info.width}x{msg.info.height}, max {max(msg.data)}", flush=True)
                     map_ok = msg.info.width == 10 and len(msg.data) == 100 and max(msg.data) == 100
@@ -368,6 +376,19 @@ def main():
     check(map_ok, "map: the 10x10 density map, max-normalised to 100")
     check(markers_ok, "markers: one per agent (rangers green cylinders, drones cubes, attackers spheres)")
     check(len(summaries) == episodes, f"{len(summaries)}/{episodes} episode summaries")
+    want_ids = [f"drone_{i}" for i in range(DRONES)] + [f"ranger_{i}" for i in range(RANGERS)]
+    want_ids += [f"attacker_{i}" for i in range(ATTACKERS)]
+    check(
+        all(
+            s.episode in deployments
+            and list(deployments[s.episode].agent_ids) == want_ids
+            and [(c.row, c.col) for c in deployments[s.episode].cells[: DRONES + RANGERS]]
+            == sensor_allocations.get(s.episode)
+            for s in summaries
+        ),
+        f"deployment (transient local): every episode's, the defenders' cells as in the sensors "
+        f"({sorted(deployments)}, source {deployments[0].source if 0 in deployments else None!r})",
+    )
     check(teleop_sent > 0, f"tele-operated {TELEOP}: {teleop_sent} actions sent")
     check(
         all(s.missing_actions == 0 and s.rejected_messages == 0 for s in summaries),

@@ -91,6 +91,14 @@ EXPECTED = {
         ("missing_actions", "uint32", False),
         ("rejected_messages", "uint32", False),
     ],
+    "gsg_msgs/msg/Deployment": [
+        HEADER,
+        ("episode", "uint64", False),
+        ("seed", "uint64", False),
+        ("source", "string", False),
+        ("agent_ids", "string", True),
+        ("cells", "gsg_msgs/Cell", True),
+    ],
     "gsg_msgs/srv/GetDeployment_Request": [("side", "uint8", False), ("episode", "uint64", False), ("seed", "uint64", False)],
     "gsg_msgs/srv/GetDeployment_Response": [
         ("ok", "bool", False),

@@ -48,7 +48,9 @@ pub fn in_netns(name: &str) -> bool {
 }
 
 /// Waits for `child` (the leader of its own process group) at most `limit`; past it, kills the
-/// whole group. Returns what it printed and whether it was killed.
+/// whole group. Returns what it printed and whether it was killed. Whatever the child left
+/// running in its group (a `gsg launch` of a test that failed before stopping it) is killed
+/// when the child exits, so it does not run on beside the next tests (it used to).
 pub fn output_within(mut child: std::process::Child, limit: std::time::Duration) -> (Output, bool) {
     fn drain(mut r: impl std::io::Read + Send + 'static) -> std::thread::JoinHandle<Vec<u8>> {
         std::thread::spawn(move || {
@@ -63,6 +65,8 @@ pub fn output_within(mut child: std::process::Child, limit: std::time::Duration)
     let mut timed_out = false;
     let status = loop {
         if let Some(st) = child.try_wait().expect("wait for a child") {
+            // SAFETY: signals a process group this test started (ESRCH when it is empty).
+            unsafe { libc::killpg(child.id() as i32, libc::SIGKILL) };
             break st;
         }
         if std::time::Instant::now() >= deadline {

@@ -24,14 +24,8 @@ if [ "${GSG_GRAPH_INTEROP_IN_NETNS:-}" != 1 ]; then
   exec env GSG_GRAPH_INTEROP_IN_NETNS=1 PY="$py" GSG_BIN="$GSG_BIN" "${ns[@]}" "$0" "$episodes"
 fi
 
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
-if ip -o link | grep -v ' lo:' | grep -q .; then
-  echo "graph_interop: the namespace has interfaces besides lo; refusing to run" >&2
-  exit 2
-fi
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-0}"
+source "$here/netns.sh"
+netns_up graph_interop
 logs="$(mktemp -d)"
 trap 'rm -rf "$logs"' EXIT
 

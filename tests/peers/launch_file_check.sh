@@ -20,12 +20,6 @@ if [ "${GSG_LAUNCH_FILE_IN_NETNS:-}" != 1 ]; then
   exec env GSG_LAUNCH_FILE_IN_NETNS=1 GSG_BIN="$GSG_BIN" "${ns[@]}" "$0"
 fi
 
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
-if ip -o link | grep -v ' lo:' | grep -q .; then
-  echo "launch_file_check: the namespace has interfaces besides lo; refusing to run" >&2
-  exit 2
-fi
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-0}"
+source "$here/netns.sh"
+netns_up launch_file_check
 python3 "$here/test_launch_file.py" "$GSG_BIN"

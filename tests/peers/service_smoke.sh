@@ -21,14 +21,8 @@ if [ "${GSG_SERVICE_SMOKE_IN_NETNS:-}" != 1 ]; then
   exec env GSG_SERVICE_SMOKE_IN_NETNS=1 DEPLOYMENT_BIN="$DEPLOYMENT_BIN" "${ns[@]}" "$0" "$seconds"
 fi
 
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
-if ip -o link | grep -v ' lo:' | grep -q .; then
-  echo "service_smoke: the namespace has interfaces besides lo; refusing to run" >&2
-  exit 2
-fi
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-0}"
+source "$here/netns.sh"
+netns_up service_smoke
 "$DEPLOYMENT_BIN" server "$seconds" &
 server_pid=$!
 set +e

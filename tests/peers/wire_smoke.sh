@@ -27,14 +27,8 @@ fi
 
 # Inside the namespace: only a loopback, which we bring up and let carry DDS's multicast
 # discovery (SPDP on 239.255.0.1).
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
-if ip -o link | grep -v ' lo:' | grep -q .; then
-  echo "wire_smoke: the namespace has interfaces besides lo; refusing to run" >&2
-  exit 2
-fi
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-0}"
+source "$here/netns.sh"
+netns_up wire_smoke
 logs="$(mktemp -d)"
 trap 'rm -rf "$logs"' EXIT
 

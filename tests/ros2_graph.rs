@@ -607,4 +607,7 @@ fn the_dds_bench_reports_where_a_steps_time_goes() {
     // Per step: first sensor before the last, a defender's team before its action.
     assert!(median("sensor_first") <= median("sensor_last"), "{ph}");
     assert!(median("team_last") <= median("acted_last"), "{ph}");
+    // At least a sensor and an action per agent per step travel over UDP (ss-10: 6 agents).
+    let sent = ph["udp_datagrams_per_step"]["sent"].as_f64().unwrap_or_else(|| panic!("no datagram count: {ph}"));
+    assert!(sent >= 12.0, "{sent} datagrams per step: {ph}");
 }

@@ -26,6 +26,30 @@ pub fn step_timing(event: &str, episode: u64, t: u32) {
     let _ = std::io::stderr().write_all(line.as_bytes());
 }
 
+/// With stamps on: one line `udp <episode> <in datagrams> <out datagrams>` on stderr, the UDP
+/// totals of this process's network namespace (`/proc/self/net/snmp`) at the end of `episode`.
+/// In the launcher's private namespace they count the whole graph's traffic.
+pub fn udp_totals(episode: u64) {
+    if std::env::var(STEP_TIMING_ENV).as_deref() != Ok("1") {
+        return;
+    }
+    if let Some((rx, tx)) = std::fs::read_to_string("/proc/self/net/snmp").ok().and_then(|s| parse_udp(&s)) {
+        use std::io::Write as _;
+        let _ = std::io::stderr().write_all(format!("udp {episode} {rx} {tx}\n").as_bytes());
+    }
+}
+
+/// `(InDatagrams, OutDatagrams)` from the `Udp:` header and value lines of `/proc/net/snmp`.
+fn parse_udp(snmp: &str) -> Option<(u64, u64)> {
+    let mut rows = snmp.lines().filter(|l| l.starts_with("Udp: "));
+    let (names, values) = (rows.next()?, rows.next()?);
+    let field = |name: &str| {
+        let i = names.split_whitespace().position(|w| w == name)?;
+        values.split_whitespace().nth(i)?.parse::<u64>().ok()
+    };
+    Some((field("InDatagrams")?, field("OutDatagrams")?))
+}
+
 /// The phases of a step, in µs from the world's `step` stamp (`decide`: the slowest defender's
 /// observation + forward, from its `team` to its `decided`).
 pub const PHASES: [&str; 7] =
@@ -40,6 +64,9 @@ pub struct Phases {
     pub incomplete: usize,
     /// Phase name -> (median, p90) in µs.
     pub us: BTreeMap<String, (f64, f64)>,
+    /// UDP datagrams (received, sent) per step in the graph's namespace, between the end of
+    /// episode `from_episode - 1` and the end of the last episode (the world's `udp` lines).
+    pub datagrams_per_step: Option<(f64, f64)>,
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -112,7 +139,27 @@ pub fn phases(log: &str, agents: &[String], from_episode: u64) -> Phases {
             (k.to_string(), (percentile(&v, 0.5), percentile(&v, 0.9)))
         })
         .collect();
-    Phases { steps: done, incomplete, us }
+    // Datagrams: from the `udp` line of the episode before the first summarised one to the last.
+    let mut udp: BTreeMap<u64, (u64, u64)> = BTreeMap::new();
+    for line in log.lines() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        if let ["udp", ep, rx, tx] = w[..]
+            && let (Ok(ep), Ok(rx), Ok(tx)) = (ep.parse::<u64>(), rx.parse::<u64>(), tx.parse::<u64>())
+        {
+            udp.insert(ep, (rx, tx));
+        }
+    }
+    let played = steps
+        .iter()
+        .filter(|((ep, _), s)| *ep >= from_episode && s.contains_key(&("world".into(), "step".into())))
+        .count();
+    let datagrams_per_step = match (from_episode.checked_sub(1).and_then(|e| udp.get(&e)), udp.last_key_value()) {
+        (Some(&(rx0, tx0)), Some((&last, &(rx1, tx1)))) if last >= from_episode && played > 0 => {
+            Some((rx1.saturating_sub(rx0) as f64 / played as f64, tx1.saturating_sub(tx0) as f64 / played as f64))
+        }
+        _ => None,
+    };
+    Phases { steps: done, incomplete, us, datagrams_per_step }
 }
 
 #[cfg(test)]
@@ -121,6 +168,13 @@ mod tests {
 
     fn line(node: &str, ev: &str, ep: u64, t: u32, us: u128) -> String {
         format!("timing {node} {ev} {ep} {t} {}\n", 1_000_000_000_000 + us * 1000)
+    }
+
+    #[test]
+    fn udp_totals_come_from_the_snmp_table() {
+        let snmp = "Ip: Forwarding DefaultTTL\nIp: 1 64\nUdp: InDatagrams NoPorts InErrors OutDatagrams\nUdp: 571494 231 0 375126\nUdpLite: InDatagrams\nUdpLite: 0\n";
+        assert_eq!(parse_udp(snmp), Some((571494, 375126)));
+        assert_eq!(parse_udp("Udp: InDatagrams\n"), None);
     }
 
     #[test]
@@ -142,8 +196,11 @@ mod tests {
         log += &line("world", "step", 0, 0, 0);
         log += &line("world", "step", 2, 0, 0);
         log += &line("drone_0", "sensor", 2, 0, 5);
+        log += "udp 0 1000 700\nudp 1 1330 900\nudp 2 1400 980\n";
         let p = phases(&log, &agents, 1);
         assert_eq!((p.steps, p.incomplete), (3, 1));
+        // 4 steps played in episodes 1.. (3 complete, 1 not): (1400 - 1000) / 4, (980 - 700) / 4.
+        assert_eq!(p.datagrams_per_step, Some((100.0, 70.0)));
         assert_eq!(p.us["sensor_first"], (100.0, 100.0));
         assert_eq!(p.us["sensor_last"], (300.0, 300.0));
         assert_eq!(p.us["team_last"], (500.0, 500.0));

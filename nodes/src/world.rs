@@ -537,6 +537,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             Err(e) => log(&format!("publishing the episode summary failed: {e:?}")),
         }
         println!("summary {}", serde_json::to_string(&r)?);
+        crate::timing::udp_totals(episode);
         reports.push(r);
     }
     // Give the last messages time to leave before the node goes.

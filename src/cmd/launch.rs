@@ -629,6 +629,7 @@ pub fn bench_dds(
             p.us.iter().map(|(k, (m, q))| (k.clone(), serde_json::json!({"median": m, "p90": q}))).collect();
         v["phases"] = serde_json::json!({
             "steps": p.steps, "incomplete": p.incomplete, "us_from_step_start": us,
+            "udp_datagrams_per_step": p.datagrams_per_step.map(|(rx, tx)| serde_json::json!({"received": rx, "sent": tx})),
             "stamps": "GSG_STEP_TIMING=1: world step/actions; agents sensor, team, decided, acted"
         });
     }
@@ -647,6 +648,9 @@ pub fn bench_dds(
                 if let Some((m, q)) = p.us.get(k) {
                     println!("  {k:<13} {m:>8.0} {q:>8.0}");
                 }
+            }
+            if let Some((rx, tx)) = p.datagrams_per_step {
+                println!("UDP datagrams per step in the graph's namespace: {tx:.1} sent, {rx:.1} received");
             }
         }
         if let Some(log) = &kept_log {

@@ -13,29 +13,37 @@ use std::collections::BTreeMap;
 /// The environment variable that turns the stamps on.
 pub const STEP_TIMING_ENV: &str = "GSG_STEP_TIMING";
 
-/// One line `timing <node> <event> <episode> <t> <unix ns>` on stderr, as a single write so
-/// that lines of processes sharing the launcher's stderr do not interleave.
-pub fn step_timing(event: &str, episode: u64, t: u32) {
+/// Whether `GSG_STEP_TIMING=1` (read once per process).
+fn enabled() -> bool {
     static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    if !*ON.get_or_init(|| std::env::var(STEP_TIMING_ENV).as_deref() == Ok("1")) {
+    *ON.get_or_init(|| std::env::var(STEP_TIMING_ENV).as_deref() == Ok("1"))
+}
+
+/// `line` on stderr as a single write, so that lines of processes sharing the launcher's stderr
+/// do not interleave.
+fn emit(line: &str) {
+    use std::io::Write as _;
+    let _ = std::io::stderr().write_all(line.as_bytes());
+}
+
+/// With stamps on: one line `timing <node> <event> <episode> <t> <unix ns>` on stderr.
+pub fn step_timing(event: &str, episode: u64, t: u32) {
+    if !enabled() {
         return;
     }
     let ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
-    let line = format!("timing {} {event} {episode} {t} {ns}\n", crate::common::label());
-    use std::io::Write as _;
-    let _ = std::io::stderr().write_all(line.as_bytes());
+    emit(&format!("timing {} {event} {episode} {t} {ns}\n", crate::common::label()));
 }
 
 /// With stamps on: one line `udp <episode> <in datagrams> <out datagrams>` on stderr, the UDP
 /// totals of this process's network namespace (`/proc/self/net/snmp`) at the end of `episode`.
 /// In the launcher's private namespace they count the whole graph's traffic.
 pub fn udp_totals(episode: u64) {
-    if std::env::var(STEP_TIMING_ENV).as_deref() != Ok("1") {
+    if !enabled() {
         return;
     }
     if let Some((rx, tx)) = std::fs::read_to_string("/proc/self/net/snmp").ok().and_then(|s| parse_udp(&s)) {
-        use std::io::Write as _;
-        let _ = std::io::stderr().write_all(format!("udp {episode} {rx} {tx}\n").as_bytes());
+        emit(&format!("udp {episode} {rx} {tx}\n"));
     }
 }
 
@@ -83,17 +91,25 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 pub fn phases(log: &str, agents: &[String], from_episode: u64) -> Phases {
     type Step = BTreeMap<(String, String), u128>;
     let mut steps: BTreeMap<(u64, u32), Step> = BTreeMap::new();
+    // The world's `udp` totals by episode.
+    let mut udp: BTreeMap<u64, (u64, u64)> = BTreeMap::new();
     for line in log.lines() {
         let w: Vec<&str> = line.split_whitespace().collect();
-        let [tag, node, event, ep, t, ns] = w[..] else { continue };
-        if tag != "timing" {
-            continue;
+        match w[..] {
+            ["timing", node, event, ep, t, ns] => {
+                if let (Ok(ep), Ok(t), Ok(ns)) = (ep.parse::<u64>(), t.parse::<u32>(), ns.parse::<u128>())
+                    && ep >= from_episode
+                {
+                    steps.entry((ep, t)).or_default().insert((node.to_string(), event.to_string()), ns);
+                }
+            }
+            ["udp", ep, rx, tx] => {
+                if let (Ok(ep), Ok(rx), Ok(tx)) = (ep.parse::<u64>(), rx.parse::<u64>(), tx.parse::<u64>()) {
+                    udp.insert(ep, (rx, tx));
+                }
+            }
+            _ => {}
         }
-        let (Ok(ep), Ok(t), Ok(ns)) = (ep.parse::<u64>(), t.parse::<u32>(), ns.parse::<u128>()) else { continue };
-        if ep < from_episode {
-            continue;
-        }
-        steps.entry((ep, t)).or_default().insert((node.to_string(), event.to_string()), ns);
     }
     let mut samples: BTreeMap<&str, Vec<f64>> = PHASES.iter().map(|p| (*p, Vec::new())).collect();
     let (mut done, mut incomplete) = (0, 0);
@@ -140,15 +156,6 @@ pub fn phases(log: &str, agents: &[String], from_episode: u64) -> Phases {
         })
         .collect();
     // Datagrams: from the `udp` line of the episode before the first summarised one to the last.
-    let mut udp: BTreeMap<u64, (u64, u64)> = BTreeMap::new();
-    for line in log.lines() {
-        let w: Vec<&str> = line.split_whitespace().collect();
-        if let ["udp", ep, rx, tx] = w[..]
-            && let (Ok(ep), Ok(rx), Ok(tx)) = (ep.parse::<u64>(), rx.parse::<u64>(), tx.parse::<u64>())
-        {
-            udp.insert(ep, (rx, tx));
-        }
-    }
     let played = steps
         .iter()
         .filter(|((ep, _), s)| *ep >= from_episode && s.contains_key(&("world".into(), "step".into())))

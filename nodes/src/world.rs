@@ -271,26 +271,26 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     let summary_pub = rn.publisher::<EpisodeSummary>(topics::EPISODE_SUMMARY)?;
     // The density map, once, and each episode's deployment: transient local (late joiners get
     // the last one too).
-    let map_qos = qos::latched();
+    let latched = qos::latched();
     let deployment_topic = rn
         .node
         .create_topic(
             &topics::name(topics::DEPLOYMENT),
             <Deployment as gsg_msgs::RosMessage>::message_type_name(),
-            &map_qos,
+            &latched,
         )
         .map_err(|e| anyhow!("topic /gsg/{}: {e}", topics::DEPLOYMENT))?;
     let deployment_pub = rn
         .node
-        .create_publisher::<Deployment>(&deployment_topic, Some(map_qos.clone()))
+        .create_publisher::<Deployment>(&deployment_topic, Some(latched.clone()))
         .map_err(|e| anyhow!("publisher /gsg/{}: {e}", topics::DEPLOYMENT))?;
     let map_topic = rn
         .node
-        .create_topic(&topics::name("map"), MessageTypeName::new("nav_msgs", "OccupancyGrid"), &map_qos)
+        .create_topic(&topics::name("map"), MessageTypeName::new("nav_msgs", "OccupancyGrid"), &latched)
         .map_err(|e| anyhow!("topic /gsg/map: {e}"))?;
     let map_pub = rn
         .node
-        .create_publisher::<crate::ros_types::OccupancyGrid>(&map_topic, Some(map_qos))
+        .create_publisher::<crate::ros_types::OccupancyGrid>(&map_topic, Some(latched))
         .map_err(|e| anyhow!("publisher /gsg/map: {e}"))?;
     let marker_topic = rn
         .node

@@ -63,8 +63,8 @@ pub struct Args {
     record: Option<PathBuf>,
     /// The allocator service's mapping onto DDS, as its clients' RMW expects: `enhanced` (Fast
     /// DDS, ROS 2 Jazzy's default) or `cyclone` (`rmw_cyclonedds_cpp`). World and allocator get it.
-    #[arg(long, value_enum, default_value_t)]
-    service_mapping: super::node::ServiceMappingArg,
+    #[arg(long, value_parser = super::node::parse_service_mapping, default_value = "enhanced")]
+    service_mapping: gsg_msgs::ServiceMappingName,
     /// Print every node's command line as JSON (`{"nodes": [{"name", "cmd", "respawn"}]}`) and start
     /// nothing: the ROS 2 launch file `launch_scripts/patrol.launch.py` starts what this prints.
     #[arg(long)]
@@ -108,7 +108,7 @@ fn args_of(a: &Args) -> Vec<String> {
         v.push("--no-clock".into());
     }
     v.push("--service-mapping".into());
-    v.push(a.service_mapping.name().name().into());
+    v.push(a.service_mapping.name().into());
     v.push("--host-network".into());
     v
 }
@@ -171,7 +171,7 @@ pub fn run(mut a: Args) -> Result<()> {
     if let Some(p) = &a.alloc_policy {
         alloc.arg("--alloc-policy").arg(p);
     }
-    let mapping = a.service_mapping.name().name();
+    let mapping = a.service_mapping.name();
     alloc.args(["--service-mapping", mapping]);
     specs.push(("allocator".into(), alloc));
     if !a.no_clock {
@@ -288,7 +288,7 @@ pub fn run(mut a: Args) -> Result<()> {
                 // A failed node comes back (ROS 2 launch's `respawn`), a few times at most; one
                 // stopped on purpose (SIGINT/SIGTERM: exit status 0) and the recorder (its bag
                 // is already open) stay down.
-                if !st.success() && Some(k) != recorder_idx && respawns[k] < MAX_RESPAWNS {
+                if !st.success() && respawnable(name) && respawns[k] < MAX_RESPAWNS {
                     respawns[k] += 1;
                     match recipes[k].spawn(pgid) {
                         Ok(c) => {
@@ -336,8 +336,14 @@ pub fn run(mut a: Args) -> Result<()> {
 const MAX_RESPAWNS: u32 = 3;
 
 /// What it takes to start a node again: its command line, environment and folder.
+/// Whether a launcher restarts this node when it fails: every node but the world (its exit ends
+/// the run) and the recorder (its bag is already open).
+fn respawnable(name: &str) -> bool {
+    name != "world" && name != "recorder"
+}
+
 /// `--plan`: the nodes in start order, each with its full command line and whether a launcher
-/// should respawn it when it fails (every node but the world and the recorder).
+/// should respawn it when it fails ([`respawnable`]).
 fn plan_json(specs: &[(String, Command)]) -> Result<String> {
     let text = |s: &std::ffi::OsStr| {
         s.to_str().map(str::to_string).with_context(|| format!("--plan: a command line word is not UTF-8: {s:?}"))
@@ -354,7 +360,7 @@ fn plan_json(specs: &[(String, Command)]) -> Result<String> {
         nodes.push(serde_json::json!({
             "name": name,
             "cmd": words,
-            "respawn": name != "world" && name != "recorder",
+            "respawn": respawnable(name),
         }));
     }
     Ok(serde_json::json!({ "nodes": nodes }).to_string())

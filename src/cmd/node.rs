@@ -31,25 +31,13 @@ enum Node {
     Inject(InjectArgs),
 }
 
-/// `--service-mapping`: how the allocator service maps onto DDS topics; the RMW of the service's
-/// clients decides (see `gsg_msgs::ServiceMappingName`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
-pub enum ServiceMappingArg {
-    /// Fast DDS (`rmw_fastrtps_cpp`, ROS 2 Jazzy's default RMW): the request id is the request's
-    /// sample identity, the reply carries it as `related_sample_identity`.
-    #[default]
-    Enhanced,
-    /// Cyclone DDS (`rmw_cyclonedds_cpp`): a 16-byte request-id header in front of request and reply.
-    Cyclone,
-}
-
-impl ServiceMappingArg {
-    pub fn name(self) -> gsg_msgs::ServiceMappingName {
-        match self {
-            ServiceMappingArg::Enhanced => gsg_msgs::ServiceMappingName::Enhanced,
-            ServiceMappingArg::Cyclone => gsg_msgs::ServiceMappingName::Cyclone,
-        }
-    }
+/// `--service-mapping enhanced|cyclone`: how the allocator service maps onto DDS topics, as its
+/// clients' RMW expects (see `gsg_msgs::ServiceMappingName`).
+pub fn parse_service_mapping(s: &str) -> Result<gsg_msgs::ServiceMappingName, String> {
+    gsg_msgs::ServiceMappingName::parse(s).ok_or_else(|| {
+        let names: Vec<&str> = gsg_msgs::ServiceMappingName::ALL.iter().map(|m| m.name()).collect();
+        format!("unknown service mapping {s:?} (one of: {})", names.join(", "))
+    })
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -100,9 +88,9 @@ pub struct WorldArgs {
     /// Also wait at startup for a recorder (a subscriber of /gsg/episode/summary).
     #[arg(long)]
     wait_for_recorder: bool,
-    /// The allocator service's mapping onto DDS (the same as the allocator's).
-    #[arg(long, value_enum, default_value_t)]
-    service_mapping: ServiceMappingArg,
+    /// The allocator service's mapping onto DDS, the same as the allocator's: enhanced (Fast DDS) or cyclone.
+    #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
+    service_mapping: gsg_msgs::ServiceMappingName,
 }
 
 #[derive(ClapArgs)]
@@ -158,9 +146,9 @@ pub struct AllocatorArgs {
     /// A learned allocation policy folder; without one: `Allocation::uniform(game, seed, episode)`.
     #[arg(long)]
     alloc_policy: Option<PathBuf>,
-    /// How the service maps onto DDS: as the clients' RMW expects (Fast DDS: enhanced, Cyclone DDS: cyclone).
-    #[arg(long, value_enum, default_value_t)]
-    service_mapping: ServiceMappingArg,
+    /// How the service maps onto DDS, as the clients' RMW expects: enhanced (Fast DDS) or cyclone (Cyclone DDS).
+    #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
+    service_mapping: gsg_msgs::ServiceMappingName,
     /// Override the scenario's detection uncertainty (every node gets the same).
     #[arg(long)]
     beta: Option<f64>,
@@ -217,7 +205,7 @@ pub fn run(a: Args) -> Result<()> {
                 ("startup_timeout_s".to_string(), PV::Integer(w.startup_timeout_s as i64)),
                 ("trace".to_string(), PV::String(path_param(&w.trace))),
                 ("wait_for_recorder".to_string(), PV::Boolean(w.wait_for_recorder)),
-                ("service_mapping".to_string(), PV::String(w.service_mapping.name().name().to_string())),
+                ("service_mapping".to_string(), PV::String(w.service_mapping.name().to_string())),
             ]);
             gsg_nodes::world::run(gsg_nodes::world::WorldConfig {
                 params,
@@ -228,7 +216,7 @@ pub fn run(a: Args) -> Result<()> {
                 startup_timeout: Duration::from_secs(w.startup_timeout_s),
                 trace: w.trace,
                 wait_for_recorder: w.wait_for_recorder,
-                service_mapping: w.service_mapping.name(),
+                service_mapping: w.service_mapping,
             })?;
             gsg_nodes::common::print_published();
             Ok(())
@@ -288,12 +276,12 @@ pub fn run(a: Args) -> Result<()> {
             let l = super::load_scenario(&al.scenario, al.beta, al.kappa)?;
             let mut params = gsg_nodes::common::scenario_params(&al.scenario, &l.game);
             params.push(("alloc_policy".to_string(), PV::String(path_param(&al.alloc_policy))));
-            params.push(("service_mapping".to_string(), PV::String(al.service_mapping.name().name().to_string())));
+            params.push(("service_mapping".to_string(), PV::String(al.service_mapping.name().to_string())));
             gsg_nodes::allocator::run(gsg_nodes::allocator::AllocatorConfig {
                 params,
                 game: l.game,
                 alloc_policy: al.alloc_policy,
-                service_mapping: al.service_mapping.name(),
+                service_mapping: al.service_mapping,
             })
         }
     }

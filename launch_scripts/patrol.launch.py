@@ -39,6 +39,7 @@ OPTIONS = [
     ("seed", "--seed", "run seed (the same seed gives the same episodes as `gsg simulate`)"),
     ("policy", "--policy", "patrol policy folder ('' = policies/<scenario> if shipped, none = random patrol)"),
     ("alloc_policy", "--alloc-policy", "allocation policy folder ('' = policies/alloc/<scenario>/copo if shipped, none = uniform)"),
+    ("deployment", "--deployment", "a planned deployment file (TOML/JSON) the allocator serves for the sides it names"),
     ("trace", "--trace", "write the world's JSON Lines trace here"),
     ("record", "--record", "record every /gsg topic and /clock into this new rosbag2 folder (MCAP)"),
     ("step_timeout_ms", "--step-timeout-ms", "the world's per-step action timeout"),

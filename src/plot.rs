@@ -207,3 +207,57 @@ pub fn grouped_bars(
     root.present().with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
+
+/// One matrix of [`matrices`]: a title, row and column labels, `values[i][j]`.
+pub struct MatrixPanel {
+    pub title: String,
+    pub rows: Vec<String>,
+    pub cols: Vec<String>,
+    pub values: Vec<Vec<f64>>,
+}
+
+/// Labelled matrix heatmaps stacked top to bottom (cross-play): each cell annotated, coloured
+/// from the panel's lowest value (red) to its highest (white); NaN cells grey.
+pub fn matrices(path: &Path, title: &str, panels: &[MatrixPanel]) -> Result<()> {
+    register_font();
+    let (cw, ch, left) = (104i32, 34i32, 150i32);
+    let ncols = panels.iter().map(|p| p.cols.len()).max().unwrap_or(1) as i32;
+    let heights: Vec<i32> = panels.iter().map(|p| 60 + ch * p.rows.len() as i32).collect();
+    let (w, h) = ((left + cw * ncols + 20).max(420), 40 + heights.iter().sum::<i32>());
+    let root = BitMapBackend::new(path, (w as u32, h as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.draw(&Text::new(title.to_string(), (12, 8), ("sans-serif", 18))).map_err(|e| anyhow!("{e}"))?;
+    let mut y0 = 40;
+    for (p, ph) in panels.iter().zip(&heights) {
+        root.draw(&Text::new(p.title.clone(), (12, y0 + 4), ("sans-serif", 15))).map_err(|e| anyhow!("{e}"))?;
+        let top = y0 + 52;
+        let finite: Vec<f64> = p.values.iter().flatten().copied().filter(|v| v.is_finite()).collect();
+        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        for (j, c) in p.cols.iter().enumerate() {
+            root.draw(&Text::new(c.clone(), (left + j as i32 * cw + 4, top - 20), ("sans-serif", 13)))
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+        for (i, r) in p.rows.iter().enumerate() {
+            let y = top + i as i32 * ch;
+            root.draw(&Text::new(r.clone(), (12, y + 9), ("sans-serif", 13))).map_err(|e| anyhow!("{e}"))?;
+            for (j, v) in p.values.get(i).map(Vec::as_slice).unwrap_or(&[]).iter().enumerate() {
+                let x = left + j as i32 * cw;
+                let colour = if v.is_finite() {
+                    let t = if hi > lo { (hi - v) / (hi - lo) } else { 0.0 };
+                    let shade = (255.0 * (1.0 - 0.75 * t)) as u8;
+                    RGBColor(255, shade, shade)
+                } else {
+                    RGBColor(200, 200, 200)
+                };
+                root.draw(&Rectangle::new([(x, y), (x + cw - 2, y + ch - 2)], colour.filled()))
+                    .map_err(|e| anyhow!("{e}"))?;
+                let label = if v.is_finite() { format!("{v:.2}") } else { "-".into() };
+                root.draw(&Text::new(label, (x + 22, y + 9), ("sans-serif", 13))).map_err(|e| anyhow!("{e}"))?;
+            }
+        }
+        y0 += ph;
+    }
+    root.present().with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}

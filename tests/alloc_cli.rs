@@ -1,62 +1,68 @@
-//! `gsg train alloc` for every algorithm and `gsg eval table` end to end on a tiny budget (the
-//! CI smoke runs of the allocation trainers), with the shipped ss-10 patrol policy.
+//! The allocation stage from the command line, on tiny budgets: every trainer (the CI smoke runs),
+//! `gsg eval table` with its worst-case columns and cross-play, `gsg eval exploit`, a whole run
+//! as a function of its seed, planned deployments, and LP policies served like learned ones.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn gsg(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gsg"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(args)
-        .output()
-        .expect("run gsg")
+use std::path::{Path, PathBuf};
+
+use common::{ok, run, tmpdir};
+
+/// A tiny `gsg train alloc` into `out`.
+fn train(algo: &str, scenario: &str, out: &Path, extra: &[&str]) -> String {
+    let out_s = out.display().to_string();
+    let mut args = vec![
+        "train",
+        "alloc",
+        "--algo",
+        algo,
+        "--scenario",
+        scenario,
+        "--iterations",
+        "3",
+        "--lp-rounds",
+        "1",
+        "--embed-samples",
+        "1500",
+        "--eval-episodes",
+        "4",
+        "--eval-seeds",
+        "1",
+        "--quiet",
+        "--out",
+        &out_s,
+    ];
+    args.extend_from_slice(extra);
+    ok(&run(&args), &format!("gsg train alloc --algo {algo}"))
 }
 
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "stdout:\n{}\nstderr:\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+/// Small settings of the best-response search, for smoke runs.
+const TINY_BR: [&str; 8] =
+    ["--exploit-episodes", "1", "--exploit-finalists", "2", "--exploit-remeasure", "2", "--exploit-final", "3"];
 
 #[test]
 fn every_allocation_trainer_and_the_table() {
-    let root = std::env::temp_dir().join(format!("gsg-alloc-cli-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
+    let root = tmpdir("alloc-cli");
     let policies: PathBuf = root.join("alloc");
     for algo in ["copo", "pg", "optgradfp", "random", "lp"] {
         let out = policies.join("ss-10").join(algo);
-        let o = gsg(&[
-            "train",
-            "alloc",
-            "--algo",
-            algo,
-            "--scenario",
-            "ss-10",
-            "--iterations",
-            "3",
-            "--embed-samples",
-            "1500",
-            "--eval-episodes",
-            "4",
-            "--eval-seeds",
-            "1",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        let text = ok(&o);
+        let text = train(algo, "ss-10", &out, &[]);
         assert!(text.contains("defender utility"), "{algo}: {text}");
         let manifest = if algo == "lp" { "lp_policy.json" } else { "alloc_manifest.json" };
         let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(manifest)).unwrap()).unwrap();
         assert!(m["evaluation"]["utility"]["mean"].as_f64().unwrap().is_finite(), "{algo}");
-        assert!(out.join("learning_curve.png").exists(), "{algo}");
+        assert!(out.join("learning_curve.png").exists() && out.join("timing.json").exists(), "{algo}");
+        if algo != "lp" {
+            // coPO's correction ratios are logged for every on-policy algorithm.
+            let log = std::fs::read_to_string(out.join("alloc_log.csv")).unwrap();
+            assert!(log.lines().next().unwrap().contains("ratio_defender,ratio_attacker"), "{log}");
+            assert_eq!(log.lines().count(), 4, "{log}");
+        }
     }
     let results = root.join("results");
-    let o = gsg(&[
+    let p = policies.display().to_string();
+    let r = results.display().to_string();
+    let mut args = vec![
         "eval",
         "table",
         "--grid",
@@ -66,32 +72,53 @@ fn every_allocation_trainer_and_the_table() {
         "--algos",
         "random,pg,optgradfp,lp,copo",
         "--episodes",
-        "4",
+        "2",
         "--seeds",
         "2",
-        "--exploit-episodes",
-        "1",
         "--heatmap-episodes",
         "4",
+        "--burn-in",
+        "16",
         "--policies",
-        policies.to_str().unwrap(),
+        &p,
         "--out",
-        results.to_str().unwrap(),
-    ]);
-    let md = ok(&o);
+        &r,
+    ];
+    args.extend_from_slice(&TINY_BR);
+    let md = ok(&run(&args), "gsg eval table");
     for algo in ["random", "pg", "optgradfp", "lp", "copo"] {
-        assert!(md.contains(&format!("| SS | {algo} |")), "{algo} missing:\n{md}");
+        assert!(md.contains(&format!("| SS | {algo} | 1 |")), "{algo} missing:\n{md}");
     }
     let csv = std::fs::read_to_string(results.join("10x10/table.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert!(header.iter().any(|h| h.contains("worst")), "{csv}");
     assert_eq!(csv.lines().count(), 6, "{csv}");
-    // Random's ratio to itself is exactly 1.
-    assert!(csv.lines().any(|l| l.starts_with("SS,random,") && l.contains(",1.000,")), "{csv}");
+    // Random's ratios to itself are exactly 1; every worst case is at most the co-trained figure's
+    // cross-play entry (its own attacker is one of the columns).
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let worst: f64 = f[col("worst_case_mean")].parse().unwrap();
+        let xmin: f64 = f[col("crossplay_min_mean")].parse().unwrap();
+        let co: f64 = f[col("cotrained_mean")].parse().unwrap();
+        assert!(worst <= xmin + 1e-9 && xmin <= co + 1e-9, "{line}");
+        if f[1] == "random" {
+            assert_eq!(f[col("ratio_to_random")], "1.000", "{line}");
+            assert_eq!(f[col("worst_ratio_to_random")], "1.000", "{line}");
+        }
+    }
+    let x = std::fs::read_to_string(results.join("10x10/crossplay.csv")).unwrap();
+    assert_eq!(x.lines().filter(|l| l.starts_with("SS,")).count(), 25 + 5, "{x}");
+    assert!(results.join("10x10/crossplay.png").exists() && results.join("10x10/crossplay.md").exists());
     assert!(results.join("10x10/heatmap_ss-10.png").exists());
+    let ex: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(results.join("10x10/exploit.json")).unwrap()).unwrap();
+    assert_eq!(ex.as_object().unwrap().len(), 5);
 }
 
 #[test]
 fn a_missing_patrol_policy_is_a_clear_error() {
-    let o = gsg(&[
+    let o = run(&[
         "train",
         "alloc",
         "--algo",
@@ -108,28 +135,177 @@ fn a_missing_patrol_policy_is_a_clear_error() {
     assert!(e.contains("/nonexistent/policy") && e.contains("--random-patrol"), "{e}");
 }
 
+/// Every file of a run but `timing.json` is a function of the seeds: two runs give the same
+/// bytes; a shared embedding folder (`gsg train embed`) gives the embedding in-place training
+/// with the same embedding seed gives; another seed gives other actors.
+#[test]
+fn a_training_run_is_a_function_of_its_seed() {
+    let root = tmpdir("alloc-repro");
+    let files = |d: &Path| {
+        let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(d)
+            .unwrap()
+            .flatten()
+            .map(|e| (e.file_name().to_string_lossy().to_string(), std::fs::read(e.path()).unwrap()))
+            .filter(|(n, _)| n != "timing.json")
+            .collect();
+        v.sort();
+        v
+    };
+    for algo in ["copo", "lp"] {
+        let (a, b) = (root.join(format!("{algo}-a")), root.join(format!("{algo}-b")));
+        train(algo, "ss-10", &a, &["--random-patrol", "--seed", "1"]);
+        train(algo, "ss-10", &b, &["--random-patrol", "--seed", "1"]);
+        let (fa, fb) = (files(&a), files(&b));
+        assert!(fa.len() >= 3, "{algo}: {:?}", fa.iter().map(|f| &f.0).collect::<Vec<_>>());
+        for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
+            assert_eq!(na, nb);
+            assert!(ba == bb, "{algo}: {na} differs between two runs of seed 1");
+        }
+    }
+    let emb = root.join("embedding");
+    let e = emb.display().to_string();
+    ok(&run(&["train", "embed", "--scenario", "ss-10", "--embed-samples", "1500", "--out", &e]), "gsg train embed");
+    let shared = root.join("shared");
+    train("pg", "ss-10", &shared, &["--random-patrol", "--seed", "1", "--embedding", &e]);
+    let in_place = std::fs::read(root.join("copo-a/defender_embedding.safetensors")).unwrap();
+    assert_eq!(std::fs::read(shared.join("defender_embedding.safetensors")).unwrap(), in_place);
+    let id = |d: &Path| {
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("alloc_manifest.json")).unwrap()).unwrap();
+        m["embedding"]["id"].as_str().unwrap().to_string()
+    };
+    assert_eq!(id(&shared), id(&root.join("copo-a")), "one embedding, shared by coPO and PG");
+    let other = root.join("copo-seed2");
+    train("copo", "ss-10", &other, &["--random-patrol", "--seed", "2"]);
+    assert_ne!(
+        std::fs::read(other.join("defender_actor.safetensors")).unwrap(),
+        std::fs::read(root.join("copo-a/defender_actor.safetensors")).unwrap()
+    );
+}
+
 /// `gsg eval table` measures each algorithm from a restart of the simulator (fresh worlds, a
 /// burn-in on that algorithm's own deployments): a row does not depend on which algorithms were
 /// evaluated before it (it did, before the restart: ss-15 coPO -21.76 alone vs -22.23 after four
 /// others).
 #[test]
 fn a_table_row_does_not_depend_on_the_rows_before_it() {
-    let root = std::env::temp_dir().join(format!("gsg-alloc-order-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
+    let root = tmpdir("alloc-order");
     let row = |algos: &str, out: &str| {
         let results = root.join(out);
         let args = ["eval", "table", "--grid", "10", "--settings", "MR", "--algos", algos, "--episodes", "8"];
-        let rest = ["--seeds", "2", "--exploit-episodes", "0", "--heatmap-episodes", "2", "--burn-in", "48"];
+        let rest =
+            ["--seeds", "2", "--exploit-episodes", "0", "--no-crossplay", "--heatmap-episodes", "2", "--burn-in", "48"];
         let mut all: Vec<&str> = args.iter().chain(rest.iter()).copied().collect();
         all.extend(["--out", results.to_str().unwrap()]);
-        ok(&gsg(&all));
+        ok(&run(&all), "gsg eval table");
         let csv = std::fs::read_to_string(results.join("10x10/table.csv")).unwrap();
+        // Up to the co-trained utility's sd (the ratio to Random needs the Random row).
         csv.lines()
             .find(|l| l.starts_with("MR,copo,"))
-            .map(|l| l.split(',').take(4).collect::<Vec<_>>().join(","))
+            .map(|l| l.split(',').take(12).collect::<Vec<_>>().join(","))
             .unwrap()
     };
     let alone = row("copo", "alone");
     let after = row("random,pg,copo", "after");
     assert_eq!(alone, after, "the coPO row changed with the rows evaluated before it");
+}
+
+/// A planned deployment: played by `gsg simulate` exactly as written (the trace's allocation),
+/// the other side from a policy (LP here, served like a learned one) or uniform; its worst case
+/// from `gsg eval exploit`; bad files are clear errors naming the file.
+#[test]
+fn planned_deployments_and_lp_policies_are_played_and_judged() {
+    let root = tmpdir("alloc-plan");
+    let plan = root.join("plan.toml");
+    std::fs::write(
+        &plan,
+        "[defender]\ndrone_0 = [0, 0]\ndrone_1 = [4, 5]\ndrone_2 = [9, 9]\nranger_0 = [2, 7]\nranger_1 = [7, 2]\n",
+    )
+    .unwrap();
+    let lp = root.join("lp");
+    train("lp", "ss-10", &lp, &["--random-patrol"]);
+    let trace = root.join("trace.jsonl");
+    let (pl, l, t) = (plan.display().to_string(), lp.display().to_string(), trace.display().to_string());
+    let sim = |extra: &[&str]| {
+        let mut a = vec!["simulate", "--scenario", "ss-10", "--episodes", "4", "--seed", "3", "--trace", &t, "--json"];
+        a.extend_from_slice(extra);
+        ok(&run(&a), "gsg simulate");
+        std::fs::read_to_string(&trace).unwrap()
+    };
+    let allocations = |text: &str| -> Vec<serde_json::Value> {
+        text.lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .filter_map(|v| v.get("allocation").cloned())
+            .collect()
+    };
+    let fixed = allocations(&sim(&["--deployment", &pl, "--alloc-policy", &l]));
+    assert_eq!(fixed.len(), 4);
+    for a in &fixed {
+        assert_eq!(a["drone_1"], serde_json::json!([4, 5]), "{a}");
+        assert_eq!(a["ranger_1"], serde_json::json!([7, 2]), "{a}");
+    }
+    // The attacker side came from the LP policy: the cells its mixed strategy supports.
+    let p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(lp.join("lp_policy.json")).unwrap()).unwrap();
+    let support: Vec<serde_json::Value> = p["oracle"]["attackers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| serde_json::json!([a[0]["row"], a[0]["col"]]))
+        .collect();
+    for a in &fixed {
+        assert!(support.contains(&a["attacker_0"]), "{a} not in {support:?}");
+    }
+    let lp_only = allocations(&sim(&["--alloc-policy", &l]));
+    assert_ne!(lp_only, fixed);
+    // Its worst case, with the attacker's best cells.
+    let out = ok(
+        &run(&[
+            "eval",
+            "exploit",
+            "--scenario",
+            "ss-10",
+            "--deployment",
+            &pl,
+            "--random-patrol",
+            "--burn-in",
+            "16",
+            "--exploit-episodes",
+            "2",
+            "--exploit-finalists",
+            "3",
+            "--exploit-remeasure",
+            "4",
+            "--exploit-final",
+            "6",
+        ]),
+        "gsg eval exploit",
+    );
+    assert!(out.contains("worst case:") && out.contains("the attacker's best cells"), "{out}");
+    assert_eq!(out.lines().filter(|l| l.starts_with("  [")).count(), 3, "{out}");
+    // Bad input: named, nothing played.
+    for (text, want) in [
+        ("[defender]\ndrone_0 = [0, 0]\n", "lacks drone_1"),
+        (
+            "[defender]\ndrone_0 = [0, 0]\ndrone_1 = [0, 0]\ndrone_2 = [1, 1]\nranger_0 = [2, 2]\nranger_1 = [3, 3]\n",
+            "share cell [0, 0]",
+        ),
+        ("[attacker]\nattacker_0 = [10, 0]\n", "outside the 10x10 park"),
+    ] {
+        std::fs::write(&plan, text).unwrap();
+        let o = run(&["simulate", "--scenario", "ss-10", "--episodes", "1", "--deployment", &pl]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && e.contains("plan.toml") && e.contains(want), "{text}: {e}");
+    }
+    let o = run(&["eval", "exploit", "--scenario", "ss-10", "--random-patrol"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("no defender"));
+    // A policy of another grid, and a tampered LP file, are refused naming the file.
+    let o = run(&["simulate", "--scenario", "ss-15", "--episodes", "1", "--alloc-policy", &l]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("lp_policy.json") && e.contains("trained on ss-10"), "{e}");
+    let text = std::fs::read_to_string(lp.join("lp_policy.json")).unwrap();
+    std::fs::write(lp.join("lp_policy.json"), &text[..text.len() / 2]).unwrap();
+    let o = run(&["simulate", "--scenario", "ss-10", "--episodes", "1", "--alloc-policy", &l]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("lp_policy.json") && e.contains("not a valid LP policy"), "{e}");
 }

@@ -188,6 +188,52 @@ fn the_allocator_serves_learned_deployments_as_in_process() {
     // And the learned deployments are not the uniform ones.
     simulate(&base, &uni);
     assert_ne!(lines(&dds), lines(&uni), "the learned policy served the uniform allocations");
+    // The LP baseline's policy is served the same way (one serving type for every algorithm).
+    let lp = d.join("lp").display().to_string();
+    let o = run(&[
+        "train",
+        "alloc",
+        "--algo",
+        "lp",
+        "--scenario",
+        "ss-10",
+        "--random-patrol",
+        "--lp-rounds",
+        "1",
+        "--eval-episodes",
+        "0",
+        "--quiet",
+        "--out",
+        &lp,
+    ]);
+    ok(&o, "gsg train alloc --algo lp");
+    let (dds_lp, sim_lp) = (d.join("dds-lp.jsonl"), d.join("sim-lp.jsonl"));
+    let t = dds_lp.display().to_string();
+    let o = run(&[
+        "launch",
+        "--host-network",
+        "--scenario",
+        "ss-10",
+        "--episodes",
+        "3",
+        "--seed",
+        "5",
+        "--policy",
+        &p,
+        "--alloc-policy",
+        &lp,
+        "--trace",
+        &t,
+        "--step-timeout-ms",
+        "20000",
+    ]);
+    ok(&o, "gsg launch --alloc-policy LP");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("allocation source: LP allocation policy"), "{err}");
+    let mut with_lp = base.to_vec();
+    with_lp.extend(["--alloc-policy", &lp]);
+    simulate(&with_lp, &sim_lp);
+    assert_same_trace(&dds_lp, &sim_lp);
 }
 
 /// Reads a child's stderr on a thread, keeping every line.

@@ -7,8 +7,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use gsg_learn::alloc::Patrol;
-use gsg_learn::alloc_train::{ALLOC_MANIFEST, AllocTrainer, read_alloc_manifest};
+use gsg_learn::alloc_policy::{ALLOC_MANIFEST, AllocationPolicy, read_alloc_manifest};
 use gsg_learn::embed::{Side, SideCells};
 use gsg_learn::lp::{LP_FILE, LpPolicy};
 
@@ -85,15 +84,10 @@ fn shipped_allocation_policies_load_and_serve_valid_deployments() {
             })
             .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
             let game: Arc<gsg_core::Game> = l.game.clone();
-            let sample: Box<dyn Fn(Side, u64, u64) -> SideCells> = if algo == "lp" {
-                let p = LpPolicy::load(&dir).unwrap();
-                Box::new(move |side, seed, e| {
-                    p.sample(side == Side::Defender, seed, e).unwrap_or_else(|| panic!("LP support is empty"))
-                })
-            } else {
-                let (t, _) = AllocTrainer::load(&dir, game.clone(), Patrol::Random).unwrap_or_else(|e| panic!("{e}"));
-                Box::new(move |side, seed, e| t.sample_deployment(side, seed, e))
-            };
+            // One serving type for every kind, LP included (what the allocator node loads).
+            let (p, _) = AllocationPolicy::load(&dir, &game).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(p.algo.name(), algo, "{}", dir.display());
+            let sample = |side, seed, e| p.sample(side, seed, e);
             for side in [Side::Defender, Side::Attacker] {
                 for e in 0..3 {
                     let a = sample(side, 5, e);

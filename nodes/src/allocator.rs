@@ -1,17 +1,16 @@
 //! The `allocator` node: serves `/gsg/allocator/get_deployment` (`gsg_msgs/srv/GetDeployment`).
 //!
-//! With a learned allocation policy folder it samples that policy
-//! (`AllocTrainer::sample_deployment`); without one it answers `Allocation::uniform(game, seed,
-//! episode)`, the allocation `gsg simulate` uses, and says so in the response's `message`.
+//! Each side's cells come from its source (`gsg_learn::alloc_policy::Deployments`): a planned
+//! deployment file's fixed cells, an allocation policy (learned or LP), or, with neither,
+//! `Allocation::uniform(game, seed, episode)` — the allocation `gsg simulate` uses. The
+//! response's `message` says which.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow};
-use gsg_core::{Allocation, Game, Grid};
-use gsg_learn::alloc::Patrol;
-use gsg_learn::alloc_train::AllocTrainer;
+use gsg_core::{Game, Grid};
+use gsg_learn::alloc_policy::Deployments;
 use gsg_learn::embed::Side;
 use gsg_msgs::{GetDeployment, GetDeployment_Request as Req, GetDeployment_Response as Resp, RosService, qos, topics};
 
@@ -19,7 +18,8 @@ use crate::common::{RosNode, log, next_before, set_label, stopping, to_msg_cell}
 
 pub struct AllocatorConfig {
     pub game: Arc<Game>,
-    pub alloc_policy: Option<PathBuf>,
+    /// Where each side's cells come from.
+    pub deployments: Deployments,
     /// How the service maps onto DDS topics (the clients' RMW decides: Fast DDS `enhanced`,
     /// Cyclone DDS `cyclone`).
     pub service_mapping: gsg_msgs::ServiceMappingName,
@@ -27,25 +27,8 @@ pub struct AllocatorConfig {
     pub params: crate::common::Params,
 }
 
-/// Where the cells come from.
-pub enum Source {
-    Uniform,
-    Learned(Box<AllocTrainer>, String),
-}
-
-impl Source {
-    pub fn describe(&self) -> String {
-        match self {
-            Source::Uniform => {
-                "uniform: Allocation::uniform(game, seed, episode) (no learned allocation policy given)".into()
-            }
-            Source::Learned(_, dir) => format!("learned allocation policy {dir}"),
-        }
-    }
-}
-
 /// The answer to one request (also used by tests and the in-process twin).
-pub fn answer(game: &Game, source: &Source, req: &Req) -> Resp {
+pub fn answer(game: &Game, source: &Deployments, req: &Req) -> Resp {
     let g: Grid = game.grid();
     let (nd, nr, na) = (game.n_drones(), game.n_rangers(), game.n_attackers());
     let side = match req.side {
@@ -60,16 +43,7 @@ pub fn answer(game: &Game, source: &Source, req: &Req) -> Resp {
             };
         }
     };
-    let cells: Vec<gsg_core::Cell> = match source {
-        Source::Uniform => {
-            let a = Allocation::uniform(game, req.seed, req.episode);
-            match side {
-                Side::Defender => a.drones.iter().chain(&a.rangers).copied().collect(),
-                Side::Attacker => a.attackers,
-            }
-        }
-        Source::Learned(t, _) => t.sample_deployment(side, req.seed, req.episode),
-    };
+    let cells = source.sample(side, req.seed, req.episode);
     let ids: Vec<String> = match side {
         Side::Defender => (0..nd).map(|i| format!("drone_{i}")).chain((0..nr).map(|i| format!("ranger_{i}"))).collect(),
         Side::Attacker => (0..na).map(|i| format!("attacker_{i}")).collect(),
@@ -84,7 +58,7 @@ pub fn answer(game: &Game, source: &Source, req: &Req) -> Resp {
     }
     Resp {
         ok: true,
-        message: source.describe(),
+        message: source.describe(side),
         agent_ids: ids,
         cells: cells.iter().map(|&c| to_msg_cell(g, g.index(c))).collect(),
     }
@@ -92,14 +66,7 @@ pub fn answer(game: &Game, source: &Source, req: &Req) -> Resp {
 
 pub fn run(cfg: AllocatorConfig) -> Result<()> {
     set_label("allocator");
-    let source = match &cfg.alloc_policy {
-        None => Source::Uniform,
-        Some(dir) => {
-            let (t, _) = AllocTrainer::load(dir, Arc::clone(&cfg.game), Patrol::Random)
-                .map_err(|e| anyhow!("loading the allocation policy {}: {e}", dir.display()))?;
-            Source::Learned(Box::new(t), dir.display().to_string())
-        }
-    };
+    let source = &cfg.deployments;
     let mut rn = RosNode::start_with("allocator", cfg.params.clone())?;
     let server = rn
         .node
@@ -112,17 +79,18 @@ pub fn run(cfg: AllocatorConfig) -> Result<()> {
         )
         .map_err(|e| anyhow!("service server /gsg/{}: {e}", topics::GET_DEPLOYMENT))?;
     log(&format!(
-        "serving /gsg/{} ({}, {} service mapping); source: {}",
+        "serving /gsg/{} ({}, {} service mapping); defender: {}; attacker: {}",
         topics::GET_DEPLOYMENT,
         GetDeployment::ROS_TYPE_NAME,
         cfg.service_mapping.name(),
-        source.describe()
+        source.describe(Side::Defender),
+        source.describe(Side::Attacker)
     ));
     let mut requests = server.receive_request_stream();
     while !stopping() {
         match next_before(&mut requests, Instant::now() + Duration::from_millis(100)) {
             Some(Ok((id, req))) => {
-                let resp = answer(&cfg.game, &source, &req);
+                let resp = answer(&cfg.game, source, &req);
                 if !resp.ok {
                     log(&format!("request {req:?} refused: {}", resp.message));
                 }
@@ -147,16 +115,33 @@ mod tests {
     fn the_fallback_serves_the_uniform_allocation_of_simulate() {
         let l = gsg_scenario::load("ms-10").unwrap();
         let g = l.game.grid();
-        let a = Allocation::uniform(&l.game, 9, 4);
-        let d = answer(&l.game, &Source::Uniform, &Req { side: Req::SIDE_DEFENDER, episode: 4, seed: 9 });
+        let a = gsg_core::Allocation::uniform(&l.game, 9, 4);
+        let uniform = Deployments::uniform(&l.game);
+        let d = answer(&l.game, &uniform, &Req { side: Req::SIDE_DEFENDER, episode: 4, seed: 9 });
         assert!(d.ok && d.message.contains("uniform"), "{d:?}");
         assert_eq!(d.agent_ids, ["drone_0", "drone_1", "drone_2", "ranger_0", "ranger_1"]);
         let want: Vec<_> = a.drones.iter().chain(&a.rangers).map(|&c| to_msg_cell(g, g.index(c))).collect();
         assert_eq!(d.cells, want);
-        let at = answer(&l.game, &Source::Uniform, &Req { side: Req::SIDE_ATTACKER, episode: 4, seed: 9 });
+        let at = answer(&l.game, &uniform, &Req { side: Req::SIDE_ATTACKER, episode: 4, seed: 9 });
         assert_eq!(at.agent_ids, ["attacker_0", "attacker_1"]);
         assert_eq!(at.cells, a.attackers.iter().map(|&c| to_msg_cell(g, g.index(c))).collect::<Vec<_>>());
-        let bad = answer(&l.game, &Source::Uniform, &Req { side: 7, episode: 0, seed: 0 });
+        let bad = answer(&l.game, &uniform, &Req { side: 7, episode: 0, seed: 0 });
         assert!(!bad.ok && bad.cells.is_empty() && bad.message.contains("unknown side 7"));
+    }
+
+    #[test]
+    fn a_planned_side_is_served_as_written_and_the_other_stays_uniform() {
+        let l = gsg_scenario::load("ms-10").unwrap();
+        let g = l.game.grid();
+        let mut d = Deployments::uniform(&l.game);
+        let fixed = vec![gsg_core::Cell::new(0, 9), gsg_core::Cell::new(9, 0)];
+        d.attacker = gsg_learn::alloc_policy::SideSource::Fixed(fixed.clone());
+        for ep in 0..3 {
+            let at = answer(&l.game, &d, &Req { side: Req::SIDE_ATTACKER, episode: ep, seed: 1 });
+            assert!(at.ok && at.message.contains("planned deployment"), "{at:?}");
+            assert_eq!(at.cells, fixed.iter().map(|&c| to_msg_cell(g, g.index(c))).collect::<Vec<_>>());
+            let def = answer(&l.game, &d, &Req { side: Req::SIDE_DEFENDER, episode: ep, seed: 1 });
+            assert!(def.ok && def.message.contains("uniform"), "{def:?}");
+        }
     }
 }

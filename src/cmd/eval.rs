@@ -16,9 +16,13 @@ pub struct Args {
 enum What {
     /// Greedy evaluation of a patrol policy against random patrol and the sweep heuristic.
     Patrol(PatrolArgs),
-    /// The paper's allocation tables (utility, exploitability, time to converge) and attack
-    /// heatmaps, as Markdown, CSV and PNG.
+    /// The allocation tables led by each defender's worst case (best response and cross-play),
+    /// the paper-comparable co-trained utility, time to converge, cross-play matrices and attack
+    /// heatmaps, as Markdown, CSV, JSON and PNG.
     Table(super::eval_table::Args),
+    /// A defender allocation policy's or planned deployment's worst case: the best-response
+    /// attacker allocation and the attacker's best cells.
+    Exploit(super::eval_table::ExploitArgs),
     /// The uncertainty sweep (the paper's Fig. 5): utility at beta = kappa in {0, 0.25, 0.75},
     /// as a bar chart, Markdown and CSV.
     Sweep(super::eval_sweep::Args),
@@ -51,6 +55,7 @@ pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Patrol(p) => eval_patrol(p),
         What::Table(t) => super::eval_table::run(t),
+        What::Exploit(x) => super::eval_table::run_exploit(x),
         What::Sweep(s) => super::eval_sweep::run(s),
     }
 }

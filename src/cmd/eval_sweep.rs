@@ -19,7 +19,8 @@ use gsg_core::rollout::{self, MeanSd};
 use gsg_learn::alloc::{Patrol, PayoffSimulator};
 use gsg_learn::policy::LearnedPatrol;
 
-use super::eval_table::{Strategy, utility_per_seed};
+use super::eval_table::{load_policy, seed_dirs};
+use gsg_learn::embed::Side;
 
 #[derive(ClapArgs)]
 pub struct Args {
@@ -48,7 +49,7 @@ pub struct Args {
     out: PathBuf,
     /// Episodes each allocation strategy plays, unmeasured, before its evaluation (see
     /// `gsg eval table --burn-in`).
-    #[arg(long, default_value_t = super::eval_table::BURN_IN_EPISODES)]
+    #[arg(long, default_value_t = gsg_learn::alloc_eval::BURN_IN_PER_SLOT * super::eval_table::EVAL_BATCH as u64)]
     burn_in: u64,
 }
 
@@ -138,7 +139,12 @@ pub fn run(a: Args) -> Result<()> {
             let mut alloc: Vec<Option<MeanSd>> = vec![None; algos.len()];
             match patrol {
                 Some(p) if shipped.iter().any(|&x| x) => {
-                    let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(p)), 7, 16);
+                    let mut sim = PayoffSimulator::new(
+                        l.game.clone(),
+                        Patrol::Learned(Box::new(p)),
+                        7,
+                        super::eval_table::EVAL_BATCH,
+                    );
                     for (k, al) in algos.iter().enumerate() {
                         if !shipped[k] {
                             eprintln!(
@@ -147,8 +153,20 @@ pub fn run(a: Args) -> Result<()> {
                             );
                             continue;
                         }
-                        let (st, _) = Strategy::load(&alloc_root.join(al), l.game.clone())?;
-                        alloc[k] = Some(MeanSd::of(&utility_per_seed(&st, &mut sim, &seeds, a.episodes, a.burn_in)));
+                        // Mean over training seeds (sd over them); one training seed: sd over
+                        // evaluation seeds.
+                        let mut means = Vec::new();
+                        let mut last = Vec::new();
+                        for dir in seed_dirs(&alloc_root.join(al)) {
+                            let st = load_policy(&dir, &l.game)?;
+                            let (d, at) =
+                                (|s, e| st.sample(Side::Defender, s, e), |s, e| st.sample(Side::Attacker, s, e));
+                            last = gsg_learn::alloc_eval::utility_per_seed(
+                                &mut sim, &d, &at, &seeds, a.episodes, a.burn_in,
+                            );
+                            means.push(gsg_learn::alloc_eval::mean(&last));
+                        }
+                        alloc[k] = Some(if means.len() > 1 { MeanSd::of(&means) } else { MeanSd::of(&last) });
                     }
                 }
                 _ => eprintln!(

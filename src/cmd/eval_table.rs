@@ -1,18 +1,64 @@
-//! `gsg eval table`: the paper's Tables 1-2 (mean defender utility per setting and algorithm,
-//! standard deviation over seeds), our exploitability column, time to converge (Table 3) and
-//! the attack heatmaps (Fig. 6), written as Markdown, CSV and PNG.
+//! `gsg eval table` and `gsg eval exploit`: the allocation tables led by each defender's worst
+//! case (against a best-response attacker and the cross-play minimum), the paper-comparable
+//! co-trained utility (its Tables 1-2), time to converge (Table 3), the cross-play matrices and
+//! the attack heatmaps (Fig. 6), as Markdown, CSV, JSON and PNG. The protocol is
+//! `gsg_learn::alloc_eval`'s (docs/allocation.md).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args as ClapArgs;
 use gsg_core::rollout::MeanSd;
 use gsg_learn::alloc::{Patrol, PayoffSimulator};
-use gsg_learn::alloc_train::{ALLOC_MANIFEST, AllocTrainer};
+use gsg_learn::alloc_eval::{self, BURN_IN_PER_SLOT, Draw};
+use gsg_learn::alloc_policy::{ALLOC_MANIFEST, AllocAlgo, AllocationPolicy, read_timing};
 use gsg_learn::embed::{Side, SideCells};
-use gsg_learn::lp::{LP_FILE, LpPolicy};
+use gsg_learn::exploit::{BestResponse, BestResponseConfig};
+use gsg_learn::lp::LP_FILE;
 use gsg_learn::policy::LearnedPatrol;
+
+/// The best-response search's settings (`gsg_learn::exploit`).
+#[derive(ClapArgs, Clone)]
+pub struct BrArgs {
+    /// Screening episodes per candidate attacker allocation (fresh defender draws each; 0: no
+    /// best response).
+    #[arg(long, default_value_t = 100)]
+    exploit_episodes: u64,
+    /// Candidates re-measured on held-out episodes.
+    #[arg(long, default_value_t = 8)]
+    exploit_finalists: usize,
+    #[arg(long, default_value_t = 300)]
+    exploit_remeasure: u64,
+    /// Episodes of the final, independent measurement of the best response (the value reported).
+    #[arg(long, default_value_t = 500)]
+    exploit_final: u64,
+    /// Several attackers: cells of the marginal screen searched by the coordinate sweeps.
+    #[arg(long, default_value_t = 40)]
+    exploit_pool: usize,
+    /// Several attackers: best cells whose every combination is screened.
+    #[arg(long, default_value_t = 12)]
+    exploit_pair_top: usize,
+    /// Several attackers: coordinate sweeps, each from one of the best combinations.
+    #[arg(long, default_value_t = 2)]
+    exploit_restarts: usize,
+}
+
+impl BrArgs {
+    pub(super) fn config(&self) -> BestResponseConfig {
+        BestResponseConfig {
+            screen_episodes: self.exploit_episodes,
+            finalists: self.exploit_finalists,
+            remeasure_episodes: self.exploit_remeasure,
+            final_episodes: self.exploit_final,
+            pool: self.exploit_pool,
+            pair_top: self.exploit_pair_top,
+            restarts: self.exploit_restarts,
+            ..BestResponseConfig::default()
+        }
+    }
+}
 
 #[derive(ClapArgs)]
 pub struct Args {
@@ -22,19 +68,22 @@ pub struct Args {
     settings: String,
     #[arg(long, default_value = "random,pg,optgradfp,lp,copo")]
     algos: String,
-    /// Episodes per seed.
+    /// Episodes per evaluation seed (co-trained utility and each cross-play entry).
     #[arg(long, default_value_t = 150)]
     episodes: u64,
-    /// Number of seeds (1..=N).
+    /// Number of evaluation seeds (1..=N).
     #[arg(long, default_value_t = 5)]
     seeds: u64,
-    /// Episodes per candidate attacker allocation in the best-response search (0: skip).
-    #[arg(long, default_value_t = 10)]
-    exploit_episodes: u64,
+    #[command(flatten)]
+    br: BrArgs,
+    /// Skip the cross-play matrices.
+    #[arg(long)]
+    no_crossplay: bool,
     /// Sampled episodes per heatmap.
     #[arg(long, default_value_t = 100)]
     heatmap_episodes: u64,
-    /// Folder of allocation policies: <root>/<setting>-<grid>/<algo>/.
+    /// Folder of allocation policies: <root>/<setting>-<grid>/<algo>/ (one training seed) or
+    /// <root>/<setting>-<grid>/<algo>/seed-<k>/ (several).
     #[arg(long, default_value = "policies/alloc")]
     policies: PathBuf,
     /// Folder of patrol policies: <root>/<setting>-<grid>/.
@@ -42,82 +91,70 @@ pub struct Args {
     patrol_policies: PathBuf,
     #[arg(long, default_value = "results")]
     out: PathBuf,
-    /// Episodes each strategy plays, unmeasured, before its evaluation (attackers adapt).
-    #[arg(long, default_value_t = BURN_IN_EPISODES)]
-    burn_in: u64,
+    /// Episodes each measurement plays, unmeasured, before it starts (attackers adapt); default
+    /// 30 per batch slot.
+    #[arg(long)]
+    burn_in: Option<u64>,
 }
 
-/// A shipped allocation strategy of either kind: a trained policy pair or the LP's mixed strategies.
-pub(super) enum Strategy {
-    Learned(Box<AllocTrainer>),
-    Lp(Box<LpPolicy>),
-}
+/// The batch of the evaluation simulator.
+pub const EVAL_BATCH: usize = 16;
 
-impl Strategy {
-    pub(super) fn load(dir: &Path, game: std::sync::Arc<gsg_core::Game>) -> Result<(Strategy, Option<f64>)> {
-        if dir.join(LP_FILE).exists() {
-            let p = LpPolicy::load(dir)?;
-            let t = p.wall_time_s;
-            return Ok((Strategy::Lp(Box::new(p)), Some(t)));
-        }
-        let (t, m) = AllocTrainer::load(dir, game, Patrol::Random)
-            .with_context(|| format!("loading {}", dir.join(ALLOC_MANIFEST).display()))?;
-        Ok((Strategy::Learned(Box::new(t)), m.training.time_to_converge_s))
+/// The training-seed folders of one algorithm: the folder itself when it holds a policy, else
+/// its `seed-*` subfolders in order.
+pub(super) fn seed_dirs(dir: &Path) -> Vec<PathBuf> {
+    if dir.join(ALLOC_MANIFEST).exists() || dir.join(LP_FILE).exists() {
+        return vec![dir.to_path_buf()];
     }
-
-    fn sample(&self, side: Side, seed: u64, episode: u64) -> Option<SideCells> {
-        match self {
-            Strategy::Learned(t) => Some(t.sample_deployment(side, seed, episode)),
-            Strategy::Lp(p) => p.sample(side == Side::Defender, seed, episode),
-        }
-    }
-}
-
-/// Burn-in of [`utility_per_seed`]: episodes played and discarded before measuring, 30 per batch
-/// slot of 16, so each slot's attacker score map (an average with rate 0.1, SPEC) has forgotten
-/// all but 0.9^30 = 4% of its fresh start.
-pub const BURN_IN_EPISODES: u64 = 480;
-
-/// Mean defender utility per seed: `episodes` pairs of sampled deployments (defender and its
-/// co-trained attacker) per seed, each played through the patrolling stage by `sim`.
-///
-/// The protocol (docs/allocation.md): restart `sim` (fresh worlds, episode 0), play `burn_in`
-/// episodes of this strategy's own deployments (seed 0, not an evaluation seed) so the
-/// persistent attackers have adapted to it, then measure seed by seed. Every strategy is
-/// measured on the same episode numbers, and the result does not depend on what `sim` played
-/// before.
-pub(super) fn utility_per_seed(
-    strategy: &Strategy,
-    sim: &mut PayoffSimulator,
-    seeds: &[u64],
-    episodes: u64,
-    burn_in: u64,
-) -> Vec<f64> {
-    sim.restart();
-    let warm: Vec<(SideCells, SideCells)> = (0..burn_in)
-        .filter_map(|e| Some((strategy.sample(Side::Defender, 0, e)?, strategy.sample(Side::Attacker, 0, e)?)))
-        .collect();
-    sim.play(&warm);
-    seeds
-        .iter()
-        .map(|&seed| {
-            let pairs: Vec<(SideCells, SideCells)> = (0..episodes)
-                .filter_map(|e| {
-                    Some((strategy.sample(Side::Defender, seed, e)?, strategy.sample(Side::Attacker, seed, e)?))
-                })
-                .collect();
-            let r = sim.play(&pairs);
-            r.iter().sum::<f64>() / r.len().max(1) as f64
+    let mut out: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let k = name.strip_prefix("seed-")?.parse().ok()?;
+            Some((k, e.path()))
         })
-        .collect()
+        .collect();
+    out.sort();
+    out.into_iter().map(|(_, p)| p).collect()
 }
 
-struct Row {
-    algo: String,
-    utility: MeanSd,
-    exploit: Option<f64>,
+pub(super) fn load_policy(dir: &Path, game: &Arc<gsg_core::Game>) -> Result<AllocationPolicy> {
+    let (p, notes) = AllocationPolicy::load(dir, game)
+        .with_context(|| format!("loading the allocation policy {}", dir.display()))?;
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+    Ok(p)
+}
+
+fn draw(p: &AllocationPolicy, side: Side) -> impl Fn(u64, u64) -> SideCells + '_ {
+    move |s, e| p.sample(side, s, e)
+}
+
+struct Entry {
+    policy: AllocationPolicy,
+    cotrained: Vec<f64>,
+    br: Option<BestResponse>,
     converge_s: Option<f64>,
-    heat: Vec<f64>,
+}
+
+/// Mean and sd over training seeds (sd 0 with one seed).
+fn over(xs: &[f64]) -> MeanSd {
+    MeanSd::of(xs)
+}
+
+fn f3(x: Option<f64>) -> String {
+    x.filter(|v| v.is_finite()).map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into())
+}
+
+fn pm(m: Option<MeanSd>, n: usize) -> String {
+    match m {
+        Some(m) if n > 1 => format!("{:.2} ± {:.2}", m.mean, m.sd),
+        Some(m) => format!("{:.2}", m.mean),
+        None => "-".into(),
+    }
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -126,90 +163,404 @@ pub fn run(a: Args) -> Result<()> {
     gsg_learn::tch::set_num_threads(1);
     let settings: Vec<String> =
         a.settings.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();
-    let algos: Vec<String> = a.algos.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();
+    let algos: Vec<AllocAlgo> = a
+        .algos
+        .split(',')
+        .map(|s| s.trim().to_lowercase())
+        .filter(|s| !s.is_empty())
+        .map(|s| AllocAlgo::parse(&s).with_context(|| format!("--algos: unknown algorithm {s:?}")))
+        .collect::<Result<_>>()?;
     let out = a.out.join(format!("{0}x{0}", a.grid));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * EVAL_BATCH as u64);
+    let seeds: Vec<u64> = (1..=a.seeds).collect();
+    let brc = a.br.config();
     let mut md = format!(
-        "# Defender utility, {0}x{0}\n\n`gsg eval table --grid {0} --settings {1} --algos {2} --episodes {3} --seeds {4}`: mean defender utility over {4} seeds x {3} episodes (standard deviation over seeds), each defender against its co-trained attacker, each algorithm measured from a fresh simulator after {5} unmeasured burn-in episodes of its own deployments (docs/allocation.md); *exploit.*: utility against the best-response attacker allocation (see docs/allocation.md); *ratio*: utility / Random's.\n\n",
-        a.grid, a.settings, a.algos, a.episodes, a.seeds, a.burn_in
+        "# Allocation strategies, {0}x{0}\n\n`gsg eval table --grid {0} --settings {1} --algos {2} --episodes {3} --seeds {4} --exploit-episodes {5}`.\n\n\
+         **worst case**: the defender's utility against the strongest attacker we found — the lower of (a) a best-response attacker allocation (every start cell screened on {5} fresh episodes, the {6} best re-measured on {7} held-out episodes, the winner measured on {8} new ones; docs/allocation.md) and (b) the cross-play minimum over every algorithm's attacker policy. \
+         **co-trained** (the paper's Tables 1-2): against its own co-trained attacker policy. Mean ± sd over training seeds (no sd: one training seed). Every measurement restarts the simulator and plays {9} unmeasured burn-in episodes of that defender first. *worst / random*: worst case relative to Random's (below 1 is better than uniform).\n\n",
+        a.grid,
+        a.settings,
+        a.algos,
+        a.episodes,
+        a.seeds,
+        brc.screen_episodes,
+        brc.finalists,
+        brc.remeasure_episodes,
+        brc.final_episodes,
+        burn_in
     );
-    let mut csv =
-        String::from("setting,algo,utility_mean,utility_sd,ratio_to_random,exploitability,time_to_converge_s\n");
-    md += "| setting | algo | utility | sd | ratio to random | exploit. | time to converge (s) |\n|---|---|---|---|---|---|---|\n";
+    md += "| setting | algo | training seeds | **worst case** | vs best response | cross-play min | worst / random | co-trained | co-trained / random | time to converge (s) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    let mut csv = String::from(
+        "setting,algo,training_seeds,worst_case_mean,worst_case_sd,best_response_mean,best_response_sd,crossplay_min_mean,crossplay_min_sd,worst_ratio_to_random,cotrained_mean,cotrained_sd,ratio_to_random,time_to_converge_s\n",
+    );
+    let mut xmd = format!(
+        "# Cross-play, {0}x{0}\n\nRow: the defender of an algorithm; column: the attacker policy of an algorithm (same training seed), and the best-response attacker allocation. Mean over training seeds of the defender's utility ({1} episodes x {2} seeds per entry, each after a restart and {3} burn-in episodes).\n\n",
+        a.grid, a.episodes, a.seeds, burn_in
+    );
+    let mut xcsv = String::from("setting,defender,attacker,utility_mean,utility_sd,training_seeds\n");
+    let mut panels = Vec::new();
+    let mut exploit_json = serde_json::Map::new();
     for setting in &settings {
         let name = format!("{setting}-{}", a.grid);
         let l = super::load_scenario(&name, None, None)?;
         let patrol_dir = a.patrol_policies.join(&name);
         let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)
             .with_context(|| format!("loading the patrol policy {}", patrol_dir.display()))?;
-        let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, 16);
-        let mut rows = Vec::new();
-        for algo in &algos {
-            let dir = a.policies.join(&name).join(algo);
-            if !dir.exists() {
+        let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, EVAL_BATCH);
+        let mut table: Vec<(AllocAlgo, Vec<Entry>)> = Vec::new();
+        for &algo in &algos {
+            let dir = a.policies.join(&name).join(algo.name());
+            let dirs = seed_dirs(&dir);
+            if dirs.is_empty() {
                 eprintln!("{name}: no {algo} policy at {} — skipped", dir.display());
                 continue;
             }
-            let (strategy, converge_s) = Strategy::load(&dir, l.game.clone())?;
-            let seeds: Vec<u64> = (1..=a.seeds).collect();
-            let per_seed = utility_per_seed(&strategy, &mut sim, &seeds, a.episodes, a.burn_in);
-            let exploit = (a.exploit_episodes > 0).then(|| {
-                let draw = |e: u64| strategy.sample(Side::Defender, 9_999, e).unwrap_or_default();
-                gsg_learn::exploit::best_response_attacker(&l.game, a.exploit_episodes, &draw, &mut |p| sim.play(p))
-                    .value
-            });
-            sim.attack_counts = Some(vec![0; l.game.cells()]);
-            let pairs: Vec<(SideCells, SideCells)> = (0..a.heatmap_episodes)
-                .filter_map(|e| {
-                    Some((strategy.sample(Side::Defender, 777, e)?, strategy.sample(Side::Attacker, 777, e)?))
+            let mut entries = Vec::new();
+            for d in dirs {
+                let policy = load_policy(&d, &l.game)?;
+                if policy.algo != algo {
+                    bail!("{}: the policy is {}, the folder says {algo}", d.display(), policy.algo);
+                }
+                let (cotrained, br) = {
+                    let (dd, aa) = (draw(&policy, Side::Defender), draw(&policy, Side::Attacker));
+                    let cotrained = alloc_eval::utility_per_seed(&mut sim, &dd, &aa, &seeds, a.episodes, burn_in);
+                    let br = (brc.screen_episodes > 0).then(|| {
+                        let tag = format!("{name} {algo} {}", d.display());
+                        alloc_eval::worst_case(&mut sim, &dd, &brc, burn_in, &mut |m| eprintln!("{tag}: {m}"))
+                    });
+                    (cotrained, br)
+                };
+                eprintln!(
+                    "{name} {algo} ({}): co-trained {:.3}{}",
+                    d.display(),
+                    alloc_eval::mean(&cotrained),
+                    br.as_ref()
+                        .map(|b| format!(", best response {:?} {:.3} ± {:.3}", b.attackers, b.value, b.value_se))
+                        .unwrap_or_default()
+                );
+                if let Some(b) = &br {
+                    exploit_json.insert(format!("{name}/{algo}/{}", d.display()), serde_json::to_value(b)?);
+                }
+                let converge_s = read_timing(&d).and_then(|t| t.time_to_converge_s);
+                entries.push(Entry { policy, cotrained, br, converge_s });
+            }
+            table.push((algo, entries));
+        }
+        // Cross-play per training seed: every defender against every attacker of that seed.
+        let k_max = table.iter().map(|(_, e)| e.len()).max().unwrap_or(0);
+        let n = table.len();
+        let mut cross: Vec<Vec<Vec<f64>>> = vec![vec![vec![]; n]; n];
+        if !a.no_crossplay {
+            for k in 0..k_max {
+                for i in 0..n {
+                    let Some(di) = table[i].1.get(k) else { continue };
+                    for j in 0..n {
+                        let Some(aj) = table[j].1.get(k) else { continue };
+                        let v = if i == j {
+                            alloc_eval::mean(&di.cotrained)
+                        } else {
+                            let (dd, aa) = (draw(&di.policy, Side::Defender), draw(&aj.policy, Side::Attacker));
+                            alloc_eval::mean(&alloc_eval::utility_per_seed(
+                                &mut sim, &dd, &aa, &seeds, a.episodes, burn_in,
+                            ))
+                        };
+                        cross[i][j].push(v);
+                    }
+                }
+                eprintln!("{name}: cross-play of training seed {k} done");
+            }
+        }
+        // Rows.
+        struct Row {
+            algo: AllocAlgo,
+            k: usize,
+            worst: Option<MeanSd>,
+            br: Option<MeanSd>,
+            xmin: Option<MeanSd>,
+            co: MeanSd,
+            converge: Option<f64>,
+        }
+        let mut rows = Vec::new();
+        for (i, (algo, entries)) in table.iter().enumerate() {
+            let k = entries.len();
+            let co = over(&entries.iter().map(|e| alloc_eval::mean(&e.cotrained)).collect::<Vec<_>>());
+            let brs: Vec<f64> = entries.iter().filter_map(|e| e.br.as_ref().map(|b| b.value)).collect();
+            let xmins: Vec<f64> = (0..k)
+                .filter_map(|s| {
+                    let vals: Vec<f64> = (0..n).filter_map(|j| cross[i][j].get(s).copied()).collect();
+                    (!vals.is_empty()).then(|| vals.iter().copied().fold(f64::INFINITY, f64::min))
                 })
                 .collect();
-            sim.play(&pairs);
-            let heat: Vec<f64> = sim.attack_counts.take().unwrap_or_default().into_iter().map(|c| c as f64).collect();
-            eprintln!("{name} {algo}: utility {:.3}", MeanSd::of(&per_seed).mean);
-            rows.push(Row { algo: algo.clone(), utility: MeanSd::of(&per_seed), exploit, converge_s, heat });
+            let worsts: Vec<f64> = (0..k)
+                .filter_map(|s| {
+                    let b = entries[s].br.as_ref().map(|b| b.value);
+                    let x = xmins.get(s).copied();
+                    match (b, x) {
+                        (Some(b), Some(x)) => Some(b.min(x)),
+                        (b, x) => b.or(x),
+                    }
+                })
+                .collect();
+            let conv: Vec<f64> = entries.iter().filter_map(|e| e.converge_s).collect();
+            rows.push(Row {
+                algo: *algo,
+                k,
+                worst: (!worsts.is_empty()).then(|| over(&worsts)),
+                br: (!brs.is_empty()).then(|| over(&brs)),
+                xmin: (!xmins.is_empty()).then(|| over(&xmins)),
+                co,
+                converge: (!conv.is_empty()).then(|| alloc_eval::mean(&conv)),
+            });
         }
-        let random = rows.iter().find(|r| r.algo == "random").map(|r| r.utility.mean);
+        let random = rows.iter().find(|r| r.algo == AllocAlgo::Random);
+        let (random_co, random_worst) = (random.map(|r| r.co.mean), random.and_then(|r| r.worst.map(|w| w.mean)));
+        let best_worst = rows.iter().filter_map(|r| r.worst.map(|w| w.mean)).fold(f64::NEG_INFINITY, f64::max);
         for r in &rows {
-            let ratio = random.filter(|x| *x != 0.0).map(|x| r.utility.mean / x);
-            let f = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
+            let ratio = random_co.filter(|x| *x != 0.0).map(|x| r.co.mean / x);
+            let wratio = random_worst.zip(r.worst).filter(|(x, _)| *x != 0.0).map(|(x, w)| w.mean / x);
+            let worst = pm(r.worst, r.k);
+            let worst = if r.worst.is_some_and(|w| w.mean == best_worst) { format!("**{worst}**") } else { worst };
             writeln!(
                 md,
-                "| {} | {} | {:.3} | {:.3} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 setting.to_uppercase(),
                 r.algo,
-                r.utility.mean,
-                r.utility.sd,
-                f(ratio),
-                f(r.exploit),
-                f(r.converge_s)
+                r.k,
+                worst,
+                pm(r.br, r.k),
+                pm(r.xmin, r.k),
+                f3(wratio),
+                pm(Some(r.co), r.k),
+                f3(ratio),
+                f3(r.converge)
             )?;
+            let ms = |m: Option<MeanSd>| (f3(m.map(|m| m.mean)), f3(m.map(|m| m.sd)));
+            let (wm, ws) = ms(r.worst);
+            let (bm, bs) = ms(r.br);
+            let (xm, xs) = ms(r.xmin);
             writeln!(
                 csv,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{wm},{ws},{bm},{bs},{xm},{xs},{},{},{},{},{}",
                 setting.to_uppercase(),
                 r.algo,
-                r.utility.mean,
-                r.utility.sd,
-                f(ratio),
-                f(r.exploit),
-                f(r.converge_s)
+                r.k,
+                f3(wratio),
+                f3(Some(r.co.mean)),
+                f3(Some(r.co.sd)),
+                f3(ratio),
+                f3(r.converge)
             )?;
         }
-        let mut panels = vec![("animal density".to_string(), l.density.values().to_vec())];
-        panels.extend(rows.iter().map(|r| (r.algo.clone(), r.heat.clone())));
+        // Cross-play matrix with the best-response column and each row's minimum.
+        if !a.no_crossplay && n > 0 {
+            let mut cols: Vec<String> = table.iter().map(|(al, _)| al.name().to_string()).collect();
+            cols.push("best response".into());
+            cols.push("row min".into());
+            writeln!(
+                xmd,
+                "## {}\n\n| defender \\ attacker | {} |\n|---|{}",
+                setting.to_uppercase(),
+                cols.join(" | "),
+                "---|".repeat(cols.len())
+            )?;
+            let mut values = Vec::new();
+            for (i, (al, entries)) in table.iter().enumerate() {
+                let mut row: Vec<f64> =
+                    (0..n).map(|j| if cross[i][j].is_empty() { f64::NAN } else { over(&cross[i][j]).mean }).collect();
+                for (j, (aj, _)) in table.iter().enumerate() {
+                    if !cross[i][j].is_empty() {
+                        let m = over(&cross[i][j]);
+                        writeln!(
+                            xcsv,
+                            "{},{al},{aj},{:.3},{:.3},{}",
+                            setting.to_uppercase(),
+                            m.mean,
+                            m.sd,
+                            cross[i][j].len()
+                        )?;
+                    }
+                }
+                let brs: Vec<f64> = entries.iter().filter_map(|e| e.br.as_ref().map(|b| b.value)).collect();
+                let brm = if brs.is_empty() { f64::NAN } else { over(&brs).mean };
+                if brm.is_finite() {
+                    writeln!(
+                        xcsv,
+                        "{},{al},best-response,{brm:.3},{:.3},{}",
+                        setting.to_uppercase(),
+                        over(&brs).sd,
+                        brs.len()
+                    )?;
+                }
+                row.push(brm);
+                let min = row.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+                row.push(min);
+                writeln!(xmd, "| {al} | {} |", row.iter().map(|v| f3(Some(*v))).collect::<Vec<_>>().join(" | "))?;
+                values.push(row);
+            }
+            xmd.push('\n');
+            panels.push(crate::plot::MatrixPanel {
+                title: format!("{}: defender (row) vs attacker (column)", setting.to_uppercase()),
+                rows: table.iter().map(|(al, _)| al.name().to_string()).collect(),
+                cols,
+                values,
+            });
+        }
+        // Heatmaps: where each algorithm's co-trained attackers attack (first training seed).
+        let mut panels_h = vec![("animal density".to_string(), l.density.values().to_vec())];
+        for (algo, entries) in &table {
+            let Some(e) = entries.first() else { continue };
+            sim.attack_counts = Some(vec![0; l.game.cells()]);
+            let pairs: Vec<(SideCells, SideCells)> = (0..a.heatmap_episodes)
+                .map(|ep| (e.policy.sample(Side::Defender, 777, ep), e.policy.sample(Side::Attacker, 777, ep)))
+                .collect();
+            sim.restart();
+            sim.play(&pairs);
+            panels_h.push((
+                algo.name().to_string(),
+                sim.attack_counts.take().unwrap_or_default().into_iter().map(|c| c as f64).collect(),
+            ));
+        }
         let png = out.join(format!("heatmap_{name}.png"));
         crate::plot::heatmaps(
             &png,
             &format!("{name}: attacks in {} sampled episodes", a.heatmap_episodes),
             l.game.n(),
-            &panels,
+            &panels_h,
         )?;
         writeln!(md, "\n![attack heatmaps {name}](heatmap_{name}.png)\n")?;
     }
     std::fs::write(out.join("table.md"), &md)?;
     std::fs::write(out.join("table.csv"), &csv)?;
+    if !a.no_crossplay {
+        std::fs::write(out.join("crossplay.md"), xmd + "![cross-play](crossplay.png)\n")?;
+        std::fs::write(out.join("crossplay.csv"), &xcsv)?;
+        crate::plot::matrices(
+            &out.join("crossplay.png"),
+            &format!("Cross-play, {0}x{0}: defender utility", a.grid),
+            &panels,
+        )?;
+    }
+    if !exploit_json.is_empty() {
+        std::fs::write(out.join("exploit.json"), serde_json::to_string_pretty(&exploit_json)? + "\n")?;
+    }
     print!("{md}");
     eprintln!("results written to {}", out.display());
     Ok(())
+}
+
+#[derive(ClapArgs)]
+pub struct ExploitArgs {
+    /// A preset or scenario file.
+    #[arg(long)]
+    scenario: String,
+    #[arg(long)]
+    beta: Option<f64>,
+    #[arg(long)]
+    kappa: Option<f64>,
+    /// The defender's allocation policy (`gsg train alloc --out`, LP included).
+    #[arg(long)]
+    alloc_policy: Option<PathBuf>,
+    /// A planned deployment (TOML/JSON, docs/allocation.md); its [defender] cells are the
+    /// defender's (an [attacker] section is ignored: the search picks the attacker).
+    #[arg(long)]
+    deployment: Option<PathBuf>,
+    /// The patrol policy that plays (default: policies/<scenario name>).
+    #[arg(long)]
+    patrol_policy: Option<PathBuf>,
+    /// Random patrol instead of a trained one.
+    #[arg(long)]
+    random_patrol: bool,
+    #[command(flatten)]
+    br: BrArgs,
+    /// Burn-in episodes before the search (default 30 per batch slot).
+    #[arg(long)]
+    burn_in: Option<u64>,
+    /// Write the whole result (finalists, per-cell values) as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// One attacker: a map of every start cell's value beside the density (PNG).
+    #[arg(long)]
+    map: Option<PathBuf>,
+}
+
+/// `gsg eval exploit`: a defender strategy's worst case and the attacker's best cells.
+pub fn run_exploit(a: ExploitArgs) -> Result<()> {
+    gsg_learn::tch::set_num_threads(1);
+    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let plan = a.deployment.as_ref().map(|p| gsg_scenario::deployment::load(p, &l.game)).transpose()?;
+    let fixed = plan.as_ref().and_then(|p| p.defender.clone());
+    let policy = match (&a.alloc_policy, &fixed) {
+        (Some(_), Some(_)) => bail!("--alloc-policy and a deployment with [defender]: give one defender"),
+        (None, None) => bail!("no defender: pass --alloc-policy DIR or a --deployment file with a [defender] section"),
+        (Some(dir), None) => Some(load_policy(dir, &l.game)?),
+        (None, Some(_)) => None,
+    };
+    let patrol = if a.random_patrol {
+        Patrol::Random
+    } else {
+        let dir = a.patrol_policy.clone().unwrap_or_else(|| PathBuf::from("policies").join(&l.scenario.name));
+        let (p, notes) = LearnedPatrol::load(&dir, &l.scenario)
+            .with_context(|| format!("loading the patrol policy {} (or pass --random-patrol)", dir.display()))?;
+        for n in notes {
+            eprintln!("note: {n}");
+        }
+        Patrol::Learned(Box::new(p))
+    };
+    let mut sim = PayoffSimulator::new(l.game.clone(), patrol, 7, EVAL_BATCH);
+    let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * EVAL_BATCH as u64);
+    let cfg = a.br.config();
+    if cfg.screen_episodes == 0 {
+        bail!("--exploit-episodes must be at least 1");
+    }
+    let fixed_draw = |_: u64, _: u64| fixed.clone().unwrap_or_default();
+    let policy_draw = |s: u64, e: u64| policy.as_ref().map(|p| p.sample(Side::Defender, s, e)).unwrap_or_default();
+    let defender: Draw<'_> = if fixed.is_some() { &fixed_draw } else { &policy_draw };
+    let what = match (&policy, &a.deployment) {
+        (Some(p), _) => p.describe(),
+        (None, Some(d)) => format!("planned deployment {} ({:?})", d.display(), fixed.clone().unwrap_or_default()),
+        _ => String::new(),
+    };
+    let br = alloc_eval::worst_case(&mut sim, defender, &cfg, burn_in, &mut |m| eprintln!("{m}"));
+    println!("{}: {what}", l.scenario.name);
+    println!(
+        "worst case: {:.3} ± {:.3} (defender utility against the best response {}, {} new episodes); screened {:.3}",
+        br.value,
+        br.value_se,
+        cells(&br.attackers),
+        cfg.final_episodes,
+        br.screen_value
+    );
+    println!("the attacker's best cells (re-measured on {} held-out episodes each):", cfg.remeasure_episodes);
+    let mut fin = br.finalists.clone();
+    fin.sort_by(|x, y| x.remeasured.unwrap_or(f64::INFINITY).total_cmp(&y.remeasured.unwrap_or(f64::INFINITY)));
+    for f in &fin {
+        println!("  {:<22} {:>8.3} (screen {:.3})", cells(&f.attackers), f.remeasured.unwrap_or(f64::NAN), f.screen);
+    }
+    println!("{} candidates, {} episodes", br.candidates, br.episodes);
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&br)? + "\n")
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &a.map {
+        let per = br.per_cell.clone().context("--map needs a scenario with one attacker")?;
+        // Damage to the defender (the negated value), so the attacker's best cells are darkest.
+        let damage: Vec<f64> = per.iter().map(|v| -v).collect();
+        let lo = damage.iter().copied().fold(f64::INFINITY, f64::min);
+        let shifted: Vec<f64> = damage.iter().map(|d| d - lo).collect();
+        crate::plot::heatmaps(
+            p,
+            &format!("{}: the attacker's value of each start cell", l.scenario.name),
+            l.game.n(),
+            &[
+                ("animal density".into(), l.density.values().to_vec()),
+                ("attacker's gain (darker: better for it)".into(), shifted),
+            ],
+        )?;
+    }
+    Ok(())
+}
+
+fn cells(c: &[gsg_core::Cell]) -> String {
+    c.iter().map(|c| format!("[{}, {}]", c.row, c.col)).collect::<Vec<_>>().join(" ")
 }

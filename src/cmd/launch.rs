@@ -31,9 +31,12 @@ pub struct Args {
     /// Patrol policy folder for the drones and rangers; without one they play the uniform random patrol.
     #[arg(long)]
     policy: Option<PathBuf>,
-    /// Learned allocation policy folder for the allocator; without one it serves uniform allocations.
+    /// Allocation policy folder (learned or LP) for the allocator; without one it serves uniform allocations.
     #[arg(long)]
     alloc_policy: Option<PathBuf>,
+    /// A planned deployment (TOML/JSON) the allocator serves for the sides it names.
+    #[arg(long)]
+    deployment: Option<PathBuf>,
     /// Write the world's JSON Lines trace here.
     #[arg(long)]
     trace: Option<PathBuf>,
@@ -92,6 +95,7 @@ fn args_of(a: &Args) -> Vec<String> {
     };
     opt("--policy", &a.policy);
     opt("--alloc-policy", &a.alloc_policy);
+    opt("--deployment", &a.deployment);
     opt("--trace", &a.trace);
     opt("--record", &a.record);
     for (k, x) in [("--beta", a.beta), ("--kappa", a.kappa)] {
@@ -132,6 +136,7 @@ pub fn run(mut a: Args) -> Result<()> {
     super::node::install_stop_handlers();
     a.policy = absolute(&a.policy);
     a.alloc_policy = absolute(&a.alloc_policy);
+    a.deployment = absolute(&a.deployment);
     a.trace = absolute(&a.trace);
     a.record = absolute(&a.record);
     let exe = std::env::current_exe().context("finding the gsg binary")?;
@@ -140,6 +145,10 @@ pub fn run(mut a: Args) -> Result<()> {
     }
     let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let g = &l.game;
+    if let Some(p) = &a.deployment {
+        // A bad file is an error here, before any node starts.
+        gsg_scenario::deployment::load(p, g)?;
+    }
     if let Some(p) = &a.policy
         && !p.join(gsg_learn::policy::MANIFEST).is_file()
     {
@@ -170,6 +179,9 @@ pub fn run(mut a: Args) -> Result<()> {
     common(&mut alloc);
     if let Some(p) = &a.alloc_policy {
         alloc.arg("--alloc-policy").arg(p);
+    }
+    if let Some(p) = &a.deployment {
+        alloc.arg("--deployment").arg(p);
     }
     let mapping = a.service_mapping.name();
     alloc.args(["--service-mapping", mapping]);

@@ -143,9 +143,12 @@ pub struct AgentArgs {
 pub struct AllocatorArgs {
     #[arg(long, default_value = "ss-15")]
     scenario: String,
-    /// A learned allocation policy folder; without one: `Allocation::uniform(game, seed, episode)`.
+    /// An allocation policy folder (learned or LP); without one: `Allocation::uniform(game, seed, episode)`.
     #[arg(long)]
     alloc_policy: Option<PathBuf>,
+    /// A planned deployment (TOML/JSON): fixed cells for the sides it names (docs/allocation.md).
+    #[arg(long)]
+    deployment: Option<PathBuf>,
     /// How the service maps onto DDS, as the clients' RMW expects: enhanced (Fast DDS) or cyclone (Cyclone DDS).
     #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
     service_mapping: gsg_msgs::ServiceMappingName,
@@ -276,11 +279,13 @@ pub fn run(a: Args) -> Result<()> {
             let l = super::load_scenario(&al.scenario, al.beta, al.kappa)?;
             let mut params = gsg_nodes::common::scenario_params(&al.scenario, &l.game);
             params.push(("alloc_policy".to_string(), PV::String(path_param(&al.alloc_policy))));
+            params.push(("deployment".to_string(), PV::String(path_param(&al.deployment))));
             params.push(("service_mapping".to_string(), PV::String(al.service_mapping.name().to_string())));
+            let deployments = super::deployments(&l.game, al.alloc_policy.as_deref(), al.deployment.as_deref())?;
             gsg_nodes::allocator::run(gsg_nodes::allocator::AllocatorConfig {
                 params,
                 game: l.game,
-                alloc_policy: al.alloc_policy,
+                deployments,
                 service_mapping: al.service_mapping,
             })
         }

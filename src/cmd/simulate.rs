@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args as ClapArgs, ValueEnum};
-use gsg_core::{Allocation, Env, PatrolPolicy, RandomPatrol, StayPatrol, SweepPatrol, rollout};
+use gsg_core::{Env, PatrolPolicy, RandomPatrol, StayPatrol, SweepPatrol, rollout};
 use serde::Serialize;
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -51,6 +51,10 @@ pub struct Args {
     /// as the allocator node serves them, instead of uniformly.
     #[arg(long)]
     alloc_policy: Option<PathBuf>,
+    /// A planned deployment (TOML/JSON: fixed start cells of either side or both,
+    /// docs/allocation.md); the other side comes from `--alloc-policy` or is uniform.
+    #[arg(long)]
+    deployment: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -87,30 +91,11 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
-    let deployments = match &a.alloc_policy {
-        Some(dir) => Some(
-            gsg_learn::alloc_train::AllocTrainer::load(dir, l.game.clone(), gsg_learn::alloc::Patrol::Random)
-                .with_context(|| format!("loading the allocation policy {}", dir.display()))?
-                .0,
-        ),
-        None => None,
-    };
+    let deployments = super::deployments(&l.game, a.alloc_policy.as_deref(), a.deployment.as_deref())?;
     let mut rows = Vec::new();
     let mut write_err: Option<anyhow::Error> = None;
     for ep in 0..a.episodes {
-        let alloc = match &deployments {
-            None => Allocation::uniform(&l.game, a.seed, ep),
-            Some(t) => {
-                use gsg_learn::embed::Side;
-                let d = t.sample_deployment(Side::Defender, a.seed, ep);
-                let nd = l.game.n_drones().min(d.len());
-                Allocation {
-                    drones: d[..nd].to_vec(),
-                    rangers: d[nd..].to_vec(),
-                    attackers: t.sample_deployment(Side::Attacker, a.seed, ep),
-                }
-            }
-        };
+        let alloc = deployments.allocation(a.seed, ep);
         let totals = rollout::play_episode(&mut env, policy.as_mut(), a.seed, ep, &alloc, |line| {
             if let (Some((w, p)), None) = (trace.as_mut(), write_err.as_ref()) {
                 let r = serde_json::to_writer(&mut *w, &line)

@@ -20,8 +20,11 @@ pub struct Args {
 enum What {
     /// Train the patrolling stage (multi-agent Double DQN) and write a policy folder.
     Patrol(PatrolArgs),
-    /// Train the allocation stage (coPO, PG, OptGradFP or Random) and write a policy folder.
+    /// Train the allocation stage (coPO, PG, OptGradFP, Random or LP) and write a policy folder.
     Alloc(super::alloc::Args),
+    /// Train one allocation embedding for a setting, to be shared by every algorithm
+    /// (`gsg train alloc --embedding DIR`).
+    Embed(super::alloc::EmbedCmd),
 }
 
 #[derive(ClapArgs)]
@@ -73,6 +76,7 @@ pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Patrol(p) => train_patrol(p),
         What::Alloc(a) => super::alloc::run(a),
+        What::Embed(e) => super::alloc::run_embed(e),
     }
 }
 

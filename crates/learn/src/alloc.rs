@@ -8,7 +8,7 @@
 use std::sync::Arc;
 
 use gsg_core::rng::{Purpose, RngKey, Stream};
-use gsg_core::{Allocation, DroneAction, Game, Move, PolicyContext, RandomPatrol, VecEnv};
+use gsg_core::{Allocation, AllocationError, DroneAction, Game, Move, PolicyContext, RandomPatrol, VecEnv};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
@@ -206,13 +206,16 @@ impl Critic {
 
 /// Who patrols while allocations are evaluated.
 pub enum Patrol {
-    /// Trained networks, one batched forward per role for all pairs.
+    /// Trained networks, one batched forward per role for all running pairs.
     Learned(Box<LearnedPatrol>),
     /// Uniform random patrol (for tests and when no trained policy exists).
     Random,
+    /// Every defender stays where it was deployed, without comm (tests with known answers).
+    Stay,
 }
 
-/// Plays allocation pairs through the patrolling stage, batched.
+/// Plays allocation pairs through the patrolling stage, batched: `batch` worlds, each taking
+/// the next pair as soon as its episode ends, so no world idles while pairs remain.
 pub struct PayoffSimulator {
     pub game: Arc<Game>,
     pub patrol: Patrol,
@@ -221,6 +224,8 @@ pub struct PayoffSimulator {
     next_episode: u64,
     /// When set, counts per cell the steps in which an active attacker attacked it.
     pub attack_counts: Option<Vec<u64>>,
+    /// Episodes played since construction (all calls).
+    pub episodes_played: u64,
 }
 
 impl PayoffSimulator {
@@ -232,7 +237,12 @@ impl PayoffSimulator {
             seed,
             next_episode: 0,
             attack_counts: None,
+            episodes_played: 0,
         }
+    }
+
+    pub fn batch(&self) -> usize {
+        self.venv.len()
     }
 
     /// Starts over: fresh worlds in every batch slot (attackers with no score-map memory) and
@@ -246,78 +256,126 @@ impl PayoffSimulator {
     }
 
     /// The defender's payoff `R_d` of one episode per pair (defender cells: drones then
-    /// rangers). Pairs are played in chunks of the batch size.
+    /// rangers); pair `k` of a call is episode `first + k`, `first` counting on from the last
+    /// call. A pair that is not a valid allocation scores NaN (callers pass decoded or validated
+    /// allocations; see [`validate_pair`]).
     pub fn play(&mut self, pairs: &[(SideCells, SideCells)]) -> Vec<f64> {
         let b = self.venv.len();
         let (nd, nr) = (self.game.n_drones(), self.game.n_rangers());
-        let mut out = Vec::with_capacity(pairs.len());
-        for chunk in pairs.chunks(b) {
-            for (i, (def, att)) in chunk.iter().enumerate() {
-                let alloc =
-                    Allocation { drones: def[..nd].to_vec(), rangers: def[nd..].to_vec(), attackers: att.clone() };
-                let ep = self.next_episode;
-                self.next_episode += 1;
-                // Dataset allocations are valid by construction; an invalid one scores as the
-                // worst case rather than aborting a run.
-                if self.venv.reset_slot_with(i, ep, &alloc).is_err() {
-                    continue;
+        let first = self.next_episode;
+        self.next_episode += pairs.len() as u64;
+        let mut out = vec![f64::NAN; pairs.len()];
+        let mut playing: Vec<Option<usize>> = vec![None; b];
+        let mut next = 0usize;
+        let mut drones = vec![DroneAction::STAY; b * nd];
+        let mut rangers = vec![Move::Stay; b * nr];
+        let mut gathered: (Vec<f32>, Vec<f32>) = (Vec::new(), Vec::new());
+        loop {
+            for (i, slot) in playing.iter_mut().enumerate() {
+                while slot.is_none() && next < pairs.len() {
+                    let (def, att) = &pairs[next];
+                    let alloc = Allocation {
+                        drones: def.get(..nd).unwrap_or(def).to_vec(),
+                        rangers: def.get(nd..).unwrap_or(&[]).to_vec(),
+                        attackers: att.clone(),
+                    };
+                    if self.venv.reset_slot_with(i, first + next as u64, &alloc).is_ok() {
+                        *slot = Some(next);
+                    }
+                    next += 1;
                 }
             }
-            let mut drones = vec![DroneAction::STAY; b * nd];
-            let mut rangers = vec![Move::Stay; b * nr];
-            loop {
-                let running: Vec<bool> =
-                    (0..b).map(|i| i < chunk.len() && !self.venv.slot(i).world().is_done()).collect();
-                if !running.iter().any(|&r| r) {
-                    break;
-                }
-                match &self.patrol {
-                    Patrol::Learned(p) => {
-                        for (a, i) in drones.iter_mut().zip(p.drone.greedy(self.venv.drone_observations())) {
-                            *a = DroneAction::from_index(i).unwrap_or(DroneAction::STAY);
-                        }
-                        for (m, i) in rangers.iter_mut().zip(p.ranger.greedy(self.venv.ranger_observations())) {
-                            *m = Move::from_index(i).unwrap_or(Move::Stay);
-                        }
-                    }
-                    Patrol::Random => {
-                        for i in 0..b {
-                            let w = self.venv.slot(i).world();
-                            let ctx = PolicyContext { seed: self.seed, episode: w.episode(), t: w.t() };
-                            for k in 0..nd {
-                                drones[i * nd + k] = RandomPatrol::drone_action(&ctx, k);
-                            }
-                            for k in 0..nr {
-                                rangers[i * nr + k] = RandomPatrol::ranger_move(&ctx, k);
-                            }
-                        }
-                    }
-                }
-                // Slots beyond this chunk are parked as done after their first episode; make
-                // sure they do not run: only step running slots.
-                if self.venv.step_running_masked(&drones, &rangers, &running).is_err() {
-                    break;
-                }
+            let running: Vec<bool> = playing.iter().map(Option::is_some).collect();
+            if !running.iter().any(|&r| r) {
+                break;
+            }
+            self.decide(&running, &mut drones, &mut rangers, &mut gathered);
+            if self.venv.step_running_masked(&drones, &rangers, &running).is_err() {
+                break;
+            }
+            for (i, slot) in playing.iter_mut().enumerate() {
+                let Some(k) = *slot else { continue };
+                let w = self.venv.slot(i).world();
                 if let Some(counts) = self.attack_counts.as_mut() {
-                    for (i, &r) in running.iter().enumerate() {
-                        if !r {
-                            continue;
-                        }
-                        let w = self.venv.slot(i).world();
-                        for (&c, st) in w.attackers().iter().zip(w.status()) {
-                            if st.is_active() {
-                                counts[c] += 1;
-                            }
+                    for (&c, st) in w.attackers().iter().zip(w.status()) {
+                        if st.is_active() {
+                            counts[c] += 1;
                         }
                     }
                 }
-            }
-            for i in 0..chunk.len() {
-                out.push(self.venv.slot(i).world().totals().defender_utility);
+                if w.is_done() {
+                    out[k] = w.totals().defender_utility;
+                    *slot = None;
+                    self.episodes_played += 1;
+                }
             }
         }
         out
     }
+
+    /// The defenders' actions of every running slot.
+    fn decide(
+        &self,
+        running: &[bool],
+        drones: &mut [DroneAction],
+        rangers: &mut [Move],
+        gathered: &mut (Vec<f32>, Vec<f32>),
+    ) {
+        let (nd, nr) = (self.game.n_drones(), self.game.n_rangers());
+        match &self.patrol {
+            Patrol::Learned(p) => {
+                let all = running.iter().all(|&r| r);
+                let rows: Vec<usize> = (0..running.len()).filter(|&i| running[i]).collect();
+                let obs = |buf: &[f32], per: usize, out: &mut Vec<f32>| {
+                    out.clear();
+                    for &i in &rows {
+                        out.extend_from_slice(&buf[i * per..(i + 1) * per]);
+                    }
+                };
+                let block = gsg_core::CHANNELS * self.game.cells();
+                let (d_obs, r_obs) = if all {
+                    (self.venv.drone_observations(), self.venv.ranger_observations())
+                } else {
+                    obs(self.venv.drone_observations(), nd * block, &mut gathered.0);
+                    obs(self.venv.ranger_observations(), nr * block, &mut gathered.1);
+                    (&gathered.0[..], &gathered.1[..])
+                };
+                let (d_act, r_act) = (p.drone.greedy(d_obs), p.ranger.greedy(r_obs));
+                for (row, &i) in rows.iter().enumerate() {
+                    for k in 0..nd {
+                        let a = d_act.get(row * nd + k).copied().unwrap_or(usize::MAX);
+                        drones[i * nd + k] = DroneAction::from_index(a).unwrap_or(DroneAction::STAY);
+                    }
+                    for k in 0..nr {
+                        let a = r_act.get(row * nr + k).copied().unwrap_or(usize::MAX);
+                        rangers[i * nr + k] = Move::from_index(a).unwrap_or(Move::Stay);
+                    }
+                }
+            }
+            Patrol::Random => {
+                for i in (0..running.len()).filter(|&i| running[i]) {
+                    let w = self.venv.slot(i).world();
+                    let ctx = PolicyContext { seed: self.seed, episode: w.episode(), t: w.t() };
+                    for k in 0..nd {
+                        drones[i * nd + k] = RandomPatrol::drone_action(&ctx, k);
+                    }
+                    for k in 0..nr {
+                        rangers[i * nr + k] = RandomPatrol::ranger_move(&ctx, k);
+                    }
+                }
+            }
+            Patrol::Stay => {
+                drones.fill(DroneAction::STAY);
+                rangers.fill(Move::Stay);
+            }
+        }
+    }
+}
+
+/// Checks that a (defender cells, attacker cells) pair is a valid allocation of `game`.
+pub fn validate_pair(game: &Game, def: &[gsg_core::Cell], att: &[gsg_core::Cell]) -> Result<(), AllocationError> {
+    let nd = game.n_drones().min(def.len());
+    Allocation { drones: def[..nd].to_vec(), rangers: def[nd..].to_vec(), attackers: att.to_vec() }.validate(game)
 }
 
 /// The density map as the policies' input `[1, N^2]`.

@@ -142,6 +142,15 @@ pub fn copo_step(der: &dyn Derivatives, alpha: f64, warm: Option<(&[f64], &[f64]
     (dd, da, it_d + it_a)
 }
 
+/// How much coPO's interaction term changes each side's step, `(alpha |D_da g_a| / |g_d|,
+/// alpha |D_ad g_d| / |g_a|)`: near 0 coPO is PG; near 1 and above the correction dominates.
+pub fn correction_ratios(der: &dyn Derivatives, alpha: f64) -> (f64, f64) {
+    let (g_d, g_a) = (der.g_d(), der.g_a());
+    let n = |v: &[f64]| dot(v, v).sqrt();
+    let ratio = |num: f64, den: f64| if den > 0.0 { alpha * num / den } else { 0.0 };
+    (ratio(n(&der.d_da(&g_a)), n(&g_d)), ratio(n(&der.d_ad(&g_d)), n(&g_a)))
+}
+
 /// Simultaneous gradient steps (what PG does): `dw_d = alpha g_d`, `dw_a = -alpha g_a`.
 pub fn simultaneous_step(der: &dyn Derivatives, alpha: f64) -> (Vector, Vector) {
     (der.g_d().iter().map(|g| alpha * g).collect(), der.g_a().iter().map(|g| -alpha * g).collect())
@@ -249,6 +258,14 @@ mod tests {
         let sim = gaussian_pennies(false);
         assert!(copo < 0.25, "coPO ended at distance {copo} from the equilibrium");
         assert!(sim > 2.0, "simultaneous gradients ended at {sim}");
+    }
+
+    #[test]
+    fn correction_ratio_of_the_bilinear_game() {
+        // D = I: the defender's ratio is alpha |x| / |y|, the attacker's alpha |y| / |x|.
+        let g = Bilinear { x: vec![3.0, 4.0], y: vec![0.0, 1.0] };
+        let (rd, ra) = correction_ratios(&g, 0.1);
+        assert!((rd - 0.1 * 5.0).abs() < 1e-12 && (ra - 0.1 / 5.0).abs() < 1e-12, "{rd} {ra}");
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! Learning for gsg, on libtorch through tch.
 
 pub mod alloc;
+pub mod alloc_eval;
+pub mod alloc_policy;
 pub mod alloc_train;
 pub mod copo;
 pub mod ddqn;

@@ -267,7 +267,10 @@ pub struct LpPolicy {
     pub config: LpConfig,
     pub seed: u64,
     pub oracle: DoubleOracle,
-    pub wall_time_s: f64,
+    /// Format 1 only: newer runs keep wall times in `timing.json`, so this file is a function of
+    /// the seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_time_s: Option<f64>,
     pub patrol_policy: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub evaluation: Option<serde_json::Value>,
@@ -320,6 +323,28 @@ impl LpPolicy {
         if !ok {
             return Err(crate::policy::file_err(&path, "the solution does not match the support allocations"));
         }
+        let sol = p.oracle.solution.as_ref().expect("checked above");
+        let good = |probs: &[f64]| {
+            probs.iter().all(|x| x.is_finite() && *x >= -1e-9) && (probs.iter().sum::<f64>() - 1.0).abs() < 1e-6
+        };
+        if !good(&sol.row) || !good(&sol.col) {
+            return Err(crate::policy::file_err(&path, "a mixed strategy is not a probability distribution"));
+        }
         Ok(p)
+    }
+
+    /// Every support allocation is a valid allocation of `game` (file `path` named on error).
+    pub fn check_cells(&self, path: &std::path::Path, game: &gsg_core::Game) -> Result<(), crate::policy::PolicyError> {
+        let any_att = self.oracle.attackers.first().cloned().unwrap_or_default();
+        let any_def = self.oracle.defenders.first().cloned().unwrap_or_default();
+        for (i, d) in self.oracle.defenders.iter().enumerate() {
+            crate::alloc::validate_pair(game, d, &any_att)
+                .map_err(|e| crate::policy::file_err(path, format!("defender support allocation {i}: {e}")))?;
+        }
+        for (j, a) in self.oracle.attackers.iter().enumerate() {
+            crate::alloc::validate_pair(game, &any_def, a)
+                .map_err(|e| crate::policy::file_err(path, format!("attacker support allocation {j}: {e}")))?;
+        }
+        Ok(())
     }
 }

@@ -164,12 +164,44 @@ pub fn save_checked(path: &Path, vs: &nn::VarStore) -> Result<(u64, String), Pol
     Ok((bytes.len() as u64, format!("{:016x}", fnv1a64(&bytes))))
 }
 
+/// A weight file's expected checksum: FNV-1a 64 (patrol policies, allocation format 1) or
+/// SHA-256 (allocation format 2 and embeddings).
+#[derive(Clone, Copy, Debug)]
+pub enum Digest<'a> {
+    Fnv1a64(&'a str),
+    Sha256(&'a str),
+}
+
+/// SHA-256 of bytes, lowercase hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest as _;
+    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Writes a var store as safetensors and returns `(bytes, sha256 hex)`.
+pub fn save_sha256(path: &Path, vs: &nn::VarStore) -> Result<(u64, String), PolicyError> {
+    vs.save(path).map_err(|cause| PolicyError::Torch { path: path.to_path_buf(), cause })?;
+    let bytes = std::fs::read(path).map_err(|e| file_err(path, e.to_string()))?;
+    Ok((bytes.len() as u64, sha256_hex(&bytes)))
+}
+
 /// Loads a safetensors file into `vs` after checking its size and hash against the manifest's,
 /// and every tensor's name, shape, dtype and values. `what` names the model in errors.
 pub fn load_checked(
     path: &Path,
     bytes_expected: u64,
     hash_expected: &str,
+    vs: &nn::VarStore,
+    what: &str,
+) -> Result<(), PolicyError> {
+    load_with_digest(path, bytes_expected, Digest::Fnv1a64(hash_expected), vs, what)
+}
+
+/// [`load_checked`] with either checksum.
+pub fn load_with_digest(
+    path: &Path,
+    bytes_expected: u64,
+    digest: Digest<'_>,
     vs: &nn::VarStore,
     what: &str,
 ) -> Result<(), PolicyError> {
@@ -181,7 +213,10 @@ pub fn load_checked(
             format!("{} bytes, the manifest says {} (truncated or replaced?)", bytes.len(), bytes_expected),
         ));
     }
-    let h = format!("{:016x}", fnv1a64(&bytes));
+    let (h, hash_expected) = match digest {
+        Digest::Fnv1a64(want) => (format!("{:016x}", fnv1a64(&bytes)), want),
+        Digest::Sha256(want) => (sha256_hex(&bytes), want),
+    };
     if h != hash_expected {
         return Err(file_err(
             &path,

@@ -2,6 +2,8 @@
 //! (random, spatial, or a CSV/PNG file for a real park). Every error names the file and, where
 //! there is one, the field. The game core stays free of I/O; this crate does the reading.
 
+pub mod deployment;
+
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 

@@ -5,7 +5,8 @@
 # evaluation is skipped. Summarise with scripts/alloc_alpha_summary.py.
 # Environment: GSG_SWEEP_OUT (runs/alpha-sweep), GSG_SWEEP_SETTINGS (ss-10 ms-10),
 # GSG_SWEEP_ALPHAS (3e-5 1e-4 3e-4 1e-3), GSG_SWEEP_SEEDS (0 1 2), GSG_SWEEP_ALGOS (copo pg),
-# GSG_SWEEP_ITERATIONS (3000).
+# GSG_SWEEP_ITERATIONS (3000), GSG_SWEEP_ATTACKER_LR (unset: the attacker steps with alpha; set:
+# every run's attacker steps with it, and run folders are named <algo>-a<alpha>-aa<attacker lr>).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 gsg="${GSG_BIN:-target/release/gsg}"
@@ -15,13 +16,16 @@ for s in ${GSG_SWEEP_SETTINGS:-ss-10 ms-10}; do
   emb="$out/$s/embedding"
   [ -f "$emb/embedding.json" ] || "$gsg" train embed --scenario "$s" --out "$emb"
   for alpha in ${GSG_SWEEP_ALPHAS:-3e-5 1e-4 3e-4 1e-3}; do
-    cfg="$out/$s/alpha-$alpha.toml"
+    aa="${GSG_SWEEP_ATTACKER_LR:-}"
+    tag="a$alpha${aa:+-aa$aa}"
+    cfg="$out/$s/alpha-$tag.toml"
     echo "actor_lr = $alpha" > "$cfg"
+    [ -n "$aa" ] && echo "attacker_lr = $aa" >> "$cfg"
     for algo in ${GSG_SWEEP_ALGOS:-copo pg}; do
       for seed in ${GSG_SWEEP_SEEDS:-0 1 2}; do
-        dir="$out/$s/$algo-a$alpha/seed-$seed"
+        dir="$out/$s/$algo-$tag/seed-$seed"
         if [ ! -f "$dir/timing.json" ]; then
-          echo "== $s $algo alpha $alpha seed $seed"
+          echo "== $s $algo alpha $alpha${aa:+ attacker $aa} seed $seed"
           "$gsg" train alloc --algo "$algo" --scenario "$s" --patrol-policy "policies/$s" --embedding "$emb" \
             --config "$cfg" --iterations "$iters" --seed "$seed" --quiet --out "$dir"
         fi

@@ -261,3 +261,84 @@ pub fn matrices(path: &Path, title: &str, panels: &[MatrixPanel]) -> Result<()> 
     root.present().with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
+
+/// Several moving-average curves on one chart (learning curves side by side): each series is
+/// `(label, points)`, smoothed over `window` points.
+pub fn curves(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    window: usize,
+) -> Result<()> {
+    register_font();
+    let w = window.max(1);
+    let smooth: Vec<(String, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|(name, pts)| {
+            let avg = (0..pts.len())
+                .map(|i| {
+                    let lo = i.saturating_sub(w - 1);
+                    (pts[i].0, pts[lo..=i].iter().map(|p| p.1).sum::<f64>() / (i + 1 - lo) as f64)
+                })
+                .collect();
+            (name.clone(), avg)
+        })
+        .collect();
+    let all: Vec<(f64, f64)> = smooth.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    if all.is_empty() {
+        return Err(anyhow!("no points to plot"));
+    }
+    let (x0, x1) = all.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (mut y0, mut y1) = all.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    if (y1 - y0).abs() < 1e-9 {
+        y0 -= 1.0;
+        y1 += 1.0;
+    }
+    let pad = (y1 - y0) * 0.05;
+    let root = BitMapBackend::new(path, (960, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1.max(x0 + 1.0), (y0 - pad)..(y1 + pad))
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(format!("{y_label} (moving average, {w})"))
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let palette = [
+        RGBColor(200, 40, 40),
+        RGBColor(40, 90, 200),
+        RGBColor(40, 150, 60),
+        RGBColor(230, 140, 20),
+        RGBColor(130, 60, 170),
+        RGBColor(120, 120, 120),
+        RGBColor(150, 90, 40),
+        RGBColor(20, 20, 20),
+    ];
+    for (k, (name, pts)) in smooth.into_iter().enumerate() {
+        let c = palette[k % palette.len()];
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}

@@ -72,6 +72,19 @@ enum What {
         #[arg(long)]
         json: bool,
     },
+    /// The allocation stage's payoff simulator: episodes per second with the shipped patrol
+    /// policy playing uniform allocation pairs, at several batch sizes side by side (what
+    /// training, `gsg eval table` and the best-response search cost). One thread.
+    Payoff {
+        #[arg(long, default_value = "ss-15")]
+        scenario: String,
+        #[arg(long, default_value_t = 2000)]
+        episodes: u64,
+        #[arg(long, default_value = "10,16,64")]
+        batches: String,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -79,6 +92,7 @@ pub fn run(a: Args) -> Result<()> {
         What::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
         What::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
         What::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
+        What::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
         What::Dds { scenario, episodes, seed, policy, record, phases, json } => {
             super::launch::bench_dds(&scenario, episodes, seed, policy, record, phases, json)
         }
@@ -227,6 +241,45 @@ fn bench_env(scenario: &str, seconds: f64, seed: u64, json: bool) -> Result<()> 
             l.origin,
             rate,
             game.n_defenders()
+        );
+    }
+    Ok(())
+}
+
+fn bench_payoff(scenario: &str, episodes: u64, batches: &str, json: bool) -> Result<()> {
+    use anyhow::Context as _;
+    use gsg_learn::alloc::{Patrol, PayoffSimulator};
+    use gsg_learn::embed::{Side, side_cells};
+    gsg_learn::tch::set_num_threads(1);
+    let l = super::load_scenario(scenario, None, None)?;
+    let dir = std::path::PathBuf::from("policies").join(&l.scenario.name);
+    let mut rows = Vec::new();
+    for b in super::train::parse_seeds(batches)? {
+        let (p, _) = gsg_learn::policy::LearnedPatrol::load(&dir, &l.scenario)
+            .with_context(|| format!("loading the patrol policy {}", dir.display()))?;
+        let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(p)), 0, b as usize);
+        let pairs: Vec<_> = (0..episodes)
+            .map(|e| {
+                let a = gsg_core::Allocation::uniform(&l.game, 1, e);
+                (side_cells(a.clone(), Side::Defender), side_cells(a, Side::Attacker))
+            })
+            .collect();
+        sim.play(&pairs[..(b as usize).min(pairs.len())]);
+        let t = Instant::now();
+        let r = sim.play(&pairs);
+        let s = t.elapsed().as_secs_f64();
+        let rate = episodes as f64 / s;
+        eprintln!(
+            "{}: batch {b}: {rate:.0} episodes/s (mean utility {:.2})",
+            l.scenario.name,
+            r.iter().sum::<f64>() / r.len().max(1) as f64
+        );
+        rows.push(serde_json::json!({"batch": b, "episodes_per_s": rate, "seconds": s}));
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"scenario": l.scenario.name, "episodes": episodes, "threads": 1, "runs": rows})
         );
     }
     Ok(())

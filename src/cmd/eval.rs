@@ -23,6 +23,9 @@ enum What {
     /// A defender allocation policy's or planned deployment's worst case: the best-response
     /// attacker allocation and the attacker's best cells.
     Exploit(super::eval_table::ExploitArgs),
+    /// Learning curves side by side: one column of several `alloc_log.csv` (or any CSV with an
+    /// `iteration` column), smoothed, as a PNG.
+    Curves(CurvesArgs),
     /// The uncertainty sweep (the paper's Fig. 5): utility at beta = kappa in {0, 0.25, 0.75},
     /// as a bar chart, Markdown and CSV.
     Sweep(super::eval_sweep::Args),
@@ -56,8 +59,56 @@ pub fn run(a: Args) -> Result<()> {
         What::Patrol(p) => eval_patrol(p),
         What::Table(t) => super::eval_table::run(t),
         What::Exploit(x) => super::eval_table::run_exploit(x),
+        What::Curves(c) => curves(c),
         What::Sweep(s) => super::eval_sweep::run(s),
     }
+}
+
+#[derive(ClapArgs)]
+pub struct CurvesArgs {
+    /// `LABEL=FILE.csv`, one per series.
+    #[arg(required = true)]
+    series: Vec<String>,
+    /// The column to plot.
+    #[arg(long, default_value = "payoff")]
+    column: String,
+    /// Moving-average window (rows).
+    #[arg(long, default_value_t = 100)]
+    window: usize,
+    #[arg(long, default_value = "")]
+    title: String,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn curves(a: CurvesArgs) -> Result<()> {
+    use anyhow::Context as _;
+    let mut series = Vec::new();
+    for s in &a.series {
+        let (label, file) = s.split_once('=').with_context(|| format!("{s:?}: expected LABEL=FILE.csv"))?;
+        let text = std::fs::read_to_string(file).with_context(|| format!("reading {file}"))?;
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+        let col = header
+            .iter()
+            .position(|h| *h == a.column)
+            .with_context(|| format!("{file}: no column {:?} (columns: {})", a.column, header.join(", ")))?;
+        let x = header.iter().position(|h| *h == "iteration" || *h == "round" || *h == "episode");
+        let mut pts = Vec::new();
+        for (i, line) in lines.enumerate() {
+            let f: Vec<&str> = line.split(',').collect();
+            let y: f64 = f
+                .get(col)
+                .and_then(|v| v.parse().ok())
+                .with_context(|| format!("{file}: row {}: column {:?} is not a number", i + 2, a.column))?;
+            let xv = x.and_then(|k| f.get(k)).and_then(|v| v.parse().ok()).unwrap_or(i as f64);
+            pts.push((xv, y));
+        }
+        series.push((label.to_string(), pts));
+    }
+    crate::plot::curves(&a.out, &a.title, "iteration", &a.column, &series, a.window)?;
+    eprintln!("written {}", a.out.display());
+    Ok(())
 }
 
 /// The learned policy, random patrol and the sweep heuristic on the same seeds.

@@ -28,13 +28,16 @@ pub struct AllocConfig {
     /// Actor learning rate (coPO's alpha); `None`: 15x15 4e-5 (1 attacker) / 3e-5 (2),
     /// 10x10 3e-5.
     pub actor_lr: Option<f64>,
+    /// The attacker's step; `None`: `actor_lr` (the paper's single alpha). Different steps
+    /// give competitive gradient descent with two step sizes (`copo`).
+    pub attacker_lr: Option<f64>,
     pub critic_lr: f64,
     /// Lower bound of the variance head (keeps log-probabilities finite).
     pub min_variance: f64,
     pub max_iterations: u64,
-    /// Converged when the mean payoff of the last `window` iterations moves by less than
-    /// `tolerance` (relative) from the window before, and the actors' means move by less than
-    /// `tolerance` (relative) over a window.
+    /// Time to converge, judged after the run (`alloc_train::converged_at`): the first iteration
+    /// from which the `window`-iteration mean payoff stays within `tolerance` (relative) of its
+    /// final value, or three standard errors when noisier.
     pub window: u64,
     pub tolerance: f64,
 }
@@ -46,6 +49,7 @@ impl Default for AllocConfig {
             hidden_attacker: 32,
             samples: 10,
             actor_lr: None,
+            attacker_lr: None,
             critic_lr: 1e-2,
             min_variance: 1e-3,
             max_iterations: 3000,
@@ -64,6 +68,9 @@ impl AllocConfig {
             (true, 1) => 4e-5,
             _ => 3e-5,
         })
+    }
+    pub fn attacker_lr(&self, game: &Game) -> f64 {
+        self.attacker_lr.unwrap_or_else(|| self.actor_lr(game))
     }
 }
 

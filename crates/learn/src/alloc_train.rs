@@ -144,7 +144,7 @@ impl AllocTrainer {
     pub fn step(&mut self) -> IterLog {
         let it = self.iteration;
         let n = self.config.samples;
-        let alpha = self.config.actor_lr(&self.game);
+        let (alpha, alpha_a) = (self.config.actor_lr(&self.game), self.config.attacker_lr(&self.game));
         let x = self.policy.x.shallow_clone();
         let mean_before = self.policy.defender.mean_embedding(&x);
         let mut s = stream(self.seed, it, 0);
@@ -170,11 +170,11 @@ impl AllocTrainer {
             let adv_d: Vec<f64> = r_d.iter().map(|x| x - baseline).collect();
             let adv_a: Vec<f64> = r_a.iter().map(|x| x - baseline).collect();
             self.critic.fit(&x, &r);
-            let a_t = step_size(alpha, it, 500.0);
+            let (a_t, a_t_a) = (step_size(alpha, it, 500.0), step_size(alpha_a, it, 500.0));
             let dd: Vec<f64> =
                 reinforce(&self.policy.defender.score_vectors(&x, &e_d), &adv_d).iter().map(|g| a_t * g).collect();
             let da: Vec<f64> =
-                reinforce(&self.policy.attacker.score_vectors(&x, &e_a), &adv_a).iter().map(|g| -a_t * g).collect();
+                reinforce(&self.policy.attacker.score_vectors(&x, &e_a), &adv_a).iter().map(|g| -a_t_a * g).collect();
             self.policy.defender.apply_delta(&dd);
             self.policy.attacker.apply_delta(&da);
             for c in d_cells {
@@ -192,11 +192,11 @@ impl AllocTrainer {
             let s_d = self.policy.defender.score_vectors(&x, &e_d);
             let s_a = self.policy.attacker.score_vectors(&x, &e_a);
             let est = OneShot { s_d: &s_d, s_a: &s_a, advantage: &adv };
-            let ratios = correction_ratios(&est, alpha);
+            let ratios = correction_ratios(&est, alpha, alpha_a);
             let (dd, da, cg) = match self.algo {
-                AllocAlgo::Copo => copo_step(&est, alpha, None),
+                AllocAlgo::Copo => copo_step(&est, alpha, alpha_a, None),
                 _ => {
-                    let (dd, da) = pg_step(&est, alpha);
+                    let (dd, da) = pg_step(&est, alpha, alpha_a);
                     (dd, da, 0)
                 }
             };

@@ -113,13 +113,22 @@ impl Derivatives for OneShot<'_> {
     }
 }
 
-/// One coPO step: `(dw_d, dw_a, cg iterations)`. `warm` optionally warm-starts CG.
-pub fn copo_step(der: &dyn Derivatives, alpha: f64, warm: Option<(&[f64], &[f64])>) -> (Vector, Vector, usize) {
+/// One coPO step: `(dw_d, dw_a, cg iterations)` with the defender's step `alpha_d` and the
+/// attacker's `alpha_a` (equal: the paper's update). With two steps the local bilinear game's
+/// Nash equilibrium is `(I + a_d a_a D_da D_ad) x = g_d - a_a D_da g_a`, `dw_d = a_d x`, and
+/// `(I + a_a a_d D_ad D_da) y = g_a + a_d D_ad g_d`, `dw_a = -a_a y` (Schäfer & Anandkumar 2019).
+/// `warm` optionally warm-starts CG.
+pub fn copo_step(
+    der: &dyn Derivatives,
+    alpha_d: f64,
+    alpha_a: f64,
+    warm: Option<(&[f64], &[f64])>,
+) -> (Vector, Vector, usize) {
     let (g_d, g_a) = (der.g_d(), der.g_a());
-    let a2 = alpha * alpha;
+    let a2 = alpha_d * alpha_a;
     // Defender.
     let mut rhs_d = g_d.clone();
-    axpy(-alpha, &der.d_da(&g_a), &mut rhs_d);
+    axpy(-alpha_a, &der.d_da(&g_a), &mut rhs_d);
     let m_d = |v: &[f64]| {
         let mut out = v.to_vec();
         axpy(a2, &der.d_da(&der.d_ad(v)), &mut out);
@@ -129,7 +138,7 @@ pub fn copo_step(der: &dyn Derivatives, alpha: f64, warm: Option<(&[f64], &[f64]
     let (x, it_d) = conjugate_gradient(&m_d, &rhs_d, warm.map_or(&zeros_d[..], |w| w.0), 1e-10, 200);
     // Attacker.
     let mut rhs_a = g_a.clone();
-    axpy(alpha, &der.d_ad(&g_d), &mut rhs_a);
+    axpy(alpha_d, &der.d_ad(&g_d), &mut rhs_a);
     let m_a = |v: &[f64]| {
         let mut out = v.to_vec();
         axpy(a2, &der.d_ad(&der.d_da(v)), &mut out);
@@ -137,23 +146,23 @@ pub fn copo_step(der: &dyn Derivatives, alpha: f64, warm: Option<(&[f64], &[f64]
     };
     let zeros_a = vec![0.0; g_a.len()];
     let (y, it_a) = conjugate_gradient(&m_a, &rhs_a, warm.map_or(&zeros_a[..], |w| w.1), 1e-10, 200);
-    let dd = x.iter().map(|v| alpha * v).collect();
-    let da = y.iter().map(|v| -alpha * v).collect();
+    let dd = x.iter().map(|v| alpha_d * v).collect();
+    let da = y.iter().map(|v| -alpha_a * v).collect();
     (dd, da, it_d + it_a)
 }
 
-/// How much coPO's interaction term changes each side's step, `(alpha |D_da g_a| / |g_d|,
-/// alpha |D_ad g_d| / |g_a|)`: near 0 coPO is PG; near 1 and above the correction dominates.
-pub fn correction_ratios(der: &dyn Derivatives, alpha: f64) -> (f64, f64) {
+/// How much coPO's interaction term changes each side's step, `(alpha_a |D_da g_a| / |g_d|,
+/// alpha_d |D_ad g_d| / |g_a|)`: near 0 coPO is PG; near 1 and above the correction dominates.
+pub fn correction_ratios(der: &dyn Derivatives, alpha_d: f64, alpha_a: f64) -> (f64, f64) {
     let (g_d, g_a) = (der.g_d(), der.g_a());
     let n = |v: &[f64]| dot(v, v).sqrt();
-    let ratio = |num: f64, den: f64| if den > 0.0 { alpha * num / den } else { 0.0 };
-    (ratio(n(&der.d_da(&g_a)), n(&g_d)), ratio(n(&der.d_ad(&g_d)), n(&g_a)))
+    let ratio = |alpha: f64, num: f64, den: f64| if den > 0.0 { alpha * num / den } else { 0.0 };
+    (ratio(alpha_a, n(&der.d_da(&g_a)), n(&g_d)), ratio(alpha_d, n(&der.d_ad(&g_d)), n(&g_a)))
 }
 
-/// Simultaneous gradient steps (what PG does): `dw_d = alpha g_d`, `dw_a = -alpha g_a`.
-pub fn simultaneous_step(der: &dyn Derivatives, alpha: f64) -> (Vector, Vector) {
-    (der.g_d().iter().map(|g| alpha * g).collect(), der.g_a().iter().map(|g| -alpha * g).collect())
+/// Simultaneous gradient steps (what PG does): `dw_d = alpha_d g_d`, `dw_a = -alpha_a g_a`.
+pub fn simultaneous_step(der: &dyn Derivatives, alpha_d: f64, alpha_a: f64) -> (Vector, Vector) {
+    (der.g_d().iter().map(|g| alpha_d * g).collect(), der.g_a().iter().map(|g| -alpha_a * g).collect())
 }
 
 #[cfg(test)]
@@ -202,7 +211,7 @@ mod tests {
         let mut g = Bilinear { x: vec![1.0, -0.5], y: vec![0.5, 1.0] };
         let start = norm(&g.x) + norm(&g.y);
         for _ in 0..300 {
-            let (dx, dy, _) = copo_step(&g, alpha, None);
+            let (dx, dy, _) = copo_step(&g, alpha, alpha, None);
             axpy(1.0, &dx, &mut g.x);
             axpy(1.0, &dy, &mut g.y);
         }
@@ -211,7 +220,7 @@ mod tests {
 
         let mut h = Bilinear { x: vec![1.0, -0.5], y: vec![0.5, 1.0] };
         for _ in 0..300 {
-            let (dx, dy) = simultaneous_step(&h, alpha);
+            let (dx, dy) = simultaneous_step(&h, alpha, alpha);
             axpy(1.0, &dx, &mut h.x);
             axpy(1.0, &dy, &mut h.y);
         }
@@ -241,10 +250,10 @@ mod tests {
             }
             let est = OneShot { s_d: &sd, s_a: &sa, advantage: &adv };
             let (dx, dy) = if use_copo {
-                let (a, b, _) = copo_step(&est, alpha, None);
+                let (a, b, _) = copo_step(&est, alpha, alpha, None);
                 (a, b)
             } else {
-                simultaneous_step(&est, alpha)
+                simultaneous_step(&est, alpha, alpha)
             };
             mx += dx[0];
             my += dy[0];
@@ -261,10 +270,21 @@ mod tests {
     }
 
     #[test]
+    fn two_step_sizes_solve_the_local_game_exactly() {
+        // On f = x y (scalars) the two-step update is the Nash point of the regularised local
+        // game: dx = a_d (y + dy), dy = -a_a (x + dx).
+        let g = Bilinear { x: vec![0.7], y: vec![-0.4] };
+        let (ad, aa) = (0.3, 1.2);
+        let (dx, dy, _) = copo_step(&g, ad, aa, None);
+        assert!((dx[0] - ad * (g.y[0] + dy[0])).abs() < 1e-9, "{dx:?} {dy:?}");
+        assert!((dy[0] + aa * (g.x[0] + dx[0])).abs() < 1e-9, "{dx:?} {dy:?}");
+    }
+
+    #[test]
     fn correction_ratio_of_the_bilinear_game() {
         // D = I: the defender's ratio is alpha |x| / |y|, the attacker's alpha |y| / |x|.
         let g = Bilinear { x: vec![3.0, 4.0], y: vec![0.0, 1.0] };
-        let (rd, ra) = correction_ratios(&g, 0.1);
+        let (rd, ra) = correction_ratios(&g, 0.1, 0.1);
         assert!((rd - 0.1 * 5.0).abs() < 1e-12 && (ra - 0.1 / 5.0).abs() < 1e-12, "{rd} {ra}");
     }
 

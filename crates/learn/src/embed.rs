@@ -631,6 +631,26 @@ mod tests {
         assert!(s.self_recovery(500) > 0.99, "{}", s.self_recovery(500));
     }
 
+    /// A broad policy's draws (as many as the dataset holds, `N(0, 0.5 I)`: the actor's initial
+    /// variance) reach at least 40% of the distinct sampled defender allocations with spread
+    /// codes (draws of the dataset itself would reach 1 - 1/e = 63%); raw codes reach fewer
+    /// (their draws land on the hull of a small cloud). Measured 0.60 and 0.50.
+    #[test]
+    fn spread_codes_reach_a_broad_share_of_the_dataset() {
+        let share = |scale| {
+            let s = space(Side::Defender, 5000, scale);
+            let mut st = RngKey::new(7, 0, 0, None, Purpose::Custom(130)).stream();
+            let q: Vec<Vec<f32>> = (0..5000)
+                .map(|_| {
+                    (0..s.embedding_size()).map(|_| 0.5f32.sqrt() * crate::alloc::normal(&mut st) as f32).collect()
+                })
+                .collect();
+            s.nearest_share(&q)
+        };
+        let (spread, raw) = (share(CodeScale::Spread), share(CodeScale::Raw));
+        assert!(spread >= 0.4 && spread > raw + 0.05, "spread {spread}, raw {raw}");
+    }
+
     #[test]
     fn coordinates_round_trip_and_stay_distinct() {
         for n in [10, 15] {

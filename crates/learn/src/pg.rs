@@ -7,7 +7,7 @@
 
 use crate::copo::{Derivatives, Vector, simultaneous_step};
 
-/// One PG step `(dw_d, dw_a)`.
-pub fn pg_step(der: &dyn Derivatives, alpha: f64) -> (Vector, Vector) {
-    simultaneous_step(der, alpha)
+/// One PG step `(dw_d, dw_a)`, each side with its own step.
+pub fn pg_step(der: &dyn Derivatives, alpha_d: f64, alpha_a: f64) -> (Vector, Vector) {
+    simultaneous_step(der, alpha_d, alpha_a)
 }

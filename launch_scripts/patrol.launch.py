@@ -11,7 +11,7 @@ The node list and every command line come from `gsg launch --plan` with the same
 this file and the standalone launcher (`gsg launch`, the README's main command, which needs no
 ROS install) start exactly the same graph. Arguments left empty take `gsg launch`'s defaults,
 except `policy` and `alloc_policy`, which default to the policies shipped for the scenario
-(`policies/<scenario>`, `policies/alloc/<scenario>/copo`) when they exist; `none` turns them off
+(`policies/<scenario>`, `policies/alloc/<scenario>/copo/seed-0` or `.../copo`) when they exist; `none` turns them off
 (random patrol, uniform allocations).
 
 `gsg` is the gsg binary: by default `$GSG_BIN`, else this checkout's `target/release/gsg`
@@ -38,7 +38,7 @@ OPTIONS = [
     ("episodes", "--episodes", "episodes the world plays before the launch shuts down"),
     ("seed", "--seed", "run seed (the same seed gives the same episodes as `gsg simulate`)"),
     ("policy", "--policy", "patrol policy folder ('' = policies/<scenario> if shipped, none = random patrol)"),
-    ("alloc_policy", "--alloc-policy", "allocation policy folder ('' = policies/alloc/<scenario>/copo if shipped, none = uniform)"),
+    ("alloc_policy", "--alloc-policy", "allocation policy folder ('' = policies/alloc/<scenario>/copo[/seed-0] if shipped, none = uniform)"),
     ("deployment", "--deployment", "a planned deployment file (TOML/JSON) the allocator serves for the sides it names"),
     ("trace", "--trace", "write the world's JSON Lines trace here"),
     ("record", "--record", "record every /gsg topic and /clock into this new rosbag2 folder (MCAP)"),
@@ -65,10 +65,12 @@ def shipped(kind, scenario):
     """The policy folder shipped for a preset scenario, or None."""
     name = Path(scenario).stem if scenario.endswith(".toml") else scenario
     if kind == "policy":
-        d, marker = ROOT / "policies" / name, "manifest.json"
+        candidates, marker = [ROOT / "policies" / name], "manifest.json"
     else:
-        d, marker = ROOT / "policies" / "alloc" / name / "copo", "alloc_manifest.json"
-    return str(d) if (d / marker).is_file() else None
+        # The served coPO policy: training seed 0, or a folder with one training seed.
+        copo = ROOT / "policies" / "alloc" / name / "copo"
+        candidates, marker = [copo / "seed-0", copo], "alloc_manifest.json"
+    return next((str(d) for d in candidates if (d / marker).is_file()), None)
 
 
 def plan_command(values):

@@ -48,7 +48,12 @@ echo "patrol: scenario $scenario, policy $policy, run folder $run"
 # to choose one), else the allocator serves uniform ones (it says which).
 alloc="${GSG_ALLOC_POLICY:-}"
 name="$(basename "${scenario%.toml}")"
-if [ -z "$alloc" ] && [ -f "policies/alloc/$name/copo/alloc_manifest.json" ]; then alloc="policies/alloc/$name/copo"; fi
+# The served coPO policy: training seed 0 of policies/alloc/<name>/copo/seed-<k>, or the folder itself.
+if [ -z "$alloc" ]; then
+  for d in "policies/alloc/$name/copo/seed-0" "policies/alloc/$name/copo"; do
+    if [ -f "$d/alloc_manifest.json" ]; then alloc="$d"; break; fi
+  done
+fi
 alloc_args=()
 [ -n "$alloc" ] && alloc_args=(--alloc-policy "$alloc")
 echo "patrol: deployments from ${alloc:-the uniform allocation (no allocation policy shipped for $name)}"

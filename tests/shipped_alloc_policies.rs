@@ -36,6 +36,23 @@ fn check_side(dir: &Path, game: &gsg_core::Game, side: Side, cells: &SideCells) 
     }
 }
 
+/// The policy folders of one algorithm folder: itself (one training seed) or its `seed-<k>`
+/// subfolders.
+fn policy_dirs(dir: &Path) -> Vec<std::path::PathBuf> {
+    if dir.join(ALLOC_MANIFEST).exists() || dir.join(LP_FILE).exists() {
+        return vec![dir.to_path_buf()];
+    }
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("seed-"))
+        .collect();
+    v.sort();
+    assert!(!v.is_empty(), "{}: neither a policy nor seed-<k> folders", dir.display());
+    v
+}
+
 #[test]
 fn shipped_allocation_policies_load_and_serve_valid_deployments() {
     gsg_learn::tch::set_num_threads(1);
@@ -46,12 +63,21 @@ fn shipped_allocation_policies_load_and_serve_valid_deployments() {
     let mut checked = 0;
     for name_dir in names {
         let name = name_dir.file_name().unwrap().to_string_lossy().to_string();
-        for entry in std::fs::read_dir(&name_dir).unwrap().flatten() {
-            let dir = entry.path();
-            if !dir.is_dir() {
-                continue;
-            }
-            let algo = dir.file_name().unwrap().to_string_lossy().to_string();
+        // A shared embedding folder: every format-2 policy of the setting searches it.
+        let shared_id = name_dir.join("embedding").is_dir().then(|| {
+            let m: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(name_dir.join("embedding/embedding.json")).unwrap())
+                    .unwrap();
+            m["id"].as_str().unwrap().to_string()
+        });
+        let mut algo_dirs: Vec<_> = std::fs::read_dir(&name_dir).unwrap().flatten().map(|e| e.path()).collect();
+        algo_dirs.sort();
+        for (algo_dir, dir) in algo_dirs
+            .iter()
+            .filter(|d| d.is_dir() && !d.ends_with("embedding"))
+            .flat_map(|d| policy_dirs(d).into_iter().map(move |p| (d.clone(), p)))
+        {
+            let algo = algo_dir.file_name().unwrap().to_string_lossy().to_string();
             assert!(ALGOS.contains(&algo.as_str()), "{}: unknown algorithm folder", dir.display());
             let (scenario, patrol_policy, evaluation) = if algo == "lp" {
                 let p = LpPolicy::load(&dir).unwrap_or_else(|e| panic!("{e}"));
@@ -64,6 +90,9 @@ fn shipped_allocation_policies_load_and_serve_valid_deployments() {
                     "{}",
                     dir.join(ALLOC_MANIFEST).display()
                 );
+                if let (Some(id), Some(e)) = (&shared_id, &m.embedding) {
+                    assert_eq!(&e.id, id, "{}: not the setting's shared embedding", dir.display());
+                }
                 (m.scenario.clone(), m.patrol_policy.clone(), m.evaluation.clone())
             };
             assert_eq!(folder_name(&scenario), name, "{}: trained on another scenario", dir.display());

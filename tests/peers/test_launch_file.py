@@ -138,14 +138,15 @@ def main():
     mod = load()
     desc = mod.generate_launch_description()
     declared = {a.args[0]: a.kwargs.get("default_value") for a in desc.args[0] if type(a).__name__ == "DeclareLaunchArgument"}
-    want_args = {"gsg", "respawn", "scenario", "episodes", "seed", "policy", "alloc_policy", "trace", "record",
+    want_args = {"gsg", "respawn", "scenario", "episodes", "seed", "policy", "alloc_policy", "deployment", "trace", "record",
                  "step_timeout_ms", "startup_timeout_s", "beta", "kappa", "without", "service_mapping", "no_clock"}
     check(want_args <= set(declared), f"declared arguments {sorted(declared)}")
 
     # Defaults: the scenario's shipped policies.
     values = {"gsg": gsg, "scenario": "ss-10", "episodes": "2", "seed": "3"}
     procs, handlers = nodes_for(mod, desc, values)
-    pol, alloc = str(ROOT / "policies" / "ss-10"), str(ROOT / "policies" / "alloc" / "ss-10" / "copo")
+    copo = ROOT / "policies" / "alloc" / "ss-10" / "copo"
+    pol, alloc = str(ROOT / "policies" / "ss-10"), str(copo / "seed-0" if (copo / "seed-0").is_dir() else copo)
     want = gsg_plan(gsg, "--scenario", "ss-10", "--episodes", "2", "--seed", "3", "--policy", pol, "--alloc-policy", alloc)
     got = [{"name": p.kwargs["name"], "cmd": p.kwargs["cmd"]} for p in procs]
     check(got == [{"name": n["name"], "cmd": n["cmd"]} for n in want], "processes = gsg launch --plan with the shipped policies")

@@ -5,8 +5,10 @@
 # evaluation is skipped. Summarise with scripts/alloc_alpha_summary.py.
 # Environment: GSG_SWEEP_OUT (runs/alpha-sweep), GSG_SWEEP_SETTINGS (ss-10 ms-10),
 # GSG_SWEEP_ALPHAS (3e-5 1e-4 3e-4 1e-3), GSG_SWEEP_SEEDS (0 1 2), GSG_SWEEP_ALGOS (copo pg),
-# GSG_SWEEP_ITERATIONS (3000), GSG_SWEEP_ATTACKER_LR (unset: the attacker steps with alpha; set:
-# every run's attacker steps with it, and run folders are named <algo>-a<alpha>-aa<attacker lr>).
+# GSG_SWEEP_ITERATIONS (3000), GSG_SWEEP_ATTACKER_LR (unset: the attacker steps with alpha, the
+# paper's single step; set:
+# every run's attacker steps with it, and run folders are named <algo>-a<alpha>-aa<attacker lr>),
+# GSG_SWEEP_EMBED_CONFIG (an embedding config TOML for `gsg train embed`, e.g. attacker = "cells").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 gsg="${GSG_BIN:-target/release/gsg}"
@@ -14,13 +16,15 @@ out="${GSG_SWEEP_OUT:-runs/alpha-sweep}"
 iters="${GSG_SWEEP_ITERATIONS:-3000}"
 for s in ${GSG_SWEEP_SETTINGS:-ss-10 ms-10}; do
   emb="$out/$s/embedding"
-  [ -f "$emb/embedding.json" ] || "$gsg" train embed --scenario "$s" --out "$emb"
+  ecfg=()
+  [ -n "${GSG_SWEEP_EMBED_CONFIG:-}" ] && ecfg=(--embed-config "$GSG_SWEEP_EMBED_CONFIG")
+  [ -f "$emb/embedding.json" ] || "$gsg" train embed --scenario "$s" "${ecfg[@]}" --out "$emb"
   for alpha in ${GSG_SWEEP_ALPHAS:-3e-5 1e-4 3e-4 1e-3}; do
     aa="${GSG_SWEEP_ATTACKER_LR:-}"
     tag="a$alpha${aa:+-aa$aa}"
     cfg="$out/$s/alpha-$tag.toml"
-    echo "actor_lr = $alpha" > "$cfg"
-    [ -n "$aa" ] && echo "attacker_lr = $aa" >> "$cfg"
+    # Unset: the paper's single alpha for both sides.
+    printf 'actor_lr = %s\nattacker_lr = %s\n' "$alpha" "${aa:-$alpha}" > "$cfg"
     for algo in ${GSG_SWEEP_ALGOS:-copo pg}; do
       for seed in ${GSG_SWEEP_SEEDS:-0 1 2}; do
         dir="$out/$s/$algo-$tag/seed-$seed"

@@ -113,7 +113,7 @@ fn report_embedding(e: &Embedding) {
         let s = e.side(side);
         let spread = s.code_spread();
         let reach = if spread.is_empty() {
-            "every allocation (coordinates)".to_string()
+            format!("every allocation ({:?})", s.representation).to_lowercase()
         } else {
             let m = spread.iter().sum::<f32>() / spread.len() as f32;
             format!("code sd per dimension {m:.3}, self-recovery {:.3}", s.self_recovery(2000))

@@ -200,6 +200,7 @@ pub fn run(a: Args) -> Result<()> {
     );
     let mut xcsv = String::from("setting,defender,attacker,utility_mean,utility_sd,training_seeds\n");
     let mut panels = Vec::new();
+    let mut notes = String::new();
     let mut exploit_json = serde_json::Map::new();
     for setting in &settings {
         let name = format!("{setting}-{}", a.grid);
@@ -421,6 +422,27 @@ pub fn run(a: Args) -> Result<()> {
                 sim.attack_counts.take().unwrap_or_default().into_iter().map(|c| c as f64).collect(),
             ));
         }
+        // Which embeddings the learned policies searched: one per setting when they share it.
+        let mut ids: Vec<String> =
+            table.iter().flat_map(|(_, e)| e.iter().filter_map(|e| e.policy.embedding_id.clone())).collect();
+        ids.sort();
+        ids.dedup();
+        match ids.len() {
+            0 => {}
+            1 => {
+                writeln!(notes, "\n{}: every learned policy searched embedding `{}`.", setting.to_uppercase(), ids[0])?
+            }
+            _ => {
+                eprintln!("{name}: the learned policies searched {} different embeddings: {ids:?}", ids.len());
+                writeln!(
+                    notes,
+                    "\n{}: **the learned policies searched {} different embeddings** ({}); their rows compare embeddings as well as algorithms.",
+                    setting.to_uppercase(),
+                    ids.len(),
+                    ids.join(", ")
+                )?;
+            }
+        }
         let png = out.join(format!("heatmap_{name}.png"));
         crate::plot::heatmaps(
             &png,
@@ -428,8 +450,9 @@ pub fn run(a: Args) -> Result<()> {
             l.game.n(),
             &panels_h,
         )?;
-        writeln!(md, "\n![attack heatmaps {name}](heatmap_{name}.png)\n")?;
+        writeln!(notes, "\n![attack heatmaps {name}](heatmap_{name}.png)")?;
     }
+    md += &notes;
     std::fs::write(out.join("table.md"), &md)?;
     std::fs::write(out.join("table.csv"), &csv)?;
     if !a.no_crossplay {

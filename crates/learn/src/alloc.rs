@@ -28,12 +28,17 @@ pub struct AllocConfig {
     /// Actor learning rate (coPO's alpha); `None`: 15x15 4e-5 (1 attacker) / 3e-5 (2),
     /// 10x10 3e-5.
     pub actor_lr: Option<f64>,
-    /// The attacker's step; `None`: `actor_lr` (the paper's single alpha). Different steps
-    /// give competitive gradient descent with two step sizes (`copo`).
+    /// The attacker's step (coPO's two-step form, `copo`; PG, OptGradFP and Random's attacker
+    /// too). Default 1e-3: measured on ss-10 (docs/allocation.md, "Step sizes"), the attacker then
+    /// gets closest to a best response. `None`: `actor_lr`, the paper's single alpha.
     pub attacker_lr: Option<f64>,
     pub critic_lr: f64,
     /// Lower bound of the variance head (keeps log-probabilities finite).
     pub min_variance: f64,
+    /// Entropy bonus of a categorical actor (`Representation::Cells`): each side also seeks
+    /// `entropy * H(pi)`, so a softmax does not collapse onto the first good cell before the
+    /// opponent has answered. 0: none. Gaussian actors ignore it (their floor is the variance's).
+    pub entropy: f64,
     pub max_iterations: u64,
     /// Time to converge, judged after the run (`alloc_train::converged_at`): the first iteration
     /// from which the `window`-iteration mean payoff stays within `tolerance` (relative) of its
@@ -49,9 +54,10 @@ impl Default for AllocConfig {
             hidden_attacker: 32,
             samples: 10,
             actor_lr: None,
-            attacker_lr: None,
+            attacker_lr: Some(1e-3),
             critic_lr: 1e-2,
             min_variance: 1e-3,
+            entropy: 0.0,
             max_iterations: 3000,
             window: 200,
             tolerance: 0.02,
@@ -178,6 +184,224 @@ impl GaussianActor {
     /// The policy's mean embedding.
     pub fn mean_embedding(&self, x: &Tensor) -> Vec<f32> {
         tch::no_grad(|| Vec::try_from(self.heads(x).0).unwrap_or_default())
+    }
+}
+
+/// A categorical policy over cells (beyond the paper; `Representation::Cells`): for each of
+/// `agents` agents a softmax over the `cells` cells, from the density input through FC + tanh.
+/// It can express any mixture over start cells — a Gaussian over coordinates is one blob.
+pub struct CategoricalActor {
+    pub vs: nn::VarStore,
+    fc: nn::Linear,
+    logits: nn::Linear,
+    agents: usize,
+    cells: usize,
+    names: Vec<String>,
+}
+
+impl CategoricalActor {
+    pub fn new(n_in: usize, hidden: usize, agents: usize, cells: usize) -> CategoricalActor {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let r = vs.root();
+        let fc = nn::linear(&r / "fc", n_in as i64, hidden as i64, Default::default());
+        let logits = nn::linear(&r / "logits", hidden as i64, (agents * cells) as i64, Default::default());
+        let mut names: Vec<String> = vs.variables().into_keys().collect();
+        names.sort();
+        CategoricalActor { vs, fc, logits, agents, cells, names }
+    }
+
+    /// Log-probabilities `[agents, cells]` for the density input `[1, N^2]`.
+    pub fn log_probs(&self, x: &Tensor) -> Tensor {
+        let h = self.fc.forward(x).tanh();
+        self.logits.forward(&h).view([self.agents as i64, self.cells as i64]).log_softmax(1, Kind::Float)
+    }
+
+    /// Probabilities, agent-major.
+    pub fn probabilities(&self, x: &Tensor) -> Vec<f32> {
+        tch::no_grad(|| Vec::try_from(self.log_probs(x).exp().flatten(0, -1)).unwrap_or_default())
+    }
+
+    /// `n` draws, each the cell index of every agent (as `f32`), deterministic in the stream.
+    pub fn sample(&self, x: &Tensor, n: usize, s: &mut Stream) -> Vec<Vec<f32>> {
+        let p = self.probabilities(x);
+        (0..n)
+            .map(|_| {
+                (0..self.agents)
+                    .map(|k| {
+                        let row = &p[k * self.cells..(k + 1) * self.cells];
+                        let u = s.next_f64();
+                        let mut acc = 0.0f64;
+                        let mut pick = self.cells - 1;
+                        for (i, &q) in row.iter().enumerate() {
+                            acc += q as f64;
+                            if u < acc {
+                                pick = i;
+                                break;
+                            }
+                        }
+                        pick as f32
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// `log pi(e)` of one draw, with gradient.
+    fn log_prob(&self, x: &Tensor, e: &[f32]) -> Tensor {
+        let lp = self.log_probs(x);
+        let idx: Vec<i64> = e.iter().map(|&v| (v.max(0.0) as i64).min(self.cells as i64 - 1)).collect();
+        lp.gather(1, &Tensor::from_slice(&idx).unsqueeze(1), false).sum(Kind::Float)
+    }
+}
+
+/// An allocation actor: the paper's Gaussian over an embedding, or a categorical policy over
+/// cells. Both give draws, per-draw score vectors (parameters in name order) and steps.
+pub enum Actor {
+    Gaussian(GaussianActor),
+    Categorical(CategoricalActor),
+}
+
+impl Actor {
+    pub fn vs(&self) -> &nn::VarStore {
+        match self {
+            Actor::Gaussian(a) => &a.vs,
+            Actor::Categorical(a) => &a.vs,
+        }
+    }
+
+    fn names(&self) -> &[String] {
+        match self {
+            Actor::Gaussian(a) => &a.names,
+            Actor::Categorical(a) => &a.names,
+        }
+    }
+
+    pub fn sample(&self, x: &Tensor, n: usize, s: &mut Stream) -> Vec<Vec<f32>> {
+        match self {
+            Actor::Gaussian(a) => a.sample(x, n, s),
+            Actor::Categorical(a) => a.sample(x, n, s),
+        }
+    }
+
+    /// The score vector `grad log pi(e_b)` of each draw, parameters in name order.
+    pub fn score_vectors(&self, x: &Tensor, samples: &[Vec<f32>]) -> Vec<Vec<f64>> {
+        match self {
+            Actor::Gaussian(a) => a.score_vectors(x, samples),
+            Actor::Categorical(a) => {
+                let vars = a.vs.variables();
+                samples
+                    .iter()
+                    .map(|e| {
+                        a.vs.trainable_variables().iter().for_each(|t| {
+                            let mut g = t.grad();
+                            if g.defined() {
+                                let _ = g.zero_();
+                            }
+                        });
+                        a.log_prob(x, e).backward();
+                        let mut out = Vec::new();
+                        for name in &a.names {
+                            let g = vars[name].grad();
+                            let v: Vec<f32> = if g.defined() {
+                                Vec::try_from(g.flatten(0, -1)).unwrap_or_default()
+                            } else {
+                                vec![0.0; vars[name].numel()]
+                            };
+                            out.extend(v.into_iter().map(f64::from));
+                        }
+                        out
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// Adds `delta` (parameters in name order) to the parameters.
+    pub fn apply_delta(&self, delta: &[f64]) {
+        let vars = self.vs().variables();
+        let mut off = 0;
+        tch::no_grad(|| {
+            for name in self.names() {
+                let mut v = vars[name].shallow_clone();
+                let n = v.numel();
+                let d: Vec<f32> = delta[off..off + n].iter().map(|&x| x as f32).collect();
+                let _ = v.f_add_(&Tensor::from_slice(&d).view(v.size().as_slice()));
+                off += n;
+            }
+        });
+    }
+
+    /// The gradient of the policy's entropy (summed over agents), parameters in name order; a
+    /// Gaussian's: zeros (its spread is bounded by its variance floor instead).
+    pub fn entropy_gradient(&self, x: &Tensor) -> Vec<f64> {
+        match self {
+            Actor::Gaussian(a) => vec![0.0; a.parameter_count()],
+            Actor::Categorical(a) => {
+                a.vs.trainable_variables().iter().for_each(|t| {
+                    let mut g = t.grad();
+                    if g.defined() {
+                        let _ = g.zero_();
+                    }
+                });
+                let lp = a.log_probs(x);
+                let h = -(lp.exp() * &lp).sum(Kind::Float);
+                h.backward();
+                let vars = a.vs.variables();
+                a.names
+                    .iter()
+                    .flat_map(|name| {
+                        let g = vars[name].grad();
+                        let v: Vec<f32> = if g.defined() {
+                            Vec::try_from(g.flatten(0, -1)).unwrap_or_default()
+                        } else {
+                            vec![0.0; vars[name].numel()]
+                        };
+                        v.into_iter().map(f64::from)
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// Where the policy stands, for logs: the Gaussian's mean, or the probabilities.
+    pub fn location(&self, x: &Tensor) -> Vec<f32> {
+        match self {
+            Actor::Gaussian(a) => a.mean_embedding(x),
+            Actor::Categorical(a) => a.probabilities(x),
+        }
+    }
+
+    /// How spread the policy is: the Gaussian's mean variance, or agent 0's entropy over
+    /// `ln(cells)` (1: uniform, 0: one cell).
+    pub fn spread(&self, x: &Tensor) -> f64 {
+        match self {
+            Actor::Gaussian(a) => tch::no_grad(|| a.heads(x).1.mean(Kind::Float).double_value(&[])),
+            Actor::Categorical(a) => {
+                let p = a.probabilities(x);
+                let h: f64 = p[..a.cells].iter().filter(|&&q| q > 0.0).map(|&q| -(q as f64) * (q as f64).ln()).sum();
+                h / (a.cells as f64).ln().max(1e-12)
+            }
+        }
+    }
+
+    /// Agent 0's point in coordinates, for logs: the Gaussian's mean (its first two
+    /// dimensions), or the expected cell centre under the categorical.
+    pub fn first_point(&self, x: &Tensor, n: usize) -> (f64, f64) {
+        match self {
+            Actor::Gaussian(a) => {
+                let m = a.mean_embedding(x);
+                (m.first().copied().unwrap_or(0.0) as f64, m.get(1).copied().unwrap_or(0.0) as f64)
+            }
+            Actor::Categorical(a) => {
+                let p = a.probabilities(x);
+                let (mut r, mut c) = (0.0, 0.0);
+                for (i, &q) in p[..a.cells].iter().enumerate() {
+                    r += q as f64 * crate::embed::centre(i / n, n) as f64;
+                    c += q as f64 * crate::embed::centre(i % n, n) as f64;
+                }
+                (r, c)
+            }
+        }
     }
 }
 
@@ -427,6 +651,61 @@ mod tests {
             a.apply_delta(&d);
             let fd = (up - down) / (2.0 * h);
             assert!((fd - s[j]).abs() < 2e-2 * (1.0 + s[j].abs()), "param {j}: fd {fd} vs {}", s[j]);
+        }
+    }
+
+    #[test]
+    fn categorical_draws_follow_the_probabilities_and_scores_match_finite_differences() {
+        let a = CategoricalActor::new(4, 6, 2, 5);
+        let x = Tensor::from_slice(&[0.2f32, 0.5, 1.0, 0.0]).unsqueeze(0);
+        let p = a.probabilities(&x);
+        assert_eq!(p.len(), 10);
+        assert!((p[..5].iter().sum::<f32>() - 1.0).abs() < 1e-5 && (p[5..].iter().sum::<f32>() - 1.0).abs() < 1e-5);
+        let mut s = RngKey::new(1, 0, 0, None, Purpose::Custom(9)).stream();
+        let draws = a.sample(&x, 20_000, &mut s);
+        for k in 0..2 {
+            for c in 0..5 {
+                let f = draws.iter().filter(|d| d[k] as usize == c).count() as f32 / 20_000.0;
+                assert!((f - p[k * 5 + c]).abs() < 0.015, "agent {k} cell {c}: {f} vs {}", p[k * 5 + c]);
+            }
+        }
+        let actor = Actor::Categorical(a);
+        let e = vec![3.0f32, 1.0];
+        let sv = &actor.score_vectors(&x, std::slice::from_ref(&e))[0];
+        let Actor::Categorical(a) = &actor else { unreachable!() };
+        let lp = |a: &CategoricalActor| a.log_prob(&x, &e).double_value(&[]);
+        let h = 1e-2;
+        for j in (0..sv.len()).step_by(5) {
+            let mut d = vec![0.0; sv.len()];
+            d[j] = h;
+            actor.apply_delta(&d);
+            let up = lp(a);
+            d[j] = -2.0 * h;
+            actor.apply_delta(&d);
+            let down = lp(a);
+            d[j] = h;
+            actor.apply_delta(&d);
+            let fd = (up - down) / (2.0 * h);
+            assert!((fd - sv[j]).abs() < 2e-2 * (1.0 + sv[j].abs()), "param {j}: fd {fd} vs {}", sv[j]);
+        }
+        // The entropy gradient against finite differences of the entropy.
+        let eg = actor.entropy_gradient(&x);
+        let ent = |a: &CategoricalActor| {
+            let lp = tch::no_grad(|| a.log_probs(&x));
+            -(lp.exp() * &lp).sum(Kind::Float).double_value(&[])
+        };
+        for j in (0..eg.len()).step_by(7) {
+            let mut d = vec![0.0; eg.len()];
+            d[j] = h;
+            actor.apply_delta(&d);
+            let up = ent(a);
+            d[j] = -2.0 * h;
+            actor.apply_delta(&d);
+            let down = ent(a);
+            d[j] = h;
+            actor.apply_delta(&d);
+            let fd = (up - down) / (2.0 * h);
+            assert!((fd - eg[j]).abs() < 1e-2 * (1.0 + eg[j].abs()), "param {j}: fd {fd} vs {}", eg[j]);
         }
     }
 

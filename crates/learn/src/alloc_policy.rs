@@ -17,7 +17,7 @@ use gsg_core::{Allocation, Game, Scenario};
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
 
-use crate::alloc::{AllocConfig, GaussianActor, density_input};
+use crate::alloc::{Actor, AllocConfig, CategoricalActor, GaussianActor, density_input};
 use crate::embed::{AllocationSpace, CodeScale, EmbedConfig, Embedding, Representation, Side, SideCells, side_cells};
 use crate::lp::{LP_FILE, LpPolicy};
 use crate::policy::{Digest, PolicyError, file_err, load_with_digest, save_sha256, sha256_hex};
@@ -273,6 +273,8 @@ pub fn read_alloc_manifest(dir: &Path) -> Result<AllocManifest, PolicyError> {
     }
     match m.format_version {
         1 => {
+            // Format 1 was trained with the paper's single alpha and its raw autoencoders.
+            m.config.attacker_lr = None;
             m.embed.defender = Representation::Autoencoder;
             m.embed.attacker = Representation::Autoencoder;
             m.embed.scale = CodeScale::Raw;
@@ -311,8 +313,8 @@ pub struct LearnedAllocation {
     /// The density map, the actors' input `[1, N^2]`.
     pub x: Tensor,
     pub embedding: Embedding,
-    pub defender: GaussianActor,
-    pub attacker: GaussianActor,
+    pub defender: Actor,
+    pub attacker: Actor,
     /// The Random baseline: the defender deploys uniformly; its actor is never used.
     pub uniform_defender: bool,
 }
@@ -328,15 +330,23 @@ impl LearnedAllocation {
     ) -> LearnedAllocation {
         tch::manual_seed(seed as i64);
         let cells = game.cells();
-        let actor = |space: &AllocationSpace, hidden: usize| {
-            GaussianActor::new(cells, hidden, space.embedding_size(), space.min_variance(config.min_variance))
+        let actor = |space: &AllocationSpace, hidden: usize| match space.representation {
+            Representation::Cells => {
+                Actor::Categorical(CategoricalActor::new(cells, hidden, space.embedding_size(), cells))
+            }
+            _ => Actor::Gaussian(GaussianActor::new(
+                cells,
+                hidden,
+                space.embedding_size(),
+                space.min_variance(config.min_variance),
+            )),
         };
         let defender = actor(&embedding.defender, config.hidden_defender(&game));
         let attacker = actor(&embedding.attacker, config.hidden_attacker);
         LearnedAllocation { x: density_input(&game), game, embedding, defender, attacker, uniform_defender }
     }
 
-    pub fn actor(&self, side: Side) -> &GaussianActor {
+    pub fn actor(&self, side: Side) -> &Actor {
         match side {
             Side::Defender => &self.defender,
             Side::Attacker => &self.attacker,
@@ -490,7 +500,7 @@ pub(crate) fn load_learned(
         }
     };
     let learned = LearnedAllocation::new(Arc::clone(game), &m.config, embedding, m.algo == AllocAlgo::Random, m.seed);
-    for (name, vs) in [("defender_actor", &learned.defender.vs), ("attacker_actor", &learned.attacker.vs)] {
+    for (name, vs) in [("defender_actor", learned.defender.vs()), ("attacker_actor", learned.attacker.vs())] {
         let wf = m
             .files
             .iter()

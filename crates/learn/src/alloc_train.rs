@@ -14,7 +14,7 @@ use crate::alloc_policy::{
     ALLOC_FORMAT, ALLOC_FORMAT_VERSION, AllocAlgo, AllocManifest, AllocTrainingInfo, LearnedAllocation, WeightFile,
     write_alloc_manifest, write_embedding_files,
 };
-use crate::copo::{OneShot, copo_step, correction_ratios};
+use crate::copo::{OneShot, Regularised, copo_step, correction_ratios};
 use crate::embed::{Embedding, Side, SideCells, side_cells};
 use crate::optgradfp::{StrategyMemory, reinforce, step_size};
 use crate::pg::pg_step;
@@ -36,11 +36,13 @@ pub struct IterLog {
     /// whose pairs are not on-policy for both sides: NaN).
     pub ratio_defender: f64,
     pub ratio_attacker: f64,
-    /// The actors' variances (mean over dimensions), how far each policy has committed.
+    /// How spread each policy is: a Gaussian's mean variance, a categorical's normalised
+    /// entropy (agent 0) — how far it has committed.
     pub var_defender: f64,
     pub var_attacker: f64,
-    /// The attacker policy's mean, first two dimensions (coordinates: attacker 0's row and
-    /// column in (-1, 1)): its path shows whether the attacker settles or cycles.
+    /// Where the attacker policy stands: a Gaussian's mean, first two dimensions
+    /// (coordinates: attacker 0's row and column in (-1, 1)), or a categorical's expected cell
+    /// centre of attacker 0: its path shows whether the attacker settles or cycles.
     pub attacker_mean_0: f64,
     pub attacker_mean_1: f64,
     /// How far the defender policy's mean moved this iteration (L2, policy space).
@@ -135,18 +137,13 @@ impl AllocTrainer {
             .collect()
     }
 
-    fn mean_variance(&self, side: Side) -> f64 {
-        let v = tch::no_grad(|| self.policy.actor(side).heads(&self.policy.x).1);
-        v.mean(tch::Kind::Float).double_value(&[])
-    }
-
     /// One training iteration.
     pub fn step(&mut self) -> IterLog {
         let it = self.iteration;
         let n = self.config.samples;
         let (alpha, alpha_a) = (self.config.actor_lr(&self.game), self.config.attacker_lr(&self.game));
         let x = self.policy.x.shallow_clone();
-        let mean_before = self.policy.defender.mean_embedding(&x);
+        let mean_before = self.policy.defender.location(&x);
         let mut s = stream(self.seed, it, 0);
         let e_d = self.policy.defender.sample(&x, n, &mut s);
         let e_a = self.policy.attacker.sample(&x, n, &mut s);
@@ -191,7 +188,15 @@ impl AllocTrainer {
             self.critic.fit(&x, &r);
             let s_d = self.policy.defender.score_vectors(&x, &e_d);
             let s_a = self.policy.attacker.score_vectors(&x, &e_a);
-            let est = OneShot { s_d: &s_d, s_a: &s_a, advantage: &adv };
+            let one = OneShot { s_d: &s_d, s_a: &s_a, advantage: &adv };
+            // The entropy bonus: the defender (maximiser) seeks +entropy H_d, the attacker
+            // (minimiser of the payoff) -entropy H_a.
+            let b = self.config.entropy;
+            let est = Regularised {
+                inner: &one,
+                add_d: self.policy.defender.entropy_gradient(&x).iter().map(|g| b * g).collect(),
+                add_a: self.policy.attacker.entropy_gradient(&x).iter().map(|g| -b * g).collect(),
+            };
             let ratios = correction_ratios(&est, alpha, alpha_a);
             let (dd, da, cg) = match self.algo {
                 AllocAlgo::Copo => copo_step(&est, alpha, alpha_a, None),
@@ -207,9 +212,9 @@ impl AllocTrainer {
         };
         self.payoffs.push(payoff);
         self.iteration += 1;
-        let mean_after = self.policy.defender.mean_embedding(&x);
+        let mean_after = self.policy.defender.location(&x);
         let change = mean_before.iter().zip(&mean_after).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>().sqrt();
-        let att = self.policy.attacker.mean_embedding(&x);
+        let att = self.policy.attacker.first_point(&x, self.game.n());
         IterLog {
             iteration: it,
             payoff,
@@ -219,10 +224,10 @@ impl AllocTrainer {
             cg_iterations: cg,
             ratio_defender: ratios.0,
             ratio_attacker: ratios.1,
-            var_defender: self.mean_variance(Side::Defender),
-            var_attacker: self.mean_variance(Side::Attacker),
-            attacker_mean_0: att.first().copied().unwrap_or(0.0) as f64,
-            attacker_mean_1: att.get(1).copied().unwrap_or(0.0) as f64,
+            var_defender: self.policy.defender.spread(&x),
+            var_attacker: self.policy.attacker.spread(&x),
+            attacker_mean_0: att.0,
+            attacker_mean_1: att.1,
             defender_mean_change: change,
         }
     }
@@ -252,8 +257,8 @@ impl AllocTrainer {
         std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e.to_string()))?;
         let mut files = Vec::new();
         for (name, vs) in [
-            ("defender_actor", &self.policy.defender.vs),
-            ("attacker_actor", &self.policy.attacker.vs),
+            ("defender_actor", self.policy.defender.vs()),
+            ("attacker_actor", self.policy.attacker.vs()),
             ("critic", &self.critic.vs),
         ] {
             let file = format!("{name}.safetensors");
@@ -322,13 +327,45 @@ mod tests {
     }
 
     #[test]
+    fn a_categorical_attacker_trains_and_serves_distinct_cells() {
+        let game =
+            Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
+        let cfg = EmbedConfig {
+            samples: 500,
+            epochs: 1,
+            attacker: crate::embed::Representation::Cells,
+            ..Default::default()
+        };
+        let e = Embedding::train(&game, &cfg);
+        let acfg = AllocConfig { samples: 4, ..AllocConfig::default() };
+        let mut t = AllocTrainer::new(game.clone(), AllocAlgo::Copo, acfg, e, Patrol::Random, 1).unwrap();
+        let before = t.policy.attacker.location(&density_input(&game));
+        for _ in 0..3 {
+            assert!(t.step().ratio_attacker.is_finite());
+        }
+        assert_ne!(before, t.policy.attacker.location(&density_input(&game)));
+        for ep in 0..20 {
+            let a = t.sample_deployment(Side::Attacker, 2, ep);
+            assert_eq!(a.len(), 2);
+            assert_ne!(a[0], a[1]);
+        }
+        let dir = std::env::temp_dir().join(format!("gsg-alloc-cells-{}", std::process::id()));
+        t.save(&dir, AllocTrainingInfo { iterations: 3, ..Default::default() }, None, "test").unwrap();
+        let (u, _) = AllocationPolicy::load(&dir, &game).unwrap();
+        for ep in 0..5 {
+            assert_eq!(u.sample(Side::Attacker, 2, ep), t.sample_deployment(Side::Attacker, 2, ep));
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn smoke_every_algorithm() {
         let game =
             Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 0)).unwrap();
         for algo in [AllocAlgo::Copo, AllocAlgo::Pg, AllocAlgo::Optgradfp, AllocAlgo::Random] {
             let cfg = AllocConfig { samples: 4, ..AllocConfig::default() };
             let mut t = AllocTrainer::new(game.clone(), algo, cfg, embedding(&game, 2000), Patrol::Random, 1).unwrap();
-            let before = t.policy.attacker.mean_embedding(&density_input(&game));
+            let before = t.policy.attacker.location(&density_input(&game));
             for _ in 0..5 {
                 let l = t.step();
                 assert!(l.payoff.is_finite());
@@ -337,7 +374,7 @@ mod tests {
                 }
             }
             assert_eq!(t.iteration, 5);
-            let after = t.policy.attacker.mean_embedding(&density_input(&game));
+            let after = t.policy.attacker.location(&density_input(&game));
             assert_ne!(before, after, "{algo:?}: the attacker learnt nothing");
             let d = t.sample_deployment(Side::Defender, 3, 0);
             assert_eq!(d.len(), 5);

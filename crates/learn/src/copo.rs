@@ -90,6 +90,34 @@ impl OneShot<'_> {
     }
 }
 
+/// Derivatives of a regularised game: `g_d + add_d` and `g_a + add_a`, the mixed terms
+/// unchanged (a regulariser of one side's own policy, such as an entropy bonus, has no
+/// cross term).
+pub struct Regularised<'a> {
+    pub inner: &'a dyn Derivatives,
+    pub add_d: Vector,
+    pub add_a: Vector,
+}
+
+impl Derivatives for Regularised<'_> {
+    fn g_d(&self) -> Vector {
+        let mut g = self.inner.g_d();
+        axpy(1.0, &self.add_d, &mut g);
+        g
+    }
+    fn g_a(&self) -> Vector {
+        let mut g = self.inner.g_a();
+        axpy(1.0, &self.add_a, &mut g);
+        g
+    }
+    fn d_da(&self, v: &[f64]) -> Vector {
+        self.inner.d_da(v)
+    }
+    fn d_ad(&self, v: &[f64]) -> Vector {
+        self.inner.d_ad(v)
+    }
+}
+
 impl Derivatives for OneShot<'_> {
     fn g_d(&self) -> Vector {
         self.mean_weighted(self.s_d)

@@ -60,6 +60,8 @@ pub enum Representation {
     Autoencoder,
     /// Two coordinates per agent (its cell), rounded back to cells.
     Coordinates,
+    /// No embedding: a categorical policy over each agent's cell (`alloc::CategoricalActor`).
+    Cells,
 }
 
 /// How autoencoder codes are presented to the policy.
@@ -128,6 +130,7 @@ impl EmbedConfig {
     pub fn embedding_size(&self, game: &Game, side: Side) -> usize {
         match self.representation(side) {
             Representation::Coordinates => 2 * side.agents(game),
+            Representation::Cells => side.agents(game),
             Representation::Autoencoder => self.size.unwrap_or(match side {
                 Side::Defender if game.n() >= 15 => 50,
                 Side::Defender => 30,
@@ -340,6 +343,24 @@ impl AllocationSpace {
 
     /// Allocations for policy-space points `[B][k]`.
     pub fn decode(&self, e: &[Vec<f32>]) -> Vec<SideCells> {
+        let n = self.game.n();
+        if self.representation == Representation::Cells {
+            // Each agent's cell index; an agent whose cell an earlier one took gets the nearest
+            // free cell (coordinates of the cell centre).
+            return e
+                .iter()
+                .map(|p| {
+                    let pts: Vec<f32> = p
+                        .iter()
+                        .flat_map(|&i| {
+                            let i = (i.max(0.0) as usize).min(n * n - 1);
+                            [centre(i / n, n), centre(i % n, n)]
+                        })
+                        .collect();
+                    decode_coordinates(n, &pts)
+                })
+                .collect();
+        }
         match &self.ae {
             None => e.iter().map(|p| decode_coordinates(self.game.n(), p)).collect(),
             Some(ae) => {
@@ -359,6 +380,9 @@ impl AllocationSpace {
     /// code; coordinates: the cell centres).
     pub fn encode(&self, allocations: &[SideCells]) -> Vec<Vec<f32>> {
         let n = self.game.n();
+        if self.representation == Representation::Cells {
+            return allocations.iter().map(|a| a.iter().map(|c| (c.row * n + c.col) as f32).collect()).collect();
+        }
         match &self.ae {
             None => allocations
                 .iter()
@@ -449,7 +473,7 @@ impl AllocationSpace {
     /// at least 0.97 (a half cell is at least 2.5 standard deviations in each coordinate).
     pub fn min_variance(&self, base: f64) -> f64 {
         match self.representation {
-            Representation::Autoencoder => base,
+            Representation::Autoencoder | Representation::Cells => base,
             Representation::Coordinates => base.min((0.4 / self.game.n() as f64).powi(2)),
         }
     }

@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
-"""Summarises scripts/alloc_alpha_sweep.sh: per setting, algorithm and step size alpha, over
-training seeds, the co-trained utility (the run's own evaluation), the worst case (`gsg eval
-exploit`: utility against the best-response attacker), coPO's correction ratios and how much the
-policies still move in the second half of training. Writes OUT/alpha_sweep.{md,csv} and learning
-curves (coPO and PG side by side) with `gsg eval curves`. Standard library only.
+"""Summarises scripts/alloc_alpha_sweep.sh runs: per setting, attacker representation, algorithm
+and variant (the run folder's name after the algorithm: `a<alpha>[-aa<attacker lr>]`, or any
+other), over training seeds, the co-trained utility (the run's own evaluation), the worst case
+(`gsg eval exploit`: utility against the best-response attacker), coPO's correction ratios and how
+much the policies still move in the second half of training. Writes OUT/alpha_sweep.{md,csv} and
+learning curves (seed 0 of every variant side by side) with `gsg eval curves`. Standard library
+only.
 
-Usage: scripts/alloc_alpha_summary.py [SWEEP_DIR (runs/alpha-sweep)] [OUT (results/alpha_sweep)]
+Usage: scripts/alloc_alpha_summary.py OUT SWEEP_DIR [SWEEP_DIR ...]
 """
 import csv
 import json
@@ -16,8 +18,8 @@ import statistics as st
 import subprocess
 import sys
 
-sweep = sys.argv[1] if len(sys.argv) > 1 else "runs/alpha-sweep"
-out = sys.argv[2] if len(sys.argv) > 2 else "results/alpha_sweep"
+out = sys.argv[1] if len(sys.argv) > 1 else "results/alpha_sweep"
+sweeps = sys.argv[2:] or ["runs/alpha-sweep"]
 gsg = os.environ.get("GSG_BIN", "target/release/gsg")
 os.makedirs(out, exist_ok=True)
 
@@ -50,15 +52,24 @@ def second_half(path):
 
 
 rows = []
-for setting in sorted(os.listdir(sweep)):
+for sweep, setting in sorted((sw, st_) for sw in sweeps for st_ in os.listdir(sw)):
     sdir = os.path.join(sweep, setting)
     if not os.path.isdir(sdir):
         continue
     for run in sorted(os.listdir(sdir)):
-        m = re.fullmatch(r"(\w+)-a([0-9.e+-]+?)(?:-aa([0-9.e+-]+))?", run)
-        if not m:
+        if not os.path.isdir(os.path.join(sdir, run)) or "-" not in run or run == "embedding":
             continue
-        algo, alpha = m.group(1), m.group(2) + (f" / {m.group(3)}" if m.group(3) else "")
+        # The representations, from the first seed's manifest: "defender / attacker".
+        try:
+            first = sorted(d for d in os.listdir(os.path.join(sdir, run)) if d.startswith("seed-"))[0]
+            e = json.load(open(os.path.join(sdir, run, first, "alloc_manifest.json")))["embed"]
+            short = {"autoencoder": "ae", "coordinates": "coordinates", "cells": "cells"}
+            attacker = f"{short.get(e['defender'], e['defender'])} / {short.get(e['attacker'], e['attacker'])}"
+        except (OSError, ValueError, KeyError, IndexError):
+            attacker = "?"
+        algo, variant = run.split("-", 1)
+        m = re.fullmatch(r"a([0-9.e+-]+?)(?:-aa([0-9.e+-]+))?", variant)
+        alpha = (m.group(1) + (f" / {m.group(2)}" if m.group(2) else "")) if m else variant
         seeds = sorted(d for d in os.listdir(os.path.join(sdir, run)) if d.startswith("seed-"))
         co, worst, rd, ra, path, net, osc, conv, done = [], [], [], [], [], [], [], [], []
         for sd in seeds:
@@ -76,31 +87,31 @@ for setting in sorted(os.listdir(sweep)):
             rd.append(a), ra.append(b), path.append(p), net.append(n), osc.append(o)
         if not done:
             continue
-        rows.append(dict(setting=setting, algo=algo, alpha=alpha, seeds=len(done), co=ms(co), worst=ms(worst),
+        rows.append(dict(setting=setting, attacker=attacker, run=os.path.join(sdir, run), algo=algo, alpha=alpha, seeds=len(done), co=ms(co), worst=ms(worst),
                          ratio_d=ms(rd), ratio_a=ms(ra), path=ms(path), net=ms(net), osc=ms(osc),
                          conv=ms([c for c in conv if c is not None])))
 
-rows.sort(key=lambda r: (r["setting"], [float(x) for x in r["alpha"].split(" / ")], r["algo"]))
+rows.sort(key=lambda r: (r["setting"], r["attacker"], r["alpha"], r["algo"]))
 with open(os.path.join(out, "alpha_sweep.csv"), "w") as f:
     w = csv.writer(f)
-    w.writerow(["setting", "algo", "alpha", "training_seeds", "worst_case_mean", "worst_case_sd", "cotrained_mean",
+    w.writerow(["setting", "attacker", "algo", "variant", "training_seeds", "worst_case_mean", "worst_case_sd", "cotrained_mean",
                 "cotrained_sd", "ratio_defender", "ratio_attacker", "attacker_path_2nd_half", "attacker_net_2nd_half",
                 "payoff_block_sd_2nd_half", "converged_at"])
     for r in rows:
-        w.writerow([r["setting"], r["algo"], r["alpha"], r["seeds"], *[f"{x:.4f}" if x is not None else "" for x in
+        w.writerow([r["setting"], r["attacker"], r["algo"], r["alpha"], r["seeds"], *[f"{x:.4f}" if x is not None else "" for x in
                     (*r["worst"], *r["co"], r["ratio_d"][0], r["ratio_a"][0], r["path"][0], r["net"][0], r["osc"][0],
                      r["conv"][0])]])
 md = ["# coPO's step size: the alpha sweep", "",
-      f"`scripts/alloc_alpha_sweep.sh` then `scripts/alloc_alpha_summary.py` (runs in `{sweep}`). Per setting, algorithm "
+      f"`scripts/alloc_alpha_sweep.sh` then `scripts/alloc_alpha_summary.py` (runs in {', '.join(sweeps)}). Per setting, attacker representation, algorithm "
       "and actor learning rate alpha (`a / b`: the defender's a, the attacker's b): mean ± sd over training seeds of the **worst case** (utility against the "
       "best-response attacker, `gsg eval exploit`) and of the co-trained utility (against its own attacker, 3 x 150 "
       "episodes); coPO's correction ratios alpha|D g|/|g| (median over the second half of training); how far the "
       "attacker policy's mean travels in the second half (path) against how far it gets (net): a path much longer "
       "than the net displacement is a policy going round; the sd of 100-iteration payoff means in the second half.",
-      "", "| setting | algo | alpha | seeds | **worst case** | co-trained | ratio d | ratio a | attacker path / net | payoff sd | converged at |",
-      "|---|---|---|---|---|---|---|---|---|---|---|"]
+      "", "| setting | defender / attacker | algo | alpha (or variant) | seeds | **worst case** | co-trained | ratio d | ratio a | attacker path / net | payoff sd | converged at |",
+      "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 for r in rows:
-    md.append(f"| {r['setting']} | {r['algo']} | {r['alpha']} | {r['seeds']} | {fmt(*r['worst'])} | {fmt(*r['co'])} | "
+    md.append(f"| {r['setting']} | {r['attacker']} | {r['algo']} | {r['alpha']} | {r['seeds']} | {fmt(*r['worst'])} | {fmt(*r['co'])} | "
               f"{r['ratio_d'][0]:.3f} | {r['ratio_a'][0]:.3f} | {r['path'][0]:.2f} / {r['net'][0]:.2f} | {r['osc'][0]:.2f} | "
               f"{'-' if r['conv'][0] is None else int(r['conv'][0])} |")
 # Learning curves: coPO and PG of seed 0 at each alpha, payoff and the attacker's mean.
@@ -110,10 +121,10 @@ for setting in sorted({r["setting"] for r in rows}):
         for r in rows:
             if r["setting"] != setting:
                 continue
-            tag = "a" + r["alpha"].replace(" / ", "-aa")
-            log = os.path.join(sweep, setting, f"{r['algo']}-{tag}", "seed-0", "alloc_log.csv")
+            log = os.path.join(r["run"], "seed-0", "alloc_log.csv")
             if os.path.exists(log):
-                series.append(f"{r['algo']} {r['alpha']}={log}")
+                label = f"{r['algo']} {r['alpha']}" + ("" if r["attacker"] == "ae / coordinates" else f" ({r['attacker']})")
+                series.append(f"{label}={log}")
         png = os.path.join(out, f"curves_{setting}_{column}.png")
         if series:
             subprocess.run([gsg, "eval", "curves", "--column", column, "--window", "100", "--title",

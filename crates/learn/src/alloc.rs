@@ -86,6 +86,46 @@ pub fn normal(s: &mut Stream) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
 }
 
+/// The gradient of `f()` with respect to every variable of `vs`, flattened in `names` order
+/// (variables `f` does not reach: zeros).
+fn gradient(vs: &nn::VarStore, names: &[String], f: impl FnOnce() -> Tensor) -> Vec<f64> {
+    vs.trainable_variables().iter().for_each(|t| {
+        let mut g = t.grad();
+        if g.defined() {
+            let _ = g.zero_();
+        }
+    });
+    f().backward();
+    let vars = vs.variables();
+    names
+        .iter()
+        .flat_map(|name| {
+            let g = vars[name].grad();
+            let v: Vec<f32> = if g.defined() {
+                Vec::try_from(g.flatten(0, -1)).unwrap_or_default()
+            } else {
+                vec![0.0; vars[name].numel()]
+            };
+            v.into_iter().map(f64::from)
+        })
+        .collect()
+}
+
+/// Adds `delta` (flattened in `names` order) to the variables of `vs`.
+fn add_to(vs: &nn::VarStore, names: &[String], delta: &[f64]) {
+    let vars = vs.variables();
+    let mut off = 0;
+    tch::no_grad(|| {
+        for name in names {
+            let mut v = vars[name].shallow_clone();
+            let n = v.numel();
+            let d: Vec<f32> = delta[off..off + n].iter().map(|&x| x as f32).collect();
+            let _ = v.f_add_(&Tensor::from_slice(&d).view(v.size().as_slice()));
+            off += n;
+        }
+    });
+}
+
 /// A Gaussian policy over a `k`-dimensional embedding.
 pub struct GaussianActor {
     pub vs: nn::VarStore,
@@ -135,46 +175,19 @@ impl GaussianActor {
 
     /// The score vector `grad log pi(e_b)` of each sample, parameters in name order.
     pub fn score_vectors(&self, x: &Tensor, samples: &[Vec<f32>]) -> Vec<Vec<f64>> {
-        let vars = self.vs.variables();
         samples
             .iter()
             .map(|e| {
-                self.vs.trainable_variables().iter().for_each(|t| {
-                    let mut g = t.grad();
-                    if g.defined() {
-                        let _ = g.zero_();
-                    }
-                });
-                let e = Tensor::from_slice(e).unsqueeze(0);
-                self.log_prob(x, &e).sum(Kind::Float).backward();
-                let mut out = Vec::new();
-                for name in &self.names {
-                    let g = vars[name].grad();
-                    let v: Vec<f32> = if g.defined() {
-                        Vec::try_from(g.flatten(0, -1)).unwrap_or_default()
-                    } else {
-                        vec![0.0; vars[name].numel()]
-                    };
-                    out.extend(v.into_iter().map(f64::from));
-                }
-                out
+                gradient(&self.vs, &self.names, || {
+                    self.log_prob(x, &Tensor::from_slice(e).unsqueeze(0)).sum(Kind::Float)
+                })
             })
             .collect()
     }
 
     /// Adds `delta` (parameters in name order) to the parameters.
     pub fn apply_delta(&self, delta: &[f64]) {
-        let vars = self.vs.variables();
-        let mut off = 0;
-        tch::no_grad(|| {
-            for name in &self.names {
-                let mut v = vars[name].shallow_clone();
-                let n = v.numel();
-                let d: Vec<f32> = delta[off..off + n].iter().map(|&x| x as f32).collect();
-                let _ = v.f_add_(&Tensor::from_slice(&d).view(v.size().as_slice()));
-                off += n;
-            }
-        });
+        add_to(&self.vs, &self.names, delta)
     }
 
     pub fn parameter_count(&self) -> usize {
@@ -287,48 +300,13 @@ impl Actor {
     pub fn score_vectors(&self, x: &Tensor, samples: &[Vec<f32>]) -> Vec<Vec<f64>> {
         match self {
             Actor::Gaussian(a) => a.score_vectors(x, samples),
-            Actor::Categorical(a) => {
-                let vars = a.vs.variables();
-                samples
-                    .iter()
-                    .map(|e| {
-                        a.vs.trainable_variables().iter().for_each(|t| {
-                            let mut g = t.grad();
-                            if g.defined() {
-                                let _ = g.zero_();
-                            }
-                        });
-                        a.log_prob(x, e).backward();
-                        let mut out = Vec::new();
-                        for name in &a.names {
-                            let g = vars[name].grad();
-                            let v: Vec<f32> = if g.defined() {
-                                Vec::try_from(g.flatten(0, -1)).unwrap_or_default()
-                            } else {
-                                vec![0.0; vars[name].numel()]
-                            };
-                            out.extend(v.into_iter().map(f64::from));
-                        }
-                        out
-                    })
-                    .collect()
-            }
+            Actor::Categorical(a) => samples.iter().map(|e| gradient(&a.vs, &a.names, || a.log_prob(x, e))).collect(),
         }
     }
 
     /// Adds `delta` (parameters in name order) to the parameters.
     pub fn apply_delta(&self, delta: &[f64]) {
-        let vars = self.vs().variables();
-        let mut off = 0;
-        tch::no_grad(|| {
-            for name in self.names() {
-                let mut v = vars[name].shallow_clone();
-                let n = v.numel();
-                let d: Vec<f32> = delta[off..off + n].iter().map(|&x| x as f32).collect();
-                let _ = v.f_add_(&Tensor::from_slice(&d).view(v.size().as_slice()));
-                off += n;
-            }
-        });
+        add_to(self.vs(), self.names(), delta)
     }
 
     /// The gradient of the policy's entropy (summed over agents), parameters in name order; a
@@ -336,30 +314,10 @@ impl Actor {
     pub fn entropy_gradient(&self, x: &Tensor) -> Vec<f64> {
         match self {
             Actor::Gaussian(a) => vec![0.0; a.parameter_count()],
-            Actor::Categorical(a) => {
-                a.vs.trainable_variables().iter().for_each(|t| {
-                    let mut g = t.grad();
-                    if g.defined() {
-                        let _ = g.zero_();
-                    }
-                });
+            Actor::Categorical(a) => gradient(&a.vs, &a.names, || {
                 let lp = a.log_probs(x);
-                let h = -(lp.exp() * &lp).sum(Kind::Float);
-                h.backward();
-                let vars = a.vs.variables();
-                a.names
-                    .iter()
-                    .flat_map(|name| {
-                        let g = vars[name].grad();
-                        let v: Vec<f32> = if g.defined() {
-                            Vec::try_from(g.flatten(0, -1)).unwrap_or_default()
-                        } else {
-                            vec![0.0; vars[name].numel()]
-                        };
-                        v.into_iter().map(f64::from)
-                    })
-                    .collect()
-            }
+                -(lp.exp() * &lp).sum(Kind::Float)
+            }),
         }
     }
 

@@ -174,3 +174,58 @@ fn bench_infer_reports_latency() {
     assert!(v["decision_batch1_ms"].as_f64().unwrap() > 0.0);
     assert!(v["decision_all_agents_32_episodes_ms"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn fine_tuning_starts_from_a_policy_and_an_allocation_policy() {
+    let dir = tmpdir("finetune");
+    let out = dir.join("policy");
+    let args = |alloc: &str, share: &str| {
+        vec![
+            "train".to_string(),
+            "patrol".into(),
+            "--scenario".into(),
+            "ss-10".into(),
+            "--init".into(),
+            "policies/ss-10".into(),
+            "--alloc-policy".into(),
+            alloc.into(),
+            "--uniform-attacker".into(),
+            share.into(),
+            "--config".into(),
+            "scripts/finetune.toml".into(),
+            "--steps".into(),
+            "200".into(),
+            "--parallel".into(),
+            "4".into(),
+            "--eval-episodes".into(),
+            "0".into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let run = |a: Vec<String>| gsg(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    ok(&run(args("policies/alloc/ss-10/copo/seed-0", "0.25")));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let f = &m["training"]["fine_tuned"];
+    assert_eq!(f["init"], "policies/ss-10", "{m}");
+    assert_eq!(f["alloc_policy"], "policies/alloc/ss-10/copo/seed-0");
+    assert_eq!(f["uniform_attacker"], 0.25);
+    assert_eq!(m["config"]["epsilon_start"], 0.05);
+    // 200 steps (600 drone transitions) is below learning_starts: no update yet, so the weights are the initial policy's.
+    assert_eq!(m["training"]["drone_updates"], 0);
+    for role in ["drone", "ranger"] {
+        let got = std::fs::read(out.join(format!("{role}.safetensors"))).unwrap();
+        let want = std::fs::read(format!("policies/ss-10/{role}.safetensors")).unwrap();
+        assert!(got == want, "{role} weights are not the initial policy's");
+    }
+
+    // An allocation policy of another park, and a share outside [0, 1], are refused by name.
+    let o = run(args("policies/alloc/ss-15/copo", "0.5"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("policies/alloc/ss-15/copo") && !e.contains("panicked"), "{e}");
+    let o = run(args("policies/alloc/ss-10/copo/seed-0", "1.5"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("--uniform-attacker"), "{e}");
+}

@@ -6,8 +6,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args as ClapArgs, Subcommand};
 use gsg_core::Role;
+use gsg_learn::alloc_policy::{AllocationPolicy, Deployments, SideSource};
 use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
-use gsg_learn::policy::{self, LearnedPatrol, PolicyManifest, TrainingInfo};
+use gsg_learn::policy::{self, FineTune, LearnedPatrol, PolicyManifest, TrainingInfo};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(ClapArgs)]
@@ -57,6 +58,18 @@ pub struct PatrolArgs {
     /// moments restart).
     #[arg(long)]
     resume: bool,
+    /// Start from this patrol policy's weights (fine-tuning): counters start at zero, exploration
+    /// follows the config (set `epsilon_start` low to fine-tune; docs/allocation.md, "Closing the loop").
+    #[arg(long, conflicts_with = "resume")]
+    init: Option<PathBuf>,
+    /// Start each training episode from this allocation policy's deployments (learned or LP)
+    /// instead of uniform ones.
+    #[arg(long)]
+    alloc_policy: Option<PathBuf>,
+    /// With --alloc-policy: the share of episodes whose attacker cells stay uniform, so the patrol
+    /// still meets an attacker anywhere.
+    #[arg(long, default_value_t = 0.5, requires = "alloc_policy")]
+    uniform_attacker: f64,
     /// Greedy evaluation episodes per seed at the end (0: skip), against random patrol.
     #[arg(long, default_value_t = 50)]
     eval_episodes: u64,
@@ -127,7 +140,41 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
     let ckpt_dir = a.out.join("checkpoint");
     let csv_path = a.out.join("train_log.csv");
 
+    if !(0.0..=1.0).contains(&a.uniform_attacker) {
+        bail!("--uniform-attacker {} is not a share in [0, 1]", a.uniform_attacker);
+    }
     let mut trainer = PatrolTrainer::new(l.game.clone(), config.clone(), a.seed)?;
+    if let Some(dir) = &a.alloc_policy {
+        let (policy, notes) = AllocationPolicy::load(dir, &l.game)
+            .with_context(|| format!("loading the allocation policy {}", dir.display()))?;
+        for n in notes {
+            eprintln!("note: {}: {n}", dir.display());
+        }
+        let policy = std::rc::Rc::new(policy);
+        let d = Deployments {
+            game: l.game.clone(),
+            defender: SideSource::Policy(policy.clone()),
+            attacker: SideSource::Policy(policy),
+        };
+        let share = a.uniform_attacker;
+        trainer.set_allocations(Box::new(move |seed, ep| d.allocation_mixed(seed, ep, share)))?;
+    }
+    if let Some(dir) = &a.init {
+        let (p, notes) = LearnedPatrol::load(dir, &l.scenario)
+            .with_context(|| format!("loading the patrol policy {}", dir.display()))?;
+        for n in notes {
+            eprintln!("note: {}: {n}", dir.display());
+        }
+        trainer.drones.vs.copy(&p.drone.vs)?;
+        trainer.rangers.vs.copy(&p.ranger.vs)?;
+        trainer.drones.sync_target()?;
+        trainer.rangers.sync_target()?;
+    }
+    let fine_tuned = (a.init.is_some() || a.alloc_policy.is_some()).then(|| FineTune {
+        init: a.init.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+        alloc_policy: a.alloc_policy.as_ref().map(|p| p.display().to_string()),
+        uniform_attacker: if a.alloc_policy.is_some() { a.uniform_attacker } else { 1.0 },
+    });
     let mut wall_before = 0.0;
     if a.resume {
         let (p, _) = LearnedPatrol::load(&ckpt_dir, &l.scenario)
@@ -157,6 +204,7 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
             "config": config,
             "seed": a.seed,
             "steps": a.steps,
+            "fine_tuned": fine_tuned,
             "code_version": code_version(),
         }))?,
     )?;
@@ -184,6 +232,7 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
         wall_time_s: wall,
         threads: t.config.threads,
         final_train_utility: (!recent.is_empty()).then(|| recent.iter().sum::<f64>() / recent.len() as f64),
+        fine_tuned: fine_tuned.clone(),
     };
     while trainer.env_steps < a.steps {
         trainer.step()?;

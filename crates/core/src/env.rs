@@ -326,6 +326,31 @@ impl VecEnv {
         Ok(stepped)
     }
 
+    /// Restarts every slot (episode numbers continue in order) with `allocate(episode)`'s
+    /// allocation; an invalid allocation is an error and leaves the remaining slots as they were.
+    pub fn reset_all_with(&mut self, mut allocate: impl FnMut(u64) -> Allocation) -> Result<usize, AllocationError> {
+        for i in 0..self.slots.len() {
+            let ep = self.next_episode;
+            self.next_episode += 1;
+            self.reset_slot_with(i, ep, &allocate(ep))?;
+        }
+        Ok(self.slots.len())
+    }
+
+    /// Like [`VecEnv::reset_done`], with `allocate(episode)`'s allocation instead of the uniform one.
+    pub fn reset_done_with(&mut self, mut allocate: impl FnMut(u64) -> Allocation) -> Result<usize, AllocationError> {
+        let mut k = 0;
+        for i in 0..self.slots.len() {
+            if self.slots[i].world.is_done() {
+                let ep = self.next_episode;
+                self.next_episode += 1;
+                self.reset_slot_with(i, ep, &allocate(ep))?;
+                k += 1;
+            }
+        }
+        Ok(k)
+    }
+
     /// Resets every slot whose episode is over; returns how many were reset.
     pub fn reset_done(&mut self) -> usize {
         let mut k = 0;

@@ -560,6 +560,17 @@ impl Deployments {
         }
     }
 
+    /// [`Deployments::allocation`] with the attacker's cells uniform in a share `uniform_attacker`
+    /// of the episodes (a keyed draw per episode): the training starts of a patrol fine-tuned on
+    /// an allocation policy, which must still meet attackers anywhere (a best response).
+    pub fn allocation_mixed(&self, seed: u64, episode: u64, uniform_attacker: f64) -> Allocation {
+        let mut a = self.allocation(seed, episode);
+        if RngKey::new(seed, episode, 0, None, Purpose::Custom(320)).uniform() < uniform_attacker {
+            a.attackers = side_cells(Allocation::uniform(&self.game, seed, episode), Side::Attacker);
+        }
+        a
+    }
+
     /// Where `side`'s cells come from, in words.
     pub fn describe(&self, side: Side) -> String {
         match self.source(side) {

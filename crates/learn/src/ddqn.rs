@@ -301,6 +301,8 @@ pub enum TrainError {
     Step(#[from] gsg_core::StepError),
     #[error("config: {0}")]
     Config(String),
+    #[error("training allocation: {0}")]
+    Allocation(#[from] gsg_core::AllocationError),
 }
 
 /// One finished training episode.
@@ -335,7 +337,11 @@ pub struct PatrolTrainer {
     finished: Vec<EpisodeLog>,
     loss_sum: f64,
     loss_n: u64,
+    allocations: Option<EpisodeAllocations>,
 }
+
+/// Start cells of training episode `(seed, episode)`; default: `Allocation::uniform`.
+pub type EpisodeAllocations = Box<dyn Fn(u64, u64) -> gsg_core::Allocation>;
 
 impl PatrolTrainer {
     pub fn new(game: Arc<Game>, config: DdqnConfig, seed: u64) -> Result<Self, TrainError> {
@@ -376,7 +382,17 @@ impl PatrolTrainer {
             finished: Vec::new(),
             loss_sum: 0.0,
             loss_n: 0,
+            allocations: None,
         })
+    }
+
+    /// Draws every later episode's start cells from `allocations` (fine-tuning a patrol on an
+    /// allocation policy's deployments); the running episodes restart with it.
+    pub fn set_allocations(&mut self, allocations: EpisodeAllocations) -> Result<(), TrainError> {
+        let seed = self.seed;
+        self.venv.reset_all_with(|ep| allocations(seed, ep))?;
+        self.allocations = Some(allocations);
+        Ok(())
     }
 
     /// Epsilon after `iterations` learner steps (linear decay, then constant).
@@ -448,7 +464,15 @@ impl PatrolTrainer {
         }
         self.env_steps += e as u64;
         self.iterations += 1;
-        self.venv.reset_done();
+        match &self.allocations {
+            Some(f) => {
+                let seed = self.seed;
+                self.venv.reset_done_with(|ep| f(seed, ep))?;
+            }
+            None => {
+                self.venv.reset_done();
+            }
+        }
 
         for _ in 0..self.config.updates_per_step {
             for (learner, n_agents) in [(&mut self.drones, nd), (&mut self.rangers, nr)] {
@@ -485,6 +509,8 @@ impl PatrolTrainer {
     ) -> Result<(), TrainError> {
         self.env_steps = env_steps;
         self.episodes = episodes;
+        // Exploration continues where it stopped (epsilon is a function of vectorised steps).
+        self.iterations = env_steps / self.venv.len().max(1) as u64;
         self.drones.updates = drone_updates;
         self.rangers.updates = ranger_updates;
         self.drones.sync_target()?;
@@ -550,6 +576,59 @@ mod tests {
         assert!((t.epsilon() - 0.525).abs() < 1e-12);
         t.iterations = 1000;
         assert!((t.epsilon() - 0.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn training_episodes_start_where_the_allocation_source_says() {
+        let game =
+            gsg_core::Game::new(gsg_core::Scenario::preset("ss-10").unwrap(), gsg_core::DensityMap::random(10, 0))
+                .unwrap();
+        let cfg = DdqnConfig { learning_starts: 10_000, parallel_episodes: 3, ..DdqnConfig::default() };
+        let mut t = PatrolTrainer::new(Arc::clone(&game), cfg, 0).unwrap();
+        let c = |r, c| gsg_core::Cell { row: r, col: c };
+        let planned = gsg_core::Allocation {
+            drones: vec![c(0, 0), c(0, 1), c(0, 2)],
+            rangers: vec![c(9, 9), c(9, 8)],
+            attackers: vec![c(5, 5)],
+        };
+        let g = Arc::clone(&game);
+        let p = planned.clone();
+        // Odd episodes planned, even ones uniform: the source is asked per episode number.
+        t.set_allocations(Box::new(
+            move |seed, ep| {
+                if ep % 2 == 1 { p.clone() } else { gsg_core::Allocation::uniform(&g, seed, ep) }
+            },
+        ))
+        .unwrap();
+        let mut seen = std::collections::BTreeSet::new();
+        for _ in 0..200 {
+            for i in 0..t.venv.len() {
+                let w = t.venv.slot(i).world();
+                if w.t() == 0 {
+                    let want = if w.episode() % 2 == 1 {
+                        planned.clone()
+                    } else {
+                        gsg_core::Allocation::uniform(&game, 0, w.episode())
+                    };
+                    assert_eq!(w.allocation(), &want, "episode {}", w.episode());
+                    seen.insert(w.episode());
+                }
+            }
+            t.step().unwrap();
+        }
+        // Both kinds of episode were started, and numbering continued past the first slots.
+        assert!(seen.iter().any(|e| e % 2 == 1) && seen.iter().any(|e| e % 2 == 0) && seen.len() > 6, "{seen:?}");
+    }
+
+    #[test]
+    fn resumed_exploration_continues_where_it_stopped() {
+        let game =
+            gsg_core::Game::new(gsg_core::Scenario::preset("ss-10").unwrap(), gsg_core::DensityMap::random(10, 0))
+                .unwrap();
+        let cfg = DdqnConfig { epsilon_decay_steps: 100, parallel_episodes: 2, ..DdqnConfig::default() };
+        let mut t = PatrolTrainer::new(game, cfg, 0).unwrap();
+        t.restore_counters(100, 5, 0, 0).unwrap();
+        assert!((t.epsilon() - 0.525).abs() < 1e-12, "{}", t.epsilon());
     }
 
     #[test]

@@ -41,6 +41,20 @@ pub struct TrainingInfo {
     pub threads: usize,
     /// Mean defender utility of the last 200 training episodes (exploration included).
     pub final_train_utility: Option<f64>,
+    /// Set when the run fine-tuned another policy on an allocation policy's deployments.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fine_tuned: Option<FineTune>,
+}
+
+/// How a patrol policy was fine-tuned (`gsg train patrol --init --alloc-policy`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FineTune {
+    /// The policy folder whose weights it started from.
+    pub init: String,
+    /// The allocation policy whose deployments its episodes started from.
+    pub alloc_policy: Option<String>,
+    /// Share of episodes whose attacker cells were uniform instead of the policy's.
+    pub uniform_attacker: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

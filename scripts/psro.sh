@@ -8,6 +8,7 @@
 #   OUT/round-<r>/exploit_before.json  the fine-tuned patrol with round r-1's allocation
 #   OUT/round-<r>/alloc/            the allocation re-solved on it (same embedding, same seed)
 #   OUT/round-<r>/exploit.json      its worst case; uniform.json: a uniform defender's
+#   OUT/control/                    the same fine-tuning on uniform allocations, judged the same way
 #   OUT/psro.md, psro.csv           the summary (scripts/psro_summary.py)
 # Usage: scripts/psro.sh SCENARIO OUT [ROUNDS]   (one-attacker or two; default 3 rounds)
 # Environment: GSG_PSRO_ALGO (copo), GSG_PSRO_SEED (0: the training seed of the allocation),
@@ -29,6 +30,7 @@ alloc="policies/alloc/$scenario/$algo/seed-$seed"
 uniform="policies/alloc/$scenario/random/seed-0"
 [ -d "$uniform" ] || uniform="policies/alloc/$scenario/random"
 patrol="policies/$scenario"
+alloc0="$alloc"
 mkdir -p "$out/round-0"
 exploit() { # exploit ALLOC PATROL JSON
   [ -f "$3" ] || "$gsg" eval exploit --scenario "$scenario" --alloc-policy "$1" --patrol-policy "$2" --json "$3.tmp" >"$3.log" 2>&1
@@ -56,4 +58,14 @@ for r in $(seq 1 "$rounds"); do
   printf '{"patrol": "%s", "alloc": "%s"}\n' "$d/patrol" "$d/alloc" >"$d/round.json"
   patrol="$d/patrol"; alloc="$d/alloc"
 done
+# Control: the same fine-tuning on uniform allocations (no allocation policy), so a change in the
+# worst case can be told apart from what fine-tuning alone does to the patrol.
+c="$out/control"
+echo "== control: fine-tune policies/$scenario on uniform allocations ($steps steps)"
+if [ ! -f "$c/patrol/manifest.json" ]; then
+  "$gsg" train patrol --scenario "$scenario" --init "policies/$scenario" --config scripts/finetune.toml \
+    --steps "$steps" --seed 1 --eval-episodes 0 --quiet --out "$c/patrol"
+fi
+exploit "$alloc0" "$c/patrol" "$c/exploit_before.json"
+exploit "$uniform" "$c/patrol" "$c/uniform.json"
 python3 scripts/psro_summary.py "$out"

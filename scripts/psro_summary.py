@@ -71,6 +71,16 @@ md = [
 for row in rows:
     md.append(f"| {row['round']} | {fmt(row['worst_case'])} | {cells(row['worst_case'])} | "
               f"{fmt(row['previous_alloc_worst_case'])} | {fmt(row['uniform_defender_worst_case'])} |")
+ctl = os.path.join(out, "control")
+if os.path.isdir(ctl):
+    md.append(f"| control (fine-tuned on uniform allocations) | | | "
+              f"{fmt(br(os.path.join(ctl, 'exploit_before.json')))} | {fmt(br(os.path.join(ctl, 'uniform.json')))} |")
+    with open(os.path.join(out, "psro.csv"), "a", newline="") as f:
+        vals = []
+        for name in ("exploit_before.json", "uniform.json"):
+            v = br(os.path.join(ctl, name))
+            vals += ["", ""] if v is None else [f"{v[0]:.4f}", f"{v[1]:.4f}"]
+        csv.writer(f).writerow(["control", os.path.join(ctl, "patrol"), "", "", ""] + vals + [""])
 series = [f"round {r}={os.path.join(out, f'round-{r}', 'patrol', 'train_log.csv')}" for r in rounds
           if os.path.exists(os.path.join(out, f"round-{r}", "patrol", "train_log.csv"))]
 if series and os.path.exists(gsg):

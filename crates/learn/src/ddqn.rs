@@ -346,6 +346,19 @@ pub type EpisodeAllocations = Box<dyn Fn(u64, u64) -> gsg_core::Allocation>;
 impl PatrolTrainer {
     pub fn new(game: Arc<Game>, config: DdqnConfig, seed: u64) -> Result<Self, TrainError> {
         config.validate().map_err(TrainError::Config)?;
+        for (role, field, agents) in [
+            (gsg_core::Role::Drone, "replay_drone", game.n_drones()),
+            (gsg_core::Role::Ranger, "replay_ranger", game.n_rangers()),
+        ] {
+            let cap = config.replay_capacity(role, game.n());
+            let need = config.learning_starts.max(config.batch_size);
+            if agents > 0 && need > cap {
+                return Err(TrainError::Config(format!(
+                    "learning_starts = {} (or batch_size = {}) exceeds the {field} capacity {cap}: that role would never be trained",
+                    config.learning_starts, config.batch_size
+                )));
+            }
+        }
         tch::set_num_threads(config.threads as i32);
         tch::manual_seed(seed as i64);
         let n = game.n();
@@ -583,7 +596,7 @@ mod tests {
         let game =
             gsg_core::Game::new(gsg_core::Scenario::preset("ss-10").unwrap(), gsg_core::DensityMap::random(10, 0))
                 .unwrap();
-        let cfg = DdqnConfig { learning_starts: 10_000, parallel_episodes: 3, ..DdqnConfig::default() };
+        let cfg = DdqnConfig { learning_starts: 5_000, parallel_episodes: 3, ..DdqnConfig::default() };
         let mut t = PatrolTrainer::new(Arc::clone(&game), cfg, 0).unwrap();
         let c = |r, c| gsg_core::Cell { row: r, col: c };
         let planned = gsg_core::Allocation {
@@ -618,6 +631,16 @@ mod tests {
         }
         // Both kinds of episode were started, and numbering continued past the first slots.
         assert!(seen.iter().any(|e| e % 2 == 1) && seen.iter().any(|e| e % 2 == 0) && seen.len() > 6, "{seen:?}");
+    }
+
+    #[test]
+    fn a_replay_too_small_to_start_learning_is_refused() {
+        let game =
+            gsg_core::Game::new(gsg_core::Scenario::preset("ss-10").unwrap(), gsg_core::DensityMap::random(10, 0))
+                .unwrap();
+        let cfg = DdqnConfig { learning_starts: 20_000, ..DdqnConfig::default() };
+        let e = PatrolTrainer::new(game, cfg, 0).err().expect("refused").to_string();
+        assert!(e.contains("learning_starts") && e.contains("replay_drone"), "{e}");
     }
 
     #[test]

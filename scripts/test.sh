@@ -2,7 +2,7 @@
 # The test command (README): installs what it needs (the cached PyTorch for tch), then checks
 # formatting, lints with warnings as errors, and runs every test of the workspace (unit,
 # integration, property, determinism, the independent trace checker on every preset, recorded
-# bags read by the independent Python readers).
+# bags read by the independent Python readers, real rclpy peers of the ROS 2 graph).
 # Idempotent; safe to run on a fresh machine or a clean clone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,5 +27,7 @@ tests/peers/wire_smoke.sh 8
 tests/peers/service_smoke.sh 8
 echo "== ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service (both mappings)"
 tests/peers/graph_interop.sh 2
+echo "== ROS 2 Jazzy (rclpy on Fast DDS, gsg_msgs built by colcon; cached venv): discovery, every topic, parameters, the allocator service, a tele-operated ranger, the dashboard"
+tests/peers/rclpy_graph.sh 2
 echo "== ROS 2 launch file: launch_scripts/patrol.launch.py against stand-ins of the launch API, its processes run"
 tests/peers/launch_file_check.sh

@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# The gsg graph with real ROS 2 Jazzy peers (rclpy 7.1.6 on rmw_fastrtps_cpp, gsg_msgs built by
+# colcon; scripts/setup-ros-jazzy.sh) in one private network namespace (loopback only):
+#   1. `gsg launch --without ranger_1` with tests/peers/rclpy_peer.py (discovery, every topic
+#      decoded by rosidl's types, a late joiner, parameters, the allocator service, ranger_1
+#      tele-operated from rclpy);
+#   2. the shipped dashboard (dashboards/dashboard.py) against a second run: it must draw every
+#      episode.
+# Exits 0 only if both launches and both peers passed.
+# Usage: tests/peers/rclpy_graph.sh [EPISODES]   (default 2)
+#   GSG_BIN=path  use this gsg binary instead of building it (cargo build -p gsg)
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/../.." && pwd)"
+episodes="${1:-2}"
+
+if [ "${GSG_RCLPY_IN_NETNS:-}" != 1 ]; then
+  envfile="$("$root/scripts/setup-ros-jazzy.sh")"
+  if [ -z "${GSG_BIN:-}" ]; then
+    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
+    GSG_BIN="$root/target/debug/gsg"
+  fi
+  [ -x "$GSG_BIN" ] || { echo "rclpy_graph: no gsg binary at $GSG_BIN" >&2; exit 2; }
+  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
+  exec env GSG_RCLPY_IN_NETNS=1 GSG_ROS_ENV="$envfile" GSG_BIN="$GSG_BIN" "${ns[@]}" "$0" "$episodes"
+fi
+
+source "$here/netns.sh"
+netns_up rclpy_graph
+# shellcheck disable=SC1090
+source "$GSG_ROS_ENV"
+# Fast DDS's shared-memory transport needs /dev/shm segments shared by all peers; UDP on the
+# namespace's loopback is what the gsg nodes speak anyway.
+export FASTDDS_BUILTIN_TRANSPORTS=UDPv4
+logs="$(mktemp -d)"
+trap 'rm -rf "$logs"' EXIT
+
+"$GSG_ROS_PYTHON" -u "$here/rclpy_peer.py" "$episodes" 180 >"$logs/peer.log" 2>&1 &
+peer_pid=$!
+"$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$episodes" --seed 1 --without ranger_1 \
+  --step-timeout-ms 20000 >"$logs/launch.log" 2>&1 &
+launch_pid=$!
+set +e
+wait "$launch_pid"; launch_rc=$?
+wait "$peer_pid"; peer_rc=$?
+set -e
+echo "---- gsg launch (no ranger_1), exit $launch_rc"; grep -v ' ready (' "$logs/launch.log" | tail -n 8
+echo "---- rclpy_peer (rclpy on Fast DDS), exit $peer_rc"; grep -E '^RCLPY' "$logs/peer.log" || tail -n 30 "$logs/peer.log"
+
+# The dashboard: started first, it must see every episode of a run (the world waits for its
+# agents, not for the dashboard, so the dashboard gets a head start to be discovered).
+"$GSG_ROS_PYTHON" -u "$root/dashboards/dashboard.py" --exit-after "$episodes" >"$logs/dash.log" 2>&1 &
+dash_pid=$!
+sleep 3
+"$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$episodes" --seed 2 --step-timeout-ms 5000 \
+  >"$logs/launch2.log" 2>&1 &
+launch2_pid=$!
+set +e
+wait "$launch2_pid"; launch2_rc=$?
+( sleep 20; kill "$dash_pid" 2>/dev/null ) &
+wait "$dash_pid"; dash_rc=$?
+set -e
+drawn=$(grep -aoE 'episode [0-9]+  t [0-9]+  utility' "$logs/dash.log" | wc -l)
+# Episodes with at least one frame drawn.
+drawn_eps=$(grep -aoE 'episode [0-9]+  t [0-9]+  utility' "$logs/dash.log" | awk '{print $2}' | sort -u | wc -l)
+summaries=$(grep -c 'episode [0-9]*: [0-9]* steps' "$logs/dash.log" || true)
+echo "---- dashboard: exit $dash_rc, $drawn frames drawn over $drawn_eps episodes, $summaries/$episodes episode summaries"
+grep 'episode [0-9]*: [0-9]* steps' "$logs/dash.log" | tail -n "$episodes" || tail -n 20 "$logs/dash.log"
+if [ "$launch_rc" = 0 ] && [ "$peer_rc" = 0 ] && [ "$launch2_rc" = 0 ] && [ "$dash_rc" = 0 ] \
+  && [ "$summaries" = "$episodes" ] && [ "$drawn_eps" = "$episodes" ]; then
+  echo "rclpy_graph: ok"
+else
+  echo "rclpy_graph: FAILED (launch $launch_rc, peer $peer_rc, dashboard launch $launch2_rc, dashboard $dash_rc, $summaries/$episodes summaries, $drawn_eps episodes drawn)"
+  exit 1
+fi

@@ -1,0 +1,216 @@
+#!/usr/bin/env python3
+"""A real ROS 2 Jazzy peer (rclpy 7.1.6 on rmw_fastrtps_cpp, gsg_msgs built by colcon) of the gsg
+graph. Run beside `gsg launch --host-network --scenario ss-10 --without ranger_1 ...` in one
+private network namespace (tests/peers/rclpy_graph.sh). It
+
+  1. lists the graph's nodes and topics as rclpy's discovery reports them, with each /gsg
+     publisher's type name and QoS (and reports whether its type hash was announced);
+  2. subscribes every /gsg topic with rosidl's own Python types (Fast DDS's type support
+     decoding our CDR), and after the first episode subscribes /gsg/map and /gsg/deployment a
+     second time as a late joiner (transient local);
+  3. tele-operates ranger_1 (the launch has no ranger_1 node): answers each of its sensor
+     messages with a TeamState and an Action, which the world must accept;
+  4. lists and gets /gsg/world's parameters, and calls /gsg/allocator/get_deployment for both
+     sides and with a bad side (answered ok=false).
+
+Prints `RCLPY ok|FAILED: ...` lines; exits 0 only if every check passed.
+Usage: rclpy_peer.py EPISODES TIMEOUT_S
+"""
+
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.srv import GetParameters, ListParameters
+
+from gsg_msgs.msg import Action, AgentSensor, Deployment, EpisodeSummary, Notify, Signal, TeamState, WorldState
+from gsg_msgs.srv import GetDeployment
+from nav_msgs.msg import OccupancyGrid
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
+
+TELEOP = "ranger_1"
+AGENTS = ["drone_0", "drone_1", "drone_2", "ranger_0", "ranger_1", "attacker_0"]
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TOPICS = {
+    "/gsg/world/state": (WorldState, RELIABLE),
+    "/gsg/team/state": (TeamState, RELIABLE),
+    "/gsg/episode/summary": (EpisodeSummary, RELIABLE),
+    "/gsg/drones/signal": (Signal, RELIABLE),
+    "/gsg/drones/notify": (Notify, RELIABLE),
+    "/gsg/markers": (MarkerArray, RELIABLE),
+    "/clock": (Clock, RELIABLE),
+    "/gsg/map": (OccupancyGrid, LATCHED),
+    "/gsg/deployment": (Deployment, LATCHED),
+}
+for a in AGENTS:
+    TOPICS[f"/gsg/{a}/sensor"] = (AgentSensor, RELIABLE)
+    TOPICS[f"/gsg/{a}/action"] = (Action, RELIABLE)
+TYPE_NAMES = {
+    WorldState: "gsg_msgs/msg/WorldState", TeamState: "gsg_msgs/msg/TeamState",
+    EpisodeSummary: "gsg_msgs/msg/EpisodeSummary", Signal: "gsg_msgs/msg/Signal", Notify: "gsg_msgs/msg/Notify",
+    MarkerArray: "visualization_msgs/msg/MarkerArray", Clock: "rosgraph_msgs/msg/Clock",
+    OccupancyGrid: "nav_msgs/msg/OccupancyGrid", Deployment: "gsg_msgs/msg/Deployment",
+    AgentSensor: "gsg_msgs/msg/AgentSensor", Action: "gsg_msgs/msg/Action",
+}
+
+
+class Peer(Node):
+    def __init__(self):
+        super().__init__("rclpy_peer", namespace="/gsg")
+        self.counts = {t: 0 for t in TOPICS}
+        self.summaries = []
+        self.deployments = {}
+        self.sensor_allocations = {}
+        self.acted = set()
+        self.teleop_sent = 0
+        self.late = {"/gsg/map": [], "/gsg/deployment": []}
+        self.map_msg = None
+        self.hold = True
+        self.pending = []
+        self.team = self.create_publisher(TeamState, "team/state", RELIABLE)
+        self.action = self.create_publisher(Action, f"{TELEOP}/action", RELIABLE)
+        for topic, (cls, qos) in TOPICS.items():
+            self.create_subscription(cls, topic, lambda msg, t=topic: self.on(t, msg), qos)
+
+    def on(self, topic, msg):
+        self.counts[topic] += 1
+        if topic == "/gsg/episode/summary":
+            self.summaries.append(msg)
+            print(f"RCLPY summary episode {msg.episode}: {msg.steps} steps, utility {msg.defender_utility:.3f}, "
+                  f"missing {msg.missing_actions}, rejected {msg.rejected_messages}", flush=True)
+        elif topic == "/gsg/deployment":
+            self.deployments[msg.episode] = msg
+        elif topic == "/gsg/map" and self.map_msg is None:
+            self.map_msg = msg
+        elif topic.endswith("/sensor") and msg.episode_start:
+            self.sensor_allocations[msg.episode] = [(c.row, c.col) for c in msg.defender_allocation]
+        if topic == f"/gsg/{TELEOP}/sensor" and not msg.done and (msg.episode, msg.t) not in self.acted:
+            if self.hold:
+                self.pending.append(msg)  # the world waits for ranger_1 while the checks run
+                return
+            self.answer(msg)
+
+    def answer(self, msg):
+        if (msg.episode, msg.t) not in self.acted:
+            self.acted.add((msg.episode, msg.t))
+            self.team.publish(TeamState(header=msg.header, episode=msg.episode, t=msg.t, agent_id=TELEOP,
+                                        position=msg.position, detected=False, last_comm=TeamState.COMM_NONE))
+            self.action.publish(Action(header=msg.header, episode=msg.episode, t=msg.t, agent_id=TELEOP,
+                                       action=msg.t % 5))
+            self.teleop_sent += 1
+
+    def subscribe_late(self):
+        for topic in self.late:
+            cls, qos = TOPICS[topic]
+            self.create_subscription(cls, topic, lambda msg, t=topic: self.late[t].append(msg), qos)
+
+
+def call(node, client, request, timeout=10.0):
+    if not client.wait_for_service(timeout_sec=timeout):
+        return None
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    return future.result()
+
+
+def main():
+    episodes, seconds = int(sys.argv[1]), float(sys.argv[2])
+    rclpy.init()
+    node = Peer()
+    ok = True
+
+    def check(cond, what):
+        nonlocal ok
+        print(f"RCLPY {'ok' if cond else 'FAILED'}: {what}", flush=True)
+        ok &= bool(cond)
+
+    end = time.monotonic() + seconds
+    graph_seen = None
+    replies = {}
+    while time.monotonic() < end and len(node.summaries) < episodes:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if graph_seen is None and node.pending:
+            # The graph is up and waits for ranger_1 (this peer): record discovery, make the
+            # service and parameter calls and join the latched topics late, then let it run.
+            names = {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()}
+            topics = dict(node.get_topic_names_and_types())
+            pubs = {t: node.get_publishers_info_by_topic(t) for t in TOPICS}
+            graph_seen = (names, topics, pubs)
+            dep = node.create_client(GetDeployment, "/gsg/allocator/get_deployment")
+            for side, label in [(GetDeployment.Request.SIDE_DEFENDER, "defender"),
+                                (GetDeployment.Request.SIDE_ATTACKER, "attacker"), (7, "bad side 7")]:
+                replies[label] = call(node, dep, GetDeployment.Request(side=side, episode=0, seed=1))
+            lp = node.create_client(ListParameters, "/gsg/world/list_parameters")
+            gp = node.create_client(GetParameters, "/gsg/world/get_parameters")
+            replies["list"] = call(node, lp, ListParameters.Request())
+            replies["get"] = call(node, gp, GetParameters.Request(names=["seed", "scenario", "step_timeout_ms"]))
+            node.subscribe_late()
+            late_end = time.monotonic() + 5
+            while time.monotonic() < late_end and not all(node.late.values()):
+                rclpy.spin_once(node, timeout_sec=0.05)
+            node.hold = False
+            for msg in node.pending:
+                node.answer(msg)
+            node.pending.clear()
+    check(graph_seen is not None, "the graph came up (ranger_1's sensor reached rclpy)")
+    if graph_seen is not None:
+        names, topics, pubs = graph_seen
+        want_nodes = {"/gsg/world", "/gsg/allocator", "/gsg/clock"} | {f"/gsg/{a}" for a in AGENTS if a != TELEOP}
+        check(want_nodes <= names, f"rclpy lists the nodes: {sorted(names)} (missing {sorted(want_nodes - names)})")
+        wrong = []
+        hashes = {}
+        for t, (cls, qos) in TOPICS.items():
+            if t == f"/gsg/{TELEOP}/action":
+                continue  # published by this peer only
+            types = topics.get(t, [])
+            if TYPE_NAMES[cls] not in types:
+                wrong.append(f"{t}: types {types}")
+            ours = [p for p in pubs[t] if p.node_name != "rclpy_peer"]
+            if not ours:
+                wrong.append(f"{t}: no gsg publisher")
+            for p in ours:
+                if p.qos_profile.reliability != ReliabilityPolicy.RELIABLE or p.qos_profile.durability != qos.durability:
+                    wrong.append(f"{t}: {p.node_name} QoS {p.qos_profile.reliability}/{p.qos_profile.durability}")
+                hashes[t] = str(p.topic_type_hash)
+        check(not wrong, f"every topic's type name and QoS as rclpy's discovery reports them ({wrong})")
+        invalid = sorted(t for t, h in hashes.items() if "INVALID" in h or h.endswith("_"))
+        # Known gap (docs/ros2.md): RustDDS 0.15 endpoints announce no USER_DATA type hash.
+        print(f"RCLPY note: type hash announced by {len(hashes) - len(invalid)} of {len(hashes)} gsg publishers "
+              f"(e.g. {next(iter(hashes.values()), None)})", flush=True)
+    check(len(node.summaries) == episodes, f"{len(node.summaries)}/{episodes} episode summaries")
+    silent = sorted(t for t, n in node.counts.items() if n == 0 and t != f"/gsg/{TELEOP}/action")
+    check(not silent, f"decoded every topic with rosidl's types ({sum(node.counts.values())} messages; silent {silent})")
+    m = node.map_msg
+    check(m is not None and m.info.width == 10 and len(m.data) == 100 and max(m.data) == 100,
+          "map: the 10x10 density map, max-normalised to 100")
+    want_ids = AGENTS[:3] + AGENTS[3:5] + AGENTS[5:]
+    check(all(s.episode in node.deployments and list(node.deployments[s.episode].agent_ids) == want_ids
+              and [(c.row, c.col) for c in node.deployments[s.episode].cells[:5]] == node.sensor_allocations.get(s.episode)
+              for s in node.summaries),
+          "deployment: every episode's, the defenders' cells as in the sensors")
+    check(len(node.late["/gsg/map"]) >= 1 and len(node.late["/gsg/deployment"]) >= 1,
+          f"late joiner got the latched map and deployment ({len(node.late['/gsg/map'])}, "
+          f"{len(node.late['/gsg/deployment'])})")
+    check(node.teleop_sent > 0 and all(s.missing_actions == 0 and s.rejected_messages == 0 for s in node.summaries),
+          f"tele-operated {TELEOP} from rclpy: {node.teleop_sent} actions, none missing or rejected")
+    d, a, bad = replies.get("defender"), replies.get("attacker"), replies.get("bad side 7")
+    check(d is not None and d.ok and len(d.cells) == 5 and a is not None and a.ok and len(a.cells) == 1,
+          f"GetDeployment for both sides: {d and list(d.agent_ids)}, {a and list(a.agent_ids)}")
+    check(bad is not None and not bad.ok and bad.message, f"a bad request answered ok=false: {bad and bad.message!r}")
+    lst, got = replies.get("list"), replies.get("get")
+    want_params = {"scenario", "grid", "beta", "kappa", "seed", "episodes", "step_timeout_ms"}
+    check(lst is not None and want_params <= set(lst.result.names), f"list_parameters: {lst and list(lst.result.names)}")
+    check(got is not None and len(got.values) == 3 and got.values[0].integer_value == 1
+          and got.values[1].string_value == "ss-10" and got.values[2].integer_value == 20000,
+          f"get_parameters seed, scenario, step_timeout_ms: {got and [str(v) for v in got.values]}")
+    node.destroy_node()
+    rclpy.try_shutdown()
+    sys.exit(0 if ok else 1)
+
+
+if __name__ == "__main__":
+    main()

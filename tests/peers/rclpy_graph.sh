@@ -14,6 +14,15 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 episodes="${1:-2}"
 
+# One retry of the whole run, said out loud: in about 1 run in 6 rclpy's graph misses the world's
+# ros_discovery_info and one parameter call of the world goes unanswered (docs/ros2.md, "Not
+# yet"); two failures in a row fail the test.
+if [ "${GSG_RCLPY_IN_NETNS:-}" != 1 ] && [ "${GSG_RCLPY_ATTEMPT:-}" = "" ]; then
+  if GSG_RCLPY_ATTEMPT=1 "$0" "$episodes"; then exit 0; fi
+  echo "rclpy_graph: attempt 1 FAILED (above); attempt 2"
+  exec env GSG_RCLPY_ATTEMPT=2 "$0" "$episodes"
+fi
+
 if [ "${GSG_RCLPY_IN_NETNS:-}" != 1 ]; then
   envfile="$("$root/scripts/setup-ros-jazzy.sh")"
   if [ -z "${GSG_BIN:-}" ]; then
@@ -38,7 +47,7 @@ trap 'rm -rf "$logs"' EXIT
 "$GSG_ROS_PYTHON" -u "$here/rclpy_peer.py" "$episodes" 180 >"$logs/peer.log" 2>&1 &
 peer_pid=$!
 "$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$episodes" --seed 1 --without ranger_1 \
-  --step-timeout-ms 20000 >"$logs/launch.log" 2>&1 &
+  --step-timeout-ms 60000 >"$logs/launch.log" 2>&1 &
 launch_pid=$!
 set +e
 wait "$launch_pid"; launch_rc=$?

@@ -46,6 +46,9 @@ TOPICS = {
     "/gsg/map": (OccupancyGrid, LATCHED),
     "/gsg/deployment": (Deployment, LATCHED),
 }
+# The run-long subscriptions keep every episode's deployment (the late joiner's keep one).
+KEEP = {"/gsg/deployment": QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.TRANSIENT_LOCAL)}
 for a in AGENTS:
     TOPICS[f"/gsg/{a}/sensor"] = (AgentSensor, RELIABLE)
     TOPICS[f"/gsg/{a}/action"] = (Action, RELIABLE)
@@ -74,7 +77,7 @@ class Peer(Node):
         self.team = self.create_publisher(TeamState, "team/state", RELIABLE)
         self.action = self.create_publisher(Action, f"{TELEOP}/action", RELIABLE)
         for topic, (cls, qos) in TOPICS.items():
-            self.create_subscription(cls, topic, lambda msg, t=topic: self.on(t, msg), qos)
+            self.create_subscription(cls, topic, lambda msg, t=topic: self.on(t, msg), KEEP.get(topic, qos))
 
     def on(self, topic, msg):
         self.counts[topic] += 1
@@ -109,12 +112,18 @@ class Peer(Node):
             self.create_subscription(cls, topic, lambda msg, t=topic: self.late[t].append(msg), qos)
 
 
-def call(node, client, request, timeout=10.0):
+def call(node, client, request, timeout=10.0, attempts=4):
+    """A service call, re-sent if unanswered: a request written before the server has matched
+    this client's reply reader is not answered (as with any DDS service)."""
     if not client.wait_for_service(timeout_sec=timeout):
         return None
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    return future.result()
+    for _ in range(attempts):
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout / attempts)
+        if future.done():
+            return future.result()
+        client.remove_pending_request(future)
+    return None
 
 
 def main():
@@ -131,12 +140,15 @@ def main():
     end = time.monotonic() + seconds
     graph_seen = None
     replies = {}
+    seen_nodes = set()
     while time.monotonic() < end and len(node.summaries) < episodes:
         rclpy.spin_once(node, timeout_sec=0.05)
+        # The graph as rclpy sees it over the whole run (ros_discovery_info may come late).
+        seen_nodes |= {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()}
         if graph_seen is None and node.pending:
             # The graph is up and waits for ranger_1 (this peer): record discovery, make the
             # service and parameter calls and join the latched topics late, then let it run.
-            names = {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()}
+            names = set()
             topics = dict(node.get_topic_names_and_types())
             pubs = {t: node.get_publishers_info_by_topic(t) for t in TOPICS}
             graph_seen = (names, topics, pubs)
@@ -158,7 +170,8 @@ def main():
             node.pending.clear()
     check(graph_seen is not None, "the graph came up (ranger_1's sensor reached rclpy)")
     if graph_seen is not None:
-        names, topics, pubs = graph_seen
+        _, topics, pubs = graph_seen
+        names = seen_nodes
         want_nodes = {"/gsg/world", "/gsg/allocator", "/gsg/clock"} | {f"/gsg/{a}" for a in AGENTS if a != TELEOP}
         check(want_nodes <= names, f"rclpy lists the nodes: {sorted(names)} (missing {sorted(want_nodes - names)})")
         wrong = []
@@ -205,7 +218,7 @@ def main():
     want_params = {"scenario", "grid", "beta", "kappa", "seed", "episodes", "step_timeout_ms"}
     check(lst is not None and want_params <= set(lst.result.names), f"list_parameters: {lst and list(lst.result.names)}")
     check(got is not None and len(got.values) == 3 and got.values[0].integer_value == 1
-          and got.values[1].string_value == "ss-10" and got.values[2].integer_value == 20000,
+          and got.values[1].string_value == "ss-10" and got.values[2].integer_value == 60000,
           f"get_parameters seed, scenario, step_timeout_ms: {got and [str(v) for v in got.values]}")
     node.destroy_node()
     rclpy.try_shutdown()

@@ -148,10 +148,9 @@ def main():
         if graph_seen is None and node.pending:
             # The graph is up and waits for ranger_1 (this peer): record discovery, make the
             # service and parameter calls and join the latched topics late, then let it run.
-            names = set()
             topics = dict(node.get_topic_names_and_types())
             pubs = {t: node.get_publishers_info_by_topic(t) for t in TOPICS}
-            graph_seen = (names, topics, pubs)
+            graph_seen = (topics, pubs)
             dep = node.create_client(GetDeployment, "/gsg/allocator/get_deployment")
             for side, label in [(GetDeployment.Request.SIDE_DEFENDER, "defender"),
                                 (GetDeployment.Request.SIDE_ATTACKER, "attacker"), (7, "bad side 7")]:
@@ -170,7 +169,7 @@ def main():
             node.pending.clear()
     check(graph_seen is not None, "the graph came up (ranger_1's sensor reached rclpy)")
     if graph_seen is not None:
-        _, topics, pubs = graph_seen
+        topics, pubs = graph_seen
         names = seen_nodes
         want_nodes = {"/gsg/world", "/gsg/allocator", "/gsg/clock"} | {f"/gsg/{a}" for a in AGENTS if a != TELEOP}
         check(want_nodes <= names, f"rclpy lists the nodes: {sorted(names)} (missing {sorted(want_nodes - names)})")
@@ -200,8 +199,7 @@ def main():
     m = node.map_msg
     check(m is not None and m.info.width == 10 and len(m.data) == 100 and max(m.data) == 100,
           "map: the 10x10 density map, max-normalised to 100")
-    want_ids = AGENTS[:3] + AGENTS[3:5] + AGENTS[5:]
-    check(all(s.episode in node.deployments and list(node.deployments[s.episode].agent_ids) == want_ids
+    check(all(s.episode in node.deployments and list(node.deployments[s.episode].agent_ids) == AGENTS
               and [(c.row, c.col) for c in node.deployments[s.episode].cells[:5]] == node.sensor_allocations.get(s.episode)
               for s in node.summaries),
           "deployment: every episode's, the defenders' cells as in the sensors")

@@ -6,7 +6,7 @@ Standard library only.
 The valid trace is a 5x5 park with one drone, one ranger and one attacker, T = 4, beta = kappa = 0
 (so detections and signals are certain), rewards 5 / 1 / 0.1 / -0.1, density
 d(r, c) = (5 r + c + 1) / 25 rounded to 2 places (0.04 at the top-left, 1.0 at the bottom-right).
-Every value was worked out by hand from SPEC.md section 1:
+Every value was worked out by hand from the contract, docs/contract.md §1:
 
 episode 0 -- signal, flee (tie broken "down" before "right"), capture beats fleeing out:
   allocation drone (2,3), ranger (4,4), attacker (2,3) (an attacker may share a defender's cell).

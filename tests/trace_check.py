@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Independent checker for gsg episode traces (JSON Lines from `gsg simulate --trace`).
 
-Written from the shared SPEC.md section 1 ("The game") and the trace schema alone, without
+Written from the contract (docs/contract.md §1) ("The game") and the trace schema alone, without
 looking at the Rust implementation, so that it is a second, independent reading of the contract.
 Standard library only (Python 3.11).
 
@@ -12,7 +12,7 @@ Usage:
 Exit status 0 and a one-line summary when every file is clean; exit status 1 and one line per
 violation (``FILE:LINE: message``) otherwise.
 
-What is checked, per step (SPEC "One patrolling step" and "Fine points"):
+What is checked, per step (contract "One patrolling step" and "Fine points"):
   1. schema: exact key sets, types, agent ids matching the scenario counts, N x N density in
      [0, 1] with max exactly 1.0, episode -> steps t = 0, 1, ... -> summary, episode numbers.
   2. allocation: in the grid, defender cells distinct, attacker cells distinct.
@@ -30,7 +30,7 @@ What is checked, per step (SPEC "One patrolling step" and "Fine points"):
      after steps 4 and 5); drone reward = team + comm term; ranger reward = team; team bounds.
   7. termination: done exactly when t == T - 1 or every attacker is captured or fled.
   8. summary: steps, captures, fled and defender_utility (sum of team + all comm terms).
-Extra check (SPEC "Attacker behaviour", on by default, --no-attacker-policy turns it off):
+Extra check (contract "Attacker behaviour", on by default, --no-attacker-policy turns it off):
   an active attacker moves to a neighbour it has not visited this episode while one exists
   (its allocation cell counts as visited), and -- when the trace holds the run from episode 0,
   so that the persistent score map can be rebuilt from the episode lines -- to a neighbour of
@@ -718,7 +718,7 @@ class Checker:
             top = [c for c in cands if self.score[c[0]][c[1]] >= best - TOL]
             self.bad(f"active {a} at {fmt_cell(here)} moved to {fmt_cell(target)} with score "
                      f"{got:.12g}, but {', '.join(fmt_cell(c) for c in top)} has the highest "
-                     f"score {best:.12g} among its candidate neighbours (SPEC attacker "
+                     f"score {best:.12g} among its candidate neighbours (contract attacker "
                      "behaviour)")
 
     # -- summary
@@ -776,7 +776,7 @@ def check_lines(lines: list[str]) -> list[str]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="Check gsg JSON Lines traces against SPEC.md §1.")
+    ap = argparse.ArgumentParser(description="Check gsg JSON Lines traces against the contract (docs/contract.md §1).")
     ap.add_argument("files", nargs="+", metavar="TRACE.jsonl")
     ap.add_argument("--quiet", action="store_true",
                     help="print only the one-line summary (no per-violation lines)")

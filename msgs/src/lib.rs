@@ -11,7 +11,7 @@
 //! text; [`RosService`] does the same for services. [`to_cdr`] / [`from_cdr`] encode and decode a
 //! serialized payload (with its 4-byte encapsulation header) using RustDDS's own CDR code.
 //!
-//! Topics and nodes (SPEC §3): every node is in namespace `/gsg`; topics `world/state`
+//! Topics and nodes (contract §3): every node is in namespace `/gsg`; topics `world/state`
 //! ([`msg::WorldState`]), `<agent_id>/sensor` ([`msg::AgentSensor`]), `<agent_id>/action`
 //! ([`msg::Action`]), `team/state` ([`msg::TeamState`]), `drones/signal` ([`msg::Signal`]),
 //! `drones/notify` ([`msg::Notify`]), `episode/summary` ([`msg::EpisodeSummary`]), `deployment`

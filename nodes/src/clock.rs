@@ -1,6 +1,6 @@
 //! The `clock` node: publishes the simulation time on `/clock` as `rosgraph_msgs/msg/Clock`.
 //!
-//! The SPEC §3 pitfall: ros2-client 0.12.1's spinner subscribes `/clock` itself with the type
+//! The contract §3 pitfall: ros2-client 0.12.1's spinner subscribes `/clock` itself with the type
 //! `builtin_interfaces/msg/Time`, and a participant that also publishes `/clock` as
 //! `rosgraph_msgs/msg/Clock` gets "inconsistent topic". So this node runs in its own process and
 //! never creates a spinner (ros2-client creates its `/clock` topic only in `Node::spinner`): it

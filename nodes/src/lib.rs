@@ -1,4 +1,4 @@
-//! gsg-nodes: the ROS 2 runtime of gsg (SPEC §3). Every node is a ros2-client node on RustDDS
+//! gsg-nodes: the ROS 2 runtime of gsg (contract §3). Every node is a ros2-client node on RustDDS
 //! in namespace `/gsg`; the `gsg node ...` subcommands run them, one node per process, and
 //! `gsg launch` starts the whole graph. See `docs/ros2.md`.
 //!

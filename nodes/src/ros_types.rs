@@ -20,7 +20,7 @@ fn rgba(r: f32, g: f32, b: f32, a: f32) -> ColorRGBA {
     ColorRGBA { r, g, b, a }
 }
 
-/// The agents of a world state as markers (SPEC §3): rangers green cylinders, drones blue cubes
+/// The agents of a world state as markers (contract §3): rangers green cylinders, drones blue cubes
 /// (grey while signalling, yellow while notifying), attackers red spheres (faded once captured or
 /// fled). Cell `(row, col)` is at `x = col + 0.5`, `y = row + 0.5` (the map's frame).
 pub fn markers(ws: &gsg_msgs::WorldState) -> MarkerArray {

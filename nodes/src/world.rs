@@ -1,4 +1,4 @@
-//! The `world` node: the game core's `World` driven by the lockstep protocol of SPEC §3.
+//! The `world` node: the game core's `World` driven by the lockstep protocol of contract §3.
 //!
 //! Per episode: ask the allocator for both sides' cells (service, retried), reset the world,
 //! then for each step `t`: publish every agent's `AgentSensor`, wait for every agent's `Action`

@@ -1,4 +1,4 @@
-//! Agents, their ids in the game's own words, and their actions (SPEC §1 "Agents").
+//! Agents, their ids in the game's own words, and their actions (contract §1 "Agents").
 
 use std::fmt;
 

@@ -1,4 +1,4 @@
-//! The attacker's heuristic (paper §4.1; SPEC §1 "Attacker behaviour").
+//! The attacker's heuristic (paper §4.1; contract §1 "Attacker behaviour").
 //!
 //! `s_av = w * d + (1 - w) * dr`, with `dr` the rank of each cell's distance to the nearest
 //! defender allocation cell (farther = higher). The score map persists across episodes:

@@ -1,4 +1,4 @@
-//! Animal density maps (SPEC §1 "Park"): random, spatial (river, road, boundary ranks, from the
+//! Animal density maps (contract §1 "Park"): random, spatial (river, road, boundary ranks, from the
 //! supplementary material's "Animal Densities"), or given values (a real park's map).
 
 use thiserror::Error;
@@ -149,7 +149,7 @@ fn distances_to(g: &Grid, feature: &[bool]) -> Vec<f64> {
     (0..g.cells()).map(|i| cells.iter().map(|&f| g.manhattan(i, f)).min().unwrap_or(0) as f64).collect()
 }
 
-/// SPEC ranks: 1-based, ascending (so farther = higher), ties share the average rank, scaled
+/// Contract ranks: 1-based, ascending (so farther = higher), ties share the average rank, scaled
 /// `(rank - 1) / (n - 1)`.
 pub fn distance_ranks(values: &[f64]) -> Vec<f64> {
     let n = values.len();

@@ -1,4 +1,4 @@
-//! The park's square grid: cells, moves, edges (SPEC §1 "Park").
+//! The park's square grid: cells, moves, edges (contract §1 "Park").
 
 use serde::{Deserialize, Serialize};
 
@@ -28,7 +28,7 @@ pub enum Move {
 
 impl Move {
     pub const ALL: [Move; 5] = [Move::Up, Move::Down, Move::Left, Move::Right, Move::Stay];
-    /// The order in which a fleeing attacker breaks ties (SPEC: up, down, left, right).
+    /// The order in which a fleeing attacker breaks ties (contract: up, down, left, right).
     pub const FLEE_ORDER: [Move; 4] = [Move::Up, Move::Down, Move::Left, Move::Right];
     pub const COUNT: usize = 5;
 

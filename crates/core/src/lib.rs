@@ -2,8 +2,8 @@
 //! in which drones and rangers protect a park's animals from attackers.
 //!
 //! No I/O, no ROS, no tensors, no wall clock, no global RNG: training, evaluation and the DDS
-//! runtime all drive this crate, so they cannot drift apart. `../shared/SPEC.md` §1 is the
-//! contract it implements; `docs/game.md` lists the choices made where the SPEC is silent.
+//! runtime all drive this crate, so they cannot drift apart. `docs/contract.md` §1 is the
+//! contract it implements; `docs/game.md` lists the choices made where the contract is silent.
 
 pub mod agent;
 pub mod attacker;

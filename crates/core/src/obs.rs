@@ -1,4 +1,4 @@
-//! The 9-channel observation of a drone or ranger (SPEC §1 "Observation").
+//! The 9-channel observation of a drone or ranger (contract §1 "Observation").
 //!
 //! Channels, each `N x N`:
 //! 0 own position · 1 own detector output (at own cell; drones only) · 2 other drones (counts)

@@ -1,4 +1,4 @@
-//! Counter-based randomness (SPEC §1 "Randomness").
+//! Counter-based randomness (contract §1 "Randomness").
 //!
 //! Every random value is a pure function of `(run seed, episode, step, agent, purpose)`: a
 //! SplitMix64 finaliser folded over the five words. Any node can draw its own values, and a run

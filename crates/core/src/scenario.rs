@@ -1,4 +1,4 @@
-//! A scenario: every number of the game (SPEC §1), with the SPEC's defaults, and its checks.
+//! A scenario: every number of the game (contract §1), with the contract's defaults, and its checks.
 //!
 //! Parsing from TOML and reading density files live in `gsg-scenario`; this module only holds
 //! the data and validates it, so the core stays free of I/O.

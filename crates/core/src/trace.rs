@@ -1,4 +1,4 @@
-//! Episode traces (SPEC §4): one JSON Lines record per episode start, per step, per summary.
+//! Episode traces (contract §4): one JSON Lines record per episode start, per step, per summary.
 //! Every way of running episodes writes the same records, with actions as the world applied
 //! them, so two runs of one seed compare line by line. This module builds the records; writing
 //! them is the caller's business (the core does no I/O).

@@ -1,4 +1,4 @@
-//! One episode of the patrolling stage: the step contract of SPEC §1, in its order.
+//! One episode of the patrolling stage: the step order of contract §1.
 //!
 //! The world is pure physics and bookkeeping: it takes every agent's action (the attacker
 //! heuristic lives in `attacker`, the defenders' policies elsewhere) and applies one step.
@@ -211,7 +211,7 @@ impl World {
         }
     }
 
-    /// Applies one patrolling step (SPEC §1 "One patrolling step", in its order).
+    /// Applies one patrolling step (contract §1 "One patrolling step", in its order).
     pub fn step(&mut self, actions: JointAction<'_>) -> Result<&StepOutcome, StepError> {
         let game = Arc::clone(&self.game);
         let (nd, nr, na) = (game.n_drones(), game.n_rangers(), game.n_attackers());

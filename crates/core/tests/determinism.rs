@@ -1,4 +1,4 @@
-//! SPEC §1 "Randomness" and §4: a run is a pure function of its seed.
+//! contract §1 "Randomness" and §4: a run is a pure function of its seed.
 
 use std::sync::Arc;
 

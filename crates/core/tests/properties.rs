@@ -312,7 +312,7 @@ proptest! {
     }
 }
 
-/// The same checks on the eight presets' sizes with the defaults of the SPEC.
+/// The same checks on the eight presets' sizes with the defaults of the contract.
 #[test]
 fn presets_keep_the_step_contract() {
     for (k, name) in Scenario::PRESETS.iter().enumerate() {

@@ -1,4 +1,4 @@
-//! SPEC §1 "One patrolling step", rule by rule, on small hand-made scenarios.
+//! contract §1 "One patrolling step", rule by rule, on small hand-made scenarios.
 //!
 //! Each test builds the smallest scenario that isolates one rule and asserts exact values.
 //! Attackers are driven by hand through `World::step` (their moves are inputs there), except in

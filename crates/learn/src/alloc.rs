@@ -16,7 +16,7 @@ use tch::{Device, Kind, Tensor};
 use crate::embed::SideCells;
 use crate::policy::LearnedPatrol;
 
-/// Every hyper-parameter of allocation learning (SPEC §2 defaults); saved with every run.
+/// Every hyper-parameter of allocation learning (contract §2 defaults); saved with every run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AllocConfig {

@@ -3,7 +3,7 @@
 //!
 //! - every measurement restarts the simulator (fresh worlds, episode 0) and plays a burn-in of
 //!   the defender's own deployments (seed 0, never an evaluation seed), so the attackers' score
-//!   maps (SPEC §1: a persistent, adapting opponent) have adapted to that defender, and a result
+//!   maps (contract §1: a persistent, adapting opponent) have adapted to that defender, and a result
 //!   does not depend on what was measured before;
 //! - co-trained utility: the defender against its own attacker policy;
 //! - cross-play: every defender against every attacker policy;
@@ -17,7 +17,7 @@ use crate::alloc::PayoffSimulator;
 use crate::embed::{Side, SideCells, side_cells};
 use crate::exploit::{BestResponse, BestResponseConfig, best_response_attacker};
 
-/// Burn-in episodes per batch slot: each slot's score map (an average with rate 0.1, SPEC) then
+/// Burn-in episodes per batch slot: each slot's score map (an average with rate 0.1, contract) then
 /// keeps 0.9^30 = 4% of its fresh start.
 pub const BURN_IN_PER_SLOT: u64 = 30;
 

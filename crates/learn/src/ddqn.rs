@@ -19,7 +19,7 @@ use tch::{Device, Kind, Reduction, Tensor};
 
 use crate::qnet::{QNetConfig, QNetError, QNetwork};
 
-/// Every hyper-parameter of patrol training (SPEC §2 defaults). Saved with every run and
+/// Every hyper-parameter of patrol training (contract §2 defaults). Saved with every run and
 /// every policy file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -39,7 +39,7 @@ pub struct DdqnConfig {
     /// Gradient updates between target-network copies, per role.
     pub target_update_drone: u64,
     pub target_update_ranger: u64,
-    /// Replay capacities in transitions; `None`: the SPEC's size for the grid
+    /// Replay capacities in transitions; `None`: the contract's size for the grid
     /// (drone 1.92e5 for N >= 15, 1.92e4 below; ranger 6.4e4 / 6.4e3).
     pub replay_drone: Option<usize>,
     pub replay_ranger: Option<usize>,

@@ -14,7 +14,7 @@
 //! ```
 //!
 //! A side that is present names every agent of that side exactly once, on the grid; defender
-//! cells are distinct, attacker cells are distinct (SPEC §1). Every error names the file and the
+//! cells are distinct, attacker cells are distinct (contract §1). Every error names the file and the
 //! section and agent it is about.
 
 use std::collections::BTreeMap;

@@ -72,7 +72,7 @@ pub fn da(mv: Move, comm: Comm) -> DroneAction {
 
 pub const STAY: DroneAction = DroneAction::STAY;
 
-/// An independent re-implementation of the SPEC's ranks: 1-based, ascending, ties share the
+/// An independent re-implementation of the contract's ranks: 1-based, ascending, ties share the
 /// average rank, scaled `(rank - 1) / (n - 1)`; by counting, not by sorting.
 pub fn spec_ranks(values: &[f64]) -> Vec<f64> {
     let n = values.len();

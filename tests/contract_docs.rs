@@ -89,10 +89,10 @@ fn every_contract_citation_names_a_section_of_docs_contract_md() {
             cited += 1;
             if !sections.contains(&n) {
                 bad.push(format!("{}: contract §{n} does not exist", file.display()));
-            } else if let Some(q) = quoted {
-                if !subs.iter().any(|(s, h)| *s == n && h.starts_with(&q)) {
-                    bad.push(format!("{}: contract §{n} has no sub-section \"{q}\"", file.display()));
-                }
+            } else if let Some(q) = quoted
+                && !subs.iter().any(|(s, h)| *s == n && h.starts_with(&q))
+            {
+                bad.push(format!("{}: contract §{n} has no sub-section \"{q}\"", file.display()));
             }
         }
     }

@@ -333,6 +333,14 @@ pub mod qos {
     pub fn service() -> QosProfile {
         reliable()
     }
+
+    /// `q` for an endpoint of `M`: with the USER_DATA `typehash=RIHS01_<hex>;` by which ROS 2
+    /// Jazzy's RMWs announce an endpoint's type in discovery (so `ros2 topic info -v`, rclpy's
+    /// `get_publishers_info_by_topic` and `ros2 bag record` see the type hash). Every gsg topic
+    /// endpoint is made with it.
+    pub fn typed<M: crate::RosMessage>(q: QosProfile) -> Result<QosProfile, crate::rihs01::HashError> {
+        Ok(q.with_type_hash(&crate::rihs01::type_hash(M::ROS_TYPE_NAME)?))
+    }
 }
 
 /// How gsg maps services onto DDS topics (`rq/<name>Request`, `rr/<name>Reply`) by default: the

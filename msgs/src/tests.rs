@@ -539,3 +539,27 @@ fn standard_types_match_their_definitions() {
     }
     assert_eq!(dependency_closure(WorldState::ROS_TYPE_NAME).unwrap(), WorldState::DEPENDENCIES);
 }
+
+/// Every topic endpoint announces `typehash=<its RIHS01>;` in USER_DATA, and the patched
+/// ros2-client hands it to RustDDS unchanged (third_party/README.md).
+#[test]
+fn typed_endpoints_announce_their_type_hash_in_user_data() {
+    fn check<T: RosMessage>() {
+        let q = qos::typed::<T>(qos::reliable()).expect("every gsg and standard type hashes");
+        let hash = rihs01::type_hash(T::ROS_TYPE_NAME).unwrap();
+        let want = format!("typehash={hash};").into_bytes();
+        assert_eq!(q.user_data.as_deref(), Some(&want[..]), "{}", T::ROS_TYPE_NAME);
+        let dds = rustdds::QosPolicies::from(&q);
+        assert_eq!(dds.user_data().map(|u| u.value), Some(want), "{} through RustDDS", T::ROS_TYPE_NAME);
+        // The rest of the profile is untouched.
+        assert_eq!(ros2_client::QosProfile { user_data: None, ..q }, qos::reliable());
+    }
+    check::<msg::WorldState>();
+    check::<msg::AgentSensor>();
+    check::<msg::Action>();
+    check::<msg::TeamState>();
+    check::<msg::Deployment>();
+    check::<std_types::OccupancyGrid>();
+    check::<std_types::MarkerArray>();
+    check::<std_types::Clock>();
+}

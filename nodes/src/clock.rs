@@ -27,7 +27,9 @@ pub fn run() -> Result<()> {
     let ws_topic = node
         .create_topic(&topics::name(topics::WORLD_STATE), <WorldState as gsg_msgs::RosMessage>::message_type_name(), &q)
         .map_err(|e| anyhow!("topic: {e}"))?;
-    let states = node.create_subscription::<WorldState>(&ws_topic, Some(q.clone())).map_err(|e| anyhow!("{e}"))?;
+    let states = node
+        .create_subscription::<WorldState>(&ws_topic, Some(qos::typed::<WorldState>(q.clone())?))
+        .map_err(|e| anyhow!("{e}"))?;
     let clock_topic = node
         .create_topic(
             &Name::new("/", "clock").map_err(|e| anyhow!("{e}"))?,
@@ -35,7 +37,9 @@ pub fn run() -> Result<()> {
             &q,
         )
         .map_err(|e| anyhow!("topic /clock: {e}"))?;
-    let clock = node.create_publisher::<Clock>(&clock_topic, Some(q)).map_err(|e| anyhow!("publisher /clock: {e}"))?;
+    let clock = node
+        .create_publisher::<Clock>(&clock_topic, Some(qos::typed::<Clock>(q)?))
+        .map_err(|e| anyhow!("publisher /clock: {e}"))?;
     log("publishing /clock (rosgraph_msgs/msg/Clock) from /gsg/world/state stamps; no spinner");
     let mut stamps = Box::pin(states.async_stream());
     while !stopping() {

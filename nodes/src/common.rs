@@ -101,7 +101,9 @@ impl RosNode {
             .node
             .create_topic(&topics::name(relative), M::message_type_name(), &qos)
             .map_err(|e| anyhow!("topic /gsg/{relative}: {e}"))?;
-        self.node.create_publisher::<M>(&topic, Some(qos)).map_err(|e| anyhow!("publisher /gsg/{relative}: {e}"))
+        self.node
+            .create_publisher::<M>(&topic, Some(qos::typed::<M>(qos)?))
+            .map_err(|e| anyhow!("publisher /gsg/{relative}: {e}"))
     }
 
     pub fn subscription<M: RosMessage>(&mut self, relative: &str) -> Result<Subscription<M>> {
@@ -110,7 +112,9 @@ impl RosNode {
             .node
             .create_topic(&topics::name(relative), M::message_type_name(), &qos)
             .map_err(|e| anyhow!("topic /gsg/{relative}: {e}"))?;
-        self.node.create_subscription::<M>(&topic, Some(qos)).map_err(|e| anyhow!("subscription /gsg/{relative}: {e}"))
+        self.node
+            .create_subscription::<M>(&topic, Some(qos::typed::<M>(qos)?))
+            .map_err(|e| anyhow!("subscription /gsg/{relative}: {e}"))
     }
 }
 

@@ -124,7 +124,9 @@ where
     }
     let topic =
         node.create_topic(&name, M::message_type_name(), &q).map_err(|e| anyhow!("topic {}: {e}", spec.name))?;
-    let sub = node.create_subscription::<M>(&topic, Some(q)).map_err(|e| anyhow!("subscription {}: {e}", spec.name))?;
+    let sub = node
+        .create_subscription::<M>(&topic, Some(gsg_msgs::qos::typed::<M>(q)?))
+        .map_err(|e| anyhow!("subscription {}: {e}", spec.name))?;
     let index = bag.topic_index(&spec.name).ok_or_else(|| anyhow!("{} is not in the bag", spec.name))?;
     Ok(Box::new(TypedTap::<M> {
         sub,

@@ -38,7 +38,8 @@ where
         q = q.durability(Durability::TransientLocal);
     }
     let topic = node.create_topic(&ros_name, M::message_type_name(), &q).map_err(|e| anyhow!("topic {name}: {e}"))?;
-    let p: Publisher<M> = node.create_publisher::<M>(&topic, Some(q)).map_err(|e| anyhow!("publisher {name}: {e}"))?;
+    let p: Publisher<M> =
+        node.create_publisher::<M>(&topic, Some(qos::typed::<M>(q)?)).map_err(|e| anyhow!("publisher {name}: {e}"))?;
     let name = name.to_string();
     Ok(Box::new(move |bytes: &[u8]| {
         let m: M = gsg_msgs::from_cdr(bytes).map_err(|e| anyhow!("not a valid {} payload: {e}", M::ROS_TYPE_NAME))?;

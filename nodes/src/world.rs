@@ -282,7 +282,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
         .map_err(|e| anyhow!("topic /gsg/{}: {e}", topics::DEPLOYMENT))?;
     let deployment_pub = rn
         .node
-        .create_publisher::<Deployment>(&deployment_topic, Some(latched.clone()))
+        .create_publisher::<Deployment>(&deployment_topic, Some(qos::typed::<Deployment>(latched.clone())?))
         .map_err(|e| anyhow!("publisher /gsg/{}: {e}", topics::DEPLOYMENT))?;
     let map_topic = rn
         .node
@@ -290,7 +290,10 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
         .map_err(|e| anyhow!("topic /gsg/map: {e}"))?;
     let map_pub = rn
         .node
-        .create_publisher::<crate::ros_types::OccupancyGrid>(&map_topic, Some(latched))
+        .create_publisher::<crate::ros_types::OccupancyGrid>(
+            &map_topic,
+            Some(qos::typed::<crate::ros_types::OccupancyGrid>(latched)?),
+        )
         .map_err(|e| anyhow!("publisher /gsg/map: {e}"))?;
     let marker_topic = rn
         .node
@@ -302,7 +305,10 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
         .map_err(|e| anyhow!("topic /gsg/markers: {e}"))?;
     let marker_pub = rn
         .node
-        .create_publisher::<crate::ros_types::MarkerArray>(&marker_topic, Some(qos::reliable()))
+        .create_publisher::<crate::ros_types::MarkerArray>(
+            &marker_topic,
+            Some(qos::typed::<crate::ros_types::MarkerArray>(qos::reliable())?),
+        )
         .map_err(|e| anyhow!("publisher /gsg/markers: {e}"))?;
     match map_pub.publish(crate::ros_types::density_map(&game, sim_time(&game, 0, 0))) {
         Ok(()) => count_published("map"),

@@ -4,7 +4,9 @@ graph. Run beside `gsg launch --host-network --scenario ss-10 --without ranger_1
 private network namespace (tests/peers/rclpy_graph.sh). It
 
   1. lists the graph's nodes and topics as rclpy's discovery reports them, with each /gsg
-     publisher's type name and QoS (and reports whether its type hash was announced);
+     publisher's type name, QoS and type hash (the RIHS01 hash every endpoint announces in USER_DATA
+     must equal the one rosidl generated for the type: `share/<pkg>/msg/<Type>.json`), and the type
+     hash of every gsg subscription;
   2. subscribes every /gsg topic with rosidl's own Python types (Fast DDS's type support
      decoding our CDR), and after the first episode subscribes /gsg/map and /gsg/deployment a
      second time as a late joiner (transient local);
@@ -17,6 +19,8 @@ Prints `RCLPY ok|FAILED: ...` lines; exits 0 only if every check passed.
 Usage: rclpy_peer.py EPISODES TIMEOUT_S
 """
 
+import json
+import os
 import sys
 import time
 
@@ -59,6 +63,19 @@ TYPE_NAMES = {
     OccupancyGrid: "nav_msgs/msg/OccupancyGrid", Deployment: "gsg_msgs/msg/Deployment",
     AgentSensor: "gsg_msgs/msg/AgentSensor", Action: "gsg_msgs/msg/Action",
 }
+
+
+def rosidl_hash(ros_type):
+    """The RIHS01 hash rosidl generated for `pkg/msg/Type`, from the installed type description."""
+    pkg, _, name = ros_type.split("/")
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        path = os.path.join(prefix, "share", pkg, "msg", f"{name}.json")
+        if os.path.exists(path):
+            with open(path) as f:
+                for h in json.load(f)["type_hashes"]:
+                    if h["type_name"] == ros_type:
+                        return h["hash_string"]
+    return None
 
 
 class Peer(Node):
@@ -150,7 +167,8 @@ def main():
             # service and parameter calls and join the latched topics late, then let it run.
             topics = dict(node.get_topic_names_and_types())
             pubs = {t: node.get_publishers_info_by_topic(t) for t in TOPICS}
-            graph_seen = (topics, pubs)
+            subs = {t: node.get_subscriptions_info_by_topic(t) for t in TOPICS}
+            graph_seen = (topics, pubs, subs)
             dep = node.create_client(GetDeployment, "/gsg/allocator/get_deployment")
             for side, label in [(GetDeployment.Request.SIDE_DEFENDER, "defender"),
                                 (GetDeployment.Request.SIDE_ATTACKER, "attacker"), (7, "bad side 7")]:
@@ -169,13 +187,26 @@ def main():
             node.pending.clear()
     check(graph_seen is not None, "the graph came up (ranger_1's sensor reached rclpy)")
     if graph_seen is not None:
-        topics, pubs = graph_seen
+        topics, pubs, subs = graph_seen
         names = seen_nodes
         want_nodes = {"/gsg/world", "/gsg/allocator", "/gsg/clock"} | {f"/gsg/{a}" for a in AGENTS if a != TELEOP}
         check(want_nodes <= names, f"rclpy lists the nodes: {sorted(names)} (missing {sorted(want_nodes - names)})")
         wrong = []
-        hashes = {}
+        wrong_hash = []
+        n_pub = n_sub = n_internal = 0
         for t, (cls, qos) in TOPICS.items():
+            want = rosidl_hash(TYPE_NAMES[cls])
+            if want is None:
+                wrong_hash.append(f"{t}: no rosidl type description for {TYPE_NAMES[cls]}")
+            for e in subs.get(t, []):
+                # ros2-client's spinner subscribes /clock itself, as builtin_interfaces/msg/Time and
+                # under no node (docs/ros2.md, the /clock pitfall): not a gsg endpoint.
+                if e.node_name == "_NODE_NAME_UNKNOWN_" and t == "/clock":
+                    n_internal += 1
+                elif e.node_name != "rclpy_peer":
+                    n_sub += 1
+                    if str(e.topic_type_hash) != want:
+                        wrong_hash.append(f"{t}: subscription of {e.node_name} {e.topic_type_hash}")
             if t == f"/gsg/{TELEOP}/action":
                 continue  # published by this peer only
             types = topics.get(t, [])
@@ -187,12 +218,13 @@ def main():
             for p in ours:
                 if p.qos_profile.reliability != ReliabilityPolicy.RELIABLE or p.qos_profile.durability != qos.durability:
                     wrong.append(f"{t}: {p.node_name} QoS {p.qos_profile.reliability}/{p.qos_profile.durability}")
-                hashes[t] = str(p.topic_type_hash)
+                n_pub += 1
+                if str(p.topic_type_hash) != want:
+                    wrong_hash.append(f"{t}: publisher of {p.node_name} {p.topic_type_hash}, rosidl {want}")
         check(not wrong, f"every topic's type name and QoS as rclpy's discovery reports them ({wrong})")
-        invalid = sorted(t for t, h in hashes.items() if "INVALID" in h or h.endswith("_"))
-        # Known gap (docs/ros2.md): RustDDS 0.15 endpoints announce no USER_DATA type hash.
-        print(f"RCLPY note: type hash announced by {len(hashes) - len(invalid)} of {len(hashes)} gsg publishers "
-              f"(e.g. {next(iter(hashes.values()), None)})", flush=True)
+        check(n_pub > 0 and n_sub > 0 and not wrong_hash,
+              f"type hashes: {n_pub} gsg publishers and {n_sub} gsg subscriptions announce rosidl's RIHS01 hash "
+              f"({wrong_hash}; {n_internal} ros2-client-internal /clock subscriptions left out)")
     check(len(node.summaries) == episodes, f"{len(node.summaries)}/{episodes} episode summaries")
     silent = sorted(t for t, n in node.counts.items() if n == 0 and t != f"/gsg/{TELEOP}/action")
     check(not silent, f"decoded every topic with rosidl's types ({sum(node.counts.values())} messages; silent {silent})")

@@ -48,6 +48,7 @@ OPTIONS = [
     ("kappa", "--kappa", "override the scenario's signal-observation uncertainty"),
     ("without", "--without", "comma-separated nodes not to start (e.g. ranger_1, to tele-operate it)"),
     ("service_mapping", "--service-mapping", "the allocator service's DDS mapping: enhanced (Fast DDS) or cyclone"),
+    ("rate", "--rate", "paced mode: at most this many steps per wall-clock second ('' = as fast as the lockstep allows)"),
 ]
 FLAGS = [("no_clock", "--no-clock", "true: no /clock node")]
 

@@ -657,3 +657,46 @@ fn the_dds_bench_reports_where_a_steps_time_goes() {
     let sent = ph["udp_datagrams_per_step"]["sent"].as_f64().unwrap_or_else(|| panic!("no datagram count: {ph}"));
     assert!(sent >= 12.0, "{sent} datagrams per step: {ph}");
 }
+
+/// `gsg launch --rate HZ` on the main job's path (its own network namespace, no
+/// `--host-network`, so the options must survive the re-exec into it): between the first and
+/// the last episode summary the world steps at most HZ steps per second, and the trace equals
+/// the unpaced in-process run.
+#[test]
+fn a_paced_launch_keeps_its_rate_and_its_trace() {
+    if !in_netns("a_paced_launch_keeps_its_rate_and_its_trace") {
+        return;
+    }
+    let d = tmpdir("paced");
+    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
+    let t = dds.display().to_string();
+    let hz = 40.0;
+    let mut child = Command::new(GSG)
+        .args(["launch", "--scenario", "ss-10", "--episodes", "3", "--seed", "5", "--rate", "40", "--trace", &t])
+        .args(["--step-timeout-ms", "20000"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting gsg launch");
+    let stdout = child.stdout.take().unwrap();
+    let mut at = Vec::new();
+    let mut out = String::new();
+    for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+        if let Some(j) = line.strip_prefix("summary ") {
+            let s: serde_json::Value = serde_json::from_str(j).unwrap();
+            at.push((Instant::now(), s["steps"].as_u64().unwrap()));
+        }
+        out.push_str(&line);
+        out.push('\n');
+    }
+    let st = child.wait().unwrap();
+    assert!(st.success(), "gsg launch --rate failed ({st}):\n{out}");
+    assert_eq!(at.len(), 3, "one summary per episode:\n{out}");
+    // Episodes 2 and 3 ran between the first summary and the last.
+    let steps: u64 = at[1..].iter().map(|(_, n)| n).sum();
+    let took = at[2].0 - at[0].0;
+    let floor = Duration::from_secs_f64((steps as f64 - 1.0) / hz);
+    assert!(took >= floor, "{steps} steps in {took:?}: faster than {hz} steps/s (at least {floor:?})");
+    simulate(&["--scenario", "ss-10", "--episodes", "3", "--seed", "5", "--defender", "random"], &sim);
+    assert_same_trace(&dds, &sim);
+}

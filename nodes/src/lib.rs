@@ -21,6 +21,7 @@ pub mod allocator;
 pub mod clock;
 pub mod common;
 pub mod inject;
+pub mod pace;
 pub mod recorder;
 pub mod replay;
 pub mod ros_types;

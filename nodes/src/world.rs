@@ -46,6 +46,9 @@ pub struct WorldConfig {
     pub service_mapping: gsg_msgs::ServiceMappingName,
     /// The node's ROS parameters (read-only; `ros2 param list /gsg/world`).
     pub params: crate::common::Params,
+    /// Paced mode: at most this many steps per wall-clock second ([`crate::pace`]); `None`: as
+    /// fast as the lockstep allows.
+    pub rate: Option<f64>,
 }
 
 /// One episode's counters, as `EpisodeSummary` reports them.
@@ -376,6 +379,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     let mut actions = merge(
         peers.iter().enumerate().map(|(k, p)| p.action.async_stream().map(move |r| (k, r)).boxed_local()).collect(),
     );
+    let mut pace = cfg.rate.map(crate::pace::Pace::new);
     for episode in 0..cfg.episodes {
         if stopping() {
             break;
@@ -397,6 +401,9 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             world.drones().iter().chain(world.rangers()).map(|&c| to_msg_cell(g, c)).collect();
         loop {
             let t = world.t();
+            if let Some(p) = pace.as_mut() {
+                p.wait(stopping);
+            }
             step_timing("step", episode, t as u32);
             for p in &peers {
                 let msg = sensor(&world, p.id, episode, cfg.seed, false, &defender_allocation);

@@ -68,53 +68,14 @@ pub struct Args {
     /// DDS, ROS 2 Jazzy's default) or `cyclone` (`rmw_cyclonedds_cpp`). World and allocator get it.
     #[arg(long, value_parser = super::node::parse_service_mapping, default_value = "enhanced")]
     service_mapping: gsg_msgs::ServiceMappingName,
+    /// Paced mode for live viewing and hardware in the loop: at most this many steps per
+    /// wall-clock second (/clock follows). Default: as fast as the lockstep allows.
+    #[arg(long, value_parser = gsg_nodes::pace::parse_rate)]
+    rate: Option<f64>,
     /// Print every node's command line as JSON (`{"nodes": [{"name", "cmd", "respawn"}]}`) and start
     /// nothing: the ROS 2 launch file `launch_scripts/patrol.launch.py` starts what this prints.
     #[arg(long)]
     plan: bool,
-}
-
-fn args_of(a: &Args) -> Vec<String> {
-    let mut v = vec![
-        "--scenario".into(),
-        a.scenario.clone(),
-        "--episodes".into(),
-        a.episodes.to_string(),
-        "--seed".into(),
-        a.seed.to_string(),
-        "--step-timeout-ms".into(),
-        a.step_timeout_ms.to_string(),
-        "--startup-timeout-s".into(),
-        a.startup_timeout_s.to_string(),
-    ];
-    let mut opt = |k: &str, p: &Option<PathBuf>| {
-        if let Some(p) = p {
-            v.push(k.into());
-            v.push(p.display().to_string());
-        }
-    };
-    opt("--policy", &a.policy);
-    opt("--alloc-policy", &a.alloc_policy);
-    opt("--deployment", &a.deployment);
-    opt("--trace", &a.trace);
-    opt("--record", &a.record);
-    for (k, x) in [("--beta", a.beta), ("--kappa", a.kappa)] {
-        if let Some(x) = x {
-            v.push(k.into());
-            v.push(x.to_string());
-        }
-    }
-    if !a.without.is_empty() {
-        v.push("--without".into());
-        v.push(a.without.join(","));
-    }
-    if a.no_clock {
-        v.push("--no-clock".into());
-    }
-    v.push("--service-mapping".into());
-    v.push(a.service_mapping.name().into());
-    v.push("--host-network".into());
-    v
 }
 
 fn set_pdeathsig(cmd: &mut Command) {
@@ -141,7 +102,7 @@ pub fn run(mut a: Args) -> Result<()> {
     a.record = absolute(&a.record);
     let exe = std::env::current_exe().context("finding the gsg binary")?;
     if !a.plan && !a.host_network && std::env::var(IN_NETNS).as_deref() != Ok("1") {
-        return reexec_in_netns(&exe, &a);
+        return reexec_in_netns(&exe);
     }
     let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let g = &l.game;
@@ -222,6 +183,9 @@ pub fn run(mut a: Args) -> Result<()> {
     }
     if a.record.is_some() && !a.without.iter().any(|w| w == "recorder") {
         world.arg("--wait-for-recorder");
+    }
+    if let Some(hz) = a.rate {
+        world.args(["--rate", &hz.to_string()]);
     }
     specs.push(("world".into(), world));
     for w in &a.without {
@@ -450,7 +414,7 @@ fn shutdown(pgid: i32, children: &mut [(String, Child)]) {
 
 /// Runs `gsg launch ... --host-network` again inside a fresh network namespace with only a
 /// loopback (multicast on, for DDS discovery), and waits for it; Ctrl-C / SIGTERM are passed on.
-fn reexec_in_netns(exe: &std::path::Path, a: &Args) -> Result<()> {
+fn reexec_in_netns(exe: &std::path::Path) -> Result<()> {
     // SAFETY: geteuid has no preconditions.
     let root = unsafe { libc::geteuid() } == 0;
     let mut cmd = Command::new("unshare");
@@ -460,7 +424,9 @@ fn reexec_in_netns(exe: &std::path::Path, a: &Args) -> Result<()> {
         "-c",
         "ip link set lo up && ip link set lo multicast on && { ip route add 224.0.0.0/4 dev lo 2>/dev/null || true; } && exec \"$0\" \"$@\"",
     ]);
-    cmd.arg(exe).arg("launch").args(args_of(a)).env(IN_NETNS, "1");
+    // The user's own arguments, passed on as given (the working directory is the same), so no
+    // option can be lost on the way in.
+    cmd.arg(exe).args(std::env::args_os().skip(1)).arg("--host-network").env(IN_NETNS, "1");
     set_pdeathsig(&mut cmd);
     let mut child =
         cmd.spawn().context("starting `unshare` for a private network namespace (or pass --host-network)")?;

@@ -91,6 +91,9 @@ pub struct WorldArgs {
     /// The allocator service's mapping onto DDS, the same as the allocator's: enhanced (Fast DDS) or cyclone.
     #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
     service_mapping: gsg_msgs::ServiceMappingName,
+    /// Paced mode: at most this many steps per wall-clock second (default: as fast as the lockstep allows).
+    #[arg(long, value_parser = gsg_nodes::pace::parse_rate)]
+    rate: Option<f64>,
 }
 
 #[derive(ClapArgs)]
@@ -209,6 +212,7 @@ pub fn run(a: Args) -> Result<()> {
                 ("trace".to_string(), PV::String(path_param(&w.trace))),
                 ("wait_for_recorder".to_string(), PV::Boolean(w.wait_for_recorder)),
                 ("service_mapping".to_string(), PV::String(w.service_mapping.name().to_string())),
+                ("rate_hz".to_string(), PV::Double(w.rate.unwrap_or(0.0))),
             ]);
             gsg_nodes::world::run(gsg_nodes::world::WorldConfig {
                 params,
@@ -220,6 +224,7 @@ pub fn run(a: Args) -> Result<()> {
                 trace: w.trace,
                 wait_for_recorder: w.wait_for_recorder,
                 service_mapping: w.service_mapping,
+                rate: w.rate,
             })?;
             gsg_nodes::common::print_published();
             Ok(())

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # The gsg graph with real ROS 2 Jazzy peers (rclpy 7.1.6 on rmw_fastrtps_cpp, gsg_msgs built by
 # colcon; scripts/setup-ros-jazzy.sh) in one private network namespace (loopback only):
-#   1. `gsg launch --without ranger_1` with tests/peers/rclpy_peer.py (discovery, every topic
-#      decoded by rosidl's types, a late joiner, parameters, the allocator service, ranger_1
-#      tele-operated from rclpy);
-#   2. the shipped dashboard (dashboards/dashboard.py) against a second run: it must draw every
-#      episode.
-# Exits 0 only if both launches and both peers passed.
+#   1. `gsg launch --without ranger_1,drone_0` with tests/peers/rclpy_peer.py (discovery with
+#      type hashes, every topic decoded by rosidl's types, a late joiner, parameters incl. a
+#      refused set, the allocator service, ranger_1 and drone_0 (signal and notify) tele-operated
+#      from rclpy);
+#   2. a second run, paced (`--rate`), with the shipped dashboard (dashboards/dashboard.py) attached
+#      from the start (it must draw every episode) and tests/peers/rclpy_visitor.py joining after
+#      the first episode and leaving mid-run; its DDS trace must equal `gsg simulate`'s.
+# Exits 0 only if both launches and every peer passed.
 # Usage: tests/peers/rclpy_graph.sh [EPISODES]   (default 2)
 #   GSG_BIN=path  use this gsg binary instead of building it (cargo build -p gsg)
 set -euo pipefail
@@ -46,26 +48,36 @@ trap 'rm -rf "$logs"' EXIT
 
 "$GSG_ROS_PYTHON" -u "$here/rclpy_peer.py" "$episodes" 180 >"$logs/peer.log" 2>&1 &
 peer_pid=$!
-"$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$episodes" --seed 1 --without ranger_1 \
+"$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$episodes" --seed 1 --without ranger_1,drone_0 \
   --step-timeout-ms 60000 >"$logs/launch.log" 2>&1 &
 launch_pid=$!
 set +e
 wait "$launch_pid"; launch_rc=$?
 wait "$peer_pid"; peer_rc=$?
 set -e
-echo "---- gsg launch (no ranger_1), exit $launch_rc"; grep -v ' ready (' "$logs/launch.log" | tail -n 8
+echo "---- gsg launch (no ranger_1, no drone_0), exit $launch_rc"; grep -v ' ready (' "$logs/launch.log" | tail -n 8
 echo "---- rclpy_peer (rclpy on Fast DDS), exit $peer_rc"; grep -E '^RCLPY' "$logs/peer.log" || tail -n 30 "$logs/peer.log"
 
 # The dashboard: started first, it must see every episode of a run (the world waits for its
 # agents, not for the dashboard, so the dashboard gets a head start to be discovered).
-"$GSG_ROS_PYTHON" -u "$root/dashboards/dashboard.py" --exit-after "$episodes" >"$logs/dash.log" 2>&1 &
+eps2=12
+"$GSG_ROS_PYTHON" -u "$root/dashboards/dashboard.py" --exit-after "$eps2" >"$logs/dash.log" 2>&1 &
 dash_pid=$!
 sleep 3
-"$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$episodes" --seed 2 --step-timeout-ms 5000 \
-  >"$logs/launch2.log" 2>&1 &
+"$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$eps2" --seed 2 --policy "$root/policies/ss-10" \
+  --rate 40 --trace "$logs/dds.jsonl" --step-timeout-ms 60000 >"$logs/launch2.log" 2>&1 &
 launch2_pid=$!
+# The visitor joins once the first episode is over and leaves after three more summaries.
+for _ in $(seq 600); do
+  grep -q '^summary ' "$logs/launch2.log" 2>/dev/null && break
+  kill -0 "$launch2_pid" 2>/dev/null || break
+  sleep 0.1
+done
+"$GSG_ROS_PYTHON" -u "$here/rclpy_visitor.py" 3 60 >"$logs/visitor.log" 2>&1 &
+visitor_pid=$!
 set +e
 wait "$launch2_pid"; launch2_rc=$?
+wait "$visitor_pid"; visitor_rc=$?
 ( sleep 20; kill "$dash_pid" 2>/dev/null ) &
 wait "$dash_pid"; dash_rc=$?
 set -e
@@ -73,12 +85,22 @@ drawn=$(grep -aoE 'episode [0-9]+  t [0-9]+  utility' "$logs/dash.log" | wc -l)
 # Episodes with at least one frame drawn.
 drawn_eps=$(grep -aoE 'episode [0-9]+  t [0-9]+  utility' "$logs/dash.log" | awk '{print $2}' | sort -u | wc -l)
 summaries=$(grep -c 'episode [0-9]*: [0-9]* steps' "$logs/dash.log" || true)
-echo "---- dashboard: exit $dash_rc, $drawn frames drawn over $drawn_eps episodes, $summaries/$episodes episode summaries"
-grep 'episode [0-9]*: [0-9]* steps' "$logs/dash.log" | tail -n "$episodes" || tail -n 20 "$logs/dash.log"
+echo "---- dashboard: exit $dash_rc, $drawn frames drawn over $drawn_eps episodes, $summaries/$eps2 episode summaries"
+grep 'episode [0-9]*: [0-9]* steps' "$logs/dash.log" | tail -n 3 || tail -n 20 "$logs/dash.log"
+cat "$logs/visitor.log"
+left=$(sed -n 's/^VISITOR left after episode \([0-9]*\).*/\1/p' "$logs/visitor.log")
+visited=0
+if [ "$visitor_rc" = 0 ] && [ -n "$left" ] && [ "$left" -lt $((eps2 - 1)) ]; then visited=1; fi
+echo "---- visitor: exit $visitor_rc, left after episode ${left:-none} of 0..$((eps2 - 1))"
+"$GSG_BIN" simulate --scenario ss-10 --episodes "$eps2" --seed 2 --defender learned --policy "$root/policies/ss-10" \
+  --trace "$logs/sim.jsonl" >/dev/null
+same=0
+if cmp -s "$logs/dds.jsonl" "$logs/sim.jsonl"; then same=1; fi
+echo "---- trace with rclpy peers attached vs in-process: $(wc -l <"$logs/dds.jsonl") vs $(wc -l <"$logs/sim.jsonl") lines, $([ $same = 1 ] && echo equal || echo DIFFERENT)"
 if [ "$launch_rc" = 0 ] && [ "$peer_rc" = 0 ] && [ "$launch2_rc" = 0 ] && [ "$dash_rc" = 0 ] \
-  && [ "$summaries" = "$episodes" ] && [ "$drawn_eps" = "$episodes" ]; then
+  && [ "$summaries" = "$eps2" ] && [ "$drawn_eps" = "$eps2" ] && [ "$visited" = 1 ] && [ "$same" = 1 ]; then
   echo "rclpy_graph: ok"
 else
-  echo "rclpy_graph: FAILED (launch $launch_rc, peer $peer_rc, dashboard launch $launch2_rc, dashboard $dash_rc, $summaries/$episodes summaries, $drawn_eps episodes drawn)"
+  echo "rclpy_graph: FAILED (launch $launch_rc, peer $peer_rc, dashboard launch $launch2_rc, dashboard $dash_rc, $summaries/$eps2 summaries, $drawn_eps episodes drawn, visitor $visited, trace equal $same)"
   exit 1
 fi

@@ -10,13 +10,15 @@ private network namespace (tests/peers/rclpy_graph.sh). It
   2. subscribes every /gsg topic with rosidl's own Python types (Fast DDS's type support
      decoding our CDR), and after the first episode subscribes /gsg/map and /gsg/deployment a
      second time as a late joiner (transient local);
-  3. tele-operates ranger_1 (the launch has no ranger_1 node): answers each of its sensor
-     messages with a TeamState and an Action, which the world must accept;
-  4. lists and gets /gsg/world's parameters, and calls /gsg/allocator/get_deployment for both
-     sides and with a bad side (answered ok=false).
+  3. tele-operates ranger_1 and drone_0 (the launch has neither node): answers each of their
+     sensor messages with a TeamState and an Action, which the world must accept; drone_0 cycles
+     its comm through signal, notify and none and publishes each Signal and Notify, which the
+     world must apply (its world state shows drone_0's comm);
+  4. lists and gets /gsg/world's parameters, tries to set one (refused with the node's message),
+     and calls /gsg/allocator/get_deployment for both sides and with a bad side (ok=false).
 
 Prints `RCLPY ok|FAILED: ...` lines; exits 0 only if every check passed.
-Usage: rclpy_peer.py EPISODES TIMEOUT_S
+Usage: rclpy_peer.py EPISODES TIMEOUT_S   (beside `gsg launch --without ranger_1 --without drone_0`)
 """
 
 import json
@@ -27,7 +29,8 @@ import time
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.srv import GetParameters, ListParameters
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 
 from gsg_msgs.msg import Action, AgentSensor, Deployment, EpisodeSummary, Notify, Signal, TeamState, WorldState
 from gsg_msgs.srv import GetDeployment
@@ -35,7 +38,7 @@ from nav_msgs.msg import OccupancyGrid
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
 
-TELEOP = "ranger_1"
+TELEOPS = ["ranger_1", "drone_0"]
 AGENTS = ["drone_0", "drone_1", "drone_2", "ranger_0", "ranger_1", "attacker_0"]
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -92,7 +95,12 @@ class Peer(Node):
         self.hold = True
         self.pending = []
         self.team = self.create_publisher(TeamState, "team/state", RELIABLE)
-        self.action = self.create_publisher(Action, f"{TELEOP}/action", RELIABLE)
+        self.actions = {a: self.create_publisher(Action, f"{a}/action", RELIABLE) for a in TELEOPS}
+        self.signal = self.create_publisher(Signal, "drones/signal", RELIABLE)
+        self.notify = self.create_publisher(Notify, "drones/notify", RELIABLE)
+        self.last_comm = {}       # (episode, t) -> drone_0's comm in that step
+        self.comms_sent = {TeamState.COMM_SIGNAL: 0, TeamState.COMM_NOTIFY: 0, TeamState.COMM_NONE: 0}
+        self.comm_seen = {}       # (episode, t) -> drone_0's comm in the world state after step t
         for topic, (cls, qos) in TOPICS.items():
             self.create_subscription(cls, topic, lambda msg, t=topic: self.on(t, msg), KEEP.get(topic, qos))
 
@@ -108,20 +116,42 @@ class Peer(Node):
             self.map_msg = msg
         elif topic.endswith("/sensor") and msg.episode_start:
             self.sensor_allocations[msg.episode] = [(c.row, c.col) for c in msg.defender_allocation]
-        if topic == f"/gsg/{TELEOP}/sensor" and not msg.done and (msg.episode, msg.t) not in self.acted:
+        elif topic == "/gsg/world/state" and len(msg.drone_comm) > 0 and msg.t > 0:
+            self.comm_seen[(msg.episode, msg.t - 1)] = msg.drone_comm[0]
+        if (topic in (f"/gsg/{a}/sensor" for a in TELEOPS) and not msg.done
+                and (msg.agent_id, msg.episode, msg.t) not in self.acted):
             if self.hold:
-                self.pending.append(msg)  # the world waits for ranger_1 while the checks run
+                self.pending.append(msg)  # the world waits for the tele-operated agents while the checks run
                 return
             self.answer(msg)
 
     def answer(self, msg):
-        if (msg.episode, msg.t) not in self.acted:
-            self.acted.add((msg.episode, msg.t))
-            self.team.publish(TeamState(header=msg.header, episode=msg.episode, t=msg.t, agent_id=TELEOP,
+        key = (msg.agent_id, msg.episode, msg.t)
+        if key in self.acted:
+            return
+        self.acted.add(key)
+        move = msg.t % 5
+        if msg.agent_id.startswith("drone_"):
+            comm = msg.t % 3  # signal, notify, none in turn
+            last = self.last_comm.get((msg.episode, msg.t - 1), TeamState.COMM_NONE)
+            self.last_comm[(msg.episode, msg.t)] = comm
+            self.team.publish(TeamState(header=msg.header, episode=msg.episode, t=msg.t, agent_id=msg.agent_id,
+                                        position=msg.position, detected=msg.detected, last_comm=last))
+            self.actions[msg.agent_id].publish(Action(header=msg.header, episode=msg.episode, t=msg.t,
+                                                      agent_id=msg.agent_id, action=move * 3 + comm))
+            if comm == TeamState.COMM_SIGNAL:
+                self.signal.publish(Signal(header=msg.header, episode=msg.episode, t=msg.t, drone_id=msg.agent_id,
+                                           cell=msg.position))
+            elif comm == TeamState.COMM_NOTIFY:
+                self.notify.publish(Notify(header=msg.header, episode=msg.episode, t=msg.t, drone_id=msg.agent_id,
+                                           cell=msg.position))
+            self.comms_sent[comm] += 1
+        else:
+            self.team.publish(TeamState(header=msg.header, episode=msg.episode, t=msg.t, agent_id=msg.agent_id,
                                         position=msg.position, detected=False, last_comm=TeamState.COMM_NONE))
-            self.action.publish(Action(header=msg.header, episode=msg.episode, t=msg.t, agent_id=TELEOP,
-                                       action=msg.t % 5))
-            self.teleop_sent += 1
+            self.actions[msg.agent_id].publish(Action(header=msg.header, episode=msg.episode, t=msg.t,
+                                                      agent_id=msg.agent_id, action=move))
+        self.teleop_sent += 1
 
     def subscribe_late(self):
         for topic in self.late:
@@ -177,6 +207,9 @@ def main():
             gp = node.create_client(GetParameters, "/gsg/world/get_parameters")
             replies["list"] = call(node, lp, ListParameters.Request())
             replies["get"] = call(node, gp, GetParameters.Request(names=["seed", "scenario", "step_timeout_ms"]))
+            sp = node.create_client(SetParameters, "/gsg/world/set_parameters")
+            replies["set"] = call(node, sp, SetParameters.Request(parameters=[Parameter(
+                name="seed", value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=2))]))
             node.subscribe_late()
             late_end = time.monotonic() + 5
             while time.monotonic() < late_end and not all(node.late.values()):
@@ -189,7 +222,7 @@ def main():
     if graph_seen is not None:
         topics, pubs, subs = graph_seen
         names = seen_nodes
-        want_nodes = {"/gsg/world", "/gsg/allocator", "/gsg/clock"} | {f"/gsg/{a}" for a in AGENTS if a != TELEOP}
+        want_nodes = {"/gsg/world", "/gsg/allocator", "/gsg/clock"} | {f"/gsg/{a}" for a in AGENTS if a not in TELEOPS}
         check(want_nodes <= names, f"rclpy lists the nodes: {sorted(names)} (missing {sorted(want_nodes - names)})")
         wrong = []
         wrong_hash = []
@@ -207,7 +240,7 @@ def main():
                     n_sub += 1
                     if str(e.topic_type_hash) != want:
                         wrong_hash.append(f"{t}: subscription of {e.node_name} {e.topic_type_hash}")
-            if t == f"/gsg/{TELEOP}/action":
+            if t in (f"/gsg/{a}/action" for a in TELEOPS):
                 continue  # published by this peer only
             types = topics.get(t, [])
             if TYPE_NAMES[cls] not in types:
@@ -226,7 +259,7 @@ def main():
               f"type hashes: {n_pub} gsg publishers and {n_sub} gsg subscriptions announce rosidl's RIHS01 hash "
               f"({wrong_hash}; {n_internal} ros2-client-internal /clock subscriptions left out)")
     check(len(node.summaries) == episodes, f"{len(node.summaries)}/{episodes} episode summaries")
-    silent = sorted(t for t, n in node.counts.items() if n == 0 and t != f"/gsg/{TELEOP}/action")
+    silent = sorted(t for t, n in node.counts.items() if n == 0)
     check(not silent, f"decoded every topic with rosidl's types ({sum(node.counts.values())} messages; silent {silent})")
     m = node.map_msg
     check(m is not None and m.info.width == 10 and len(m.data) == 100 and max(m.data) == 100,
@@ -239,7 +272,14 @@ def main():
           f"late joiner got the latched map and deployment ({len(node.late['/gsg/map'])}, "
           f"{len(node.late['/gsg/deployment'])})")
     check(node.teleop_sent > 0 and all(s.missing_actions == 0 and s.rejected_messages == 0 for s in node.summaries),
-          f"tele-operated {TELEOP} from rclpy: {node.teleop_sent} actions, none missing or rejected")
+          f"tele-operated {' and '.join(TELEOPS)} from rclpy: {node.teleop_sent} actions, none missing or rejected")
+    applied = {k: c for k, c in node.last_comm.items() if k in node.comm_seen}
+    differ = sorted((k, c, node.comm_seen[k]) for k, c in applied.items() if node.comm_seen[k] != c)
+    check(node.comms_sent[TeamState.COMM_SIGNAL] > 0 and node.comms_sent[TeamState.COMM_NOTIFY] > 0
+          and len(applied) >= 0.9 * len(node.last_comm) and not differ,
+          f"drone_0's signal and notify from rclpy ({node.comms_sent[TeamState.COMM_SIGNAL]} signals, "
+          f"{node.comms_sent[TeamState.COMM_NOTIFY]} notifies) applied by the world in {len(applied)} of "
+          f"{len(node.last_comm)} steps as sent (differ: {differ[:5]})")
     d, a, bad = replies.get("defender"), replies.get("attacker"), replies.get("bad side 7")
     check(d is not None and d.ok and len(d.cells) == 5 and a is not None and a.ok and len(a.cells) == 1,
           f"GetDeployment for both sides: {d and list(d.agent_ids)}, {a and list(a.agent_ids)}")
@@ -250,6 +290,10 @@ def main():
     check(got is not None and len(got.values) == 3 and got.values[0].integer_value == 1
           and got.values[1].string_value == "ss-10" and got.values[2].integer_value == 60000,
           f"get_parameters seed, scenario, step_timeout_ms: {got and [str(v) for v in got.values]}")
+    st = replies.get("set")
+    check(st is not None and len(st.results) == 1 and not st.results[0].successful
+          and "read-only" in st.results[0].reason,
+          f"set_parameters seed refused with the node's message: {st and [(r.successful, r.reason) for r in st.results]}")
     node.destroy_node()
     rclpy.try_shutdown()
     sys.exit(0 if ok else 1)

@@ -27,6 +27,53 @@ use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
 use crate::common::{RosNode, count_published, from_msg_cell, header, log, merge, next_before, set_label, stopping};
 use crate::timing::step_timing;
 
+/// Steps in a row a teammate may miss the team timeout before it is no longer waited for.
+pub const SILENT_AFTER: u32 = 3;
+
+/// Which teammates a defender waits for: a teammate that sent no team state in time for
+/// [`SILENT_AFTER`] steps in a row (not running, or tele-operated by a peer that sends only
+/// actions) is not waited for until it speaks again, in this episode or a later one; then it is
+/// waited for as before. A live teammate speaks within the timeout, so the rule never changes a
+/// healthy run; a silent one costs [`SILENT_AFTER`] team timeouts once, not every step.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TeamWait {
+    misses: Vec<u32>,
+}
+
+impl TeamWait {
+    pub fn new(team: usize) -> TeamWait {
+        TeamWait { misses: vec![0; team] }
+    }
+
+    /// Whether teammate `k` is still waited for.
+    pub fn waits_for(&self, k: usize) -> bool {
+        self.misses.get(k).is_none_or(|&m| m < SILENT_AFTER)
+    }
+
+    /// The step is complete once every waited-for teammate other than `me` has been heard.
+    pub fn complete(&self, me: usize, heard: &[bool]) -> bool {
+        (0..self.misses.len()).all(|k| k == me || !self.waits_for(k) || heard.get(k).copied().unwrap_or(false))
+    }
+
+    /// Records a finished step: who was heard in time. Hearing a teammate, late or not, resets it.
+    pub fn record(&mut self, me: usize, heard: &[bool]) {
+        for (k, m) in self.misses.iter_mut().enumerate() {
+            if k == me || heard.get(k).copied().unwrap_or(false) {
+                *m = 0;
+            } else {
+                *m = m.saturating_add(1);
+            }
+        }
+    }
+
+    /// A team state from `k` arrived (at any time): it is waited for again.
+    pub fn heard(&mut self, k: usize) {
+        if let Some(m) = self.misses.get_mut(k) {
+            *m = 0;
+        }
+    }
+}
+
 pub struct AgentConfig {
     pub game: Arc<Game>,
     pub id: AgentId,
@@ -156,10 +203,13 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     let mut my_comm = Comm::None;
     let mut acted: Option<(u64, u32)> = None;
     let mut inbox: HashMap<(u64, u32), Vec<Option<TeamState>>> = HashMap::new();
+    // Teammates whose team state was filed since the last look (any step).
+    let mut spoke: Vec<usize> = Vec::new();
     let mut errors = 0u32;
     let mut obs = vec![0.0f32; CHANNELS * cells];
 
-    let file_team = |inbox: &mut HashMap<(u64, u32), Vec<Option<TeamState>>>, m: TeamState| {
+    let mut team_wait = TeamWait::new(nd + nr);
+    let file_team = |inbox: &mut HashMap<(u64, u32), Vec<Option<TeamState>>>, spoke: &mut Vec<usize>, m: TeamState| {
         let Some(k) = AgentId::parse(&m.agent_id).and_then(slot) else {
             log(&format!("ignored a team state from unknown agent {:?}", m.agent_id));
             return;
@@ -169,6 +219,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         }
         let row = inbox.entry((m.episode, m.t)).or_insert_with(|| (0..nd + nr).map(|_| None).collect());
         row[k] = Some(m);
+        spoke.push(k);
         // Bounded, whatever peers send: keep the earliest steps.
         while inbox.len() > 64 {
             let Some(&last) = inbox.keys().max() else { break };
@@ -209,7 +260,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 match next_before(&mut events, until) {
                     Some(Inbound::Sensor(s)) => s,
                     Some(Inbound::Team(m)) => {
-                        file_team(&mut inbox, m);
+                        file_team(&mut inbox, &mut spoke, m);
                         continue;
                     }
                     Some(Inbound::Comm) => continue,
@@ -270,13 +321,17 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         // Wait for the teammates of this step.
         let deadline = Instant::now() + cfg.team_timeout;
         loop {
-            let row = inbox.get(&(s.episode, s.t));
-            let have = row.map_or(0, |r| r.iter().filter(|x| x.is_some()).count());
-            if have + 1 >= nd + nr || Instant::now() >= deadline || stopping() {
+            for k in spoke.drain(..) {
+                team_wait.heard(k);
+            }
+            let heard: Vec<bool> = inbox
+                .get(&(s.episode, s.t))
+                .map_or_else(|| vec![false; nd + nr], |r| r.iter().map(Option::is_some).collect());
+            if team_wait.complete(me_k, &heard) || Instant::now() >= deadline || stopping() {
                 break;
             }
             match next_before(&mut events, deadline.min(last_sent + RESEND)) {
-                Some(Inbound::Team(m)) => file_team(&mut inbox, m),
+                Some(Inbound::Team(m)) => file_team(&mut inbox, &mut spoke, m),
                 Some(Inbound::Sensor(next)) => pending.push_back(next),
                 Some(Inbound::Comm) => {}
                 Some(Inbound::Bad(why)) => {
@@ -288,6 +343,17 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         }
         step_timing("team", s.episode, s.t);
         let row = inbox.remove(&(s.episode, s.t)).unwrap_or_default();
+        let heard: Vec<bool> = (0..nd + nr).map(|k| row.get(k).is_some_and(Option::is_some)).collect();
+        let was_waited: Vec<bool> = (0..nd + nr).map(|k| team_wait.waits_for(k)).collect();
+        team_wait.record(me_k, &heard);
+        for k in 0..nd + nr {
+            if was_waited[k] && !team_wait.waits_for(k) {
+                log(&format!(
+                    "episode {} t {}: teammate {k} sent no team state for {SILENT_AFTER} steps; not waited for until it speaks",
+                    s.episode, s.t
+                ));
+            }
+        }
         inbox.retain(|&(e, t), _| (e, t) > (s.episode, s.t));
         let mut absent = Vec::new();
         for (k, slot_k) in known.iter_mut().enumerate() {
@@ -318,8 +384,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 }
             }
         }
-        if !absent.is_empty() && s.t > 0 {
-            log(&format!("episode {} t {}: no team state from {} teammate(s) in time", s.episode, s.t, absent.len()));
+        let waited_absent = absent.iter().filter(|&&k| was_waited[k]).count();
+        if waited_absent > 0 && s.t > 0 {
+            log(&format!("episode {} t {}: no team state from {waited_absent} teammate(s) in time", s.episode, s.t));
         }
         // Team view: positions (a teammate never heard of this episode is put on our own cell,
         // then taken out of channels 2 and 3 again), detections, comms, visit counts.
@@ -500,4 +567,45 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     }
     log(&format!("stopping ({signals} drone signals seen, {errors} undecodable samples dropped)"));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_teammate_silent_for_three_steps_is_not_waited_for_until_it_speaks() {
+        // Me = 0; teammates 1 and 2; teammate 2 never speaks.
+        let mut w = TeamWait::new(3);
+        let heard_1 = [false, true, false];
+        for _ in 0..SILENT_AFTER {
+            assert!(!w.complete(0, &heard_1), "still waiting for 2");
+            w.record(0, &heard_1);
+        }
+        assert!(!w.waits_for(2) && w.waits_for(1) && w.complete(0, &heard_1));
+        // Teammate 1 is still waited for.
+        assert!(!w.complete(0, &[false, false, false]));
+        // 2 speaks (late, any step): waited for again.
+        w.heard(2);
+        assert!(w.waits_for(2) && !w.complete(0, &heard_1));
+        // Two misses are not enough.
+        w.record(0, &heard_1);
+        w.record(0, &heard_1);
+        assert!(w.waits_for(2));
+        // Silent again: not waited for, across episodes too (there is no per-episode reset).
+        w.record(0, &heard_1);
+        assert!(!w.waits_for(2));
+    }
+
+    #[test]
+    fn a_healthy_team_is_always_waited_for() {
+        let mut w = TeamWait::new(5);
+        let all = [true; 5];
+        for _ in 0..100 {
+            w.record(2, &all);
+        }
+        assert!((0..5).all(|k| w.waits_for(k)));
+        assert!(!w.complete(2, &[true, true, true, true, false]));
+        assert!(w.complete(2, &all));
+    }
 }

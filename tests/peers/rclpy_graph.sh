@@ -7,7 +7,9 @@
 #      from rclpy);
 #   2. a second run, paced (`--rate`), with the shipped dashboard (dashboards/dashboard.py) attached
 #      from the start (it must draw every episode) and tests/peers/rclpy_visitor.py joining after
-#      the first episode and leaving mid-run; its DDS trace must equal `gsg simulate`'s.
+#      the first episode and leaving mid-run; its DDS trace must equal `gsg simulate`'s;
+#   3. ranger_1 tele-operated with actions only (tests/peers/rclpy_teleop.py, no team state): the
+#      other defenders stop waiting for it after 3 steps, once in the run (nodes/src/agent.rs).
 # Exits 0 only if both launches and every peer passed.
 # Usage: tests/peers/rclpy_graph.sh [EPISODES]   (default 2)
 #   GSG_BIN=path  use this gsg binary instead of building it (cargo build -p gsg)
@@ -97,10 +99,34 @@ echo "---- visitor: exit $visitor_rc, left after episode ${left:-none} of 0..$((
 same=0
 if cmp -s "$logs/dds.jsonl" "$logs/sim.jsonl"; then same=1; fi
 echo "---- trace with rclpy peers attached vs in-process: $(wc -l <"$logs/dds.jsonl") vs $(wc -l <"$logs/sim.jsonl") lines, $([ $same = 1 ] && echo equal || echo DIFFERENT)"
+# A defender that never sends a team state: each of the 4 other defenders logs "no team state in
+# time" for t = 1 and 2 of the first episode (t = 0 is not logged) and then "not waited for" once;
+# without the rule every step of every episode would wait the team timeout (1.2 s here).
+eps3=3
+"$GSG_ROS_PYTHON" -u "$here/rclpy_teleop.py" ranger_1 "$eps3" 120 >"$logs/teleop.log" 2>&1 &
+teleop_pid=$!
+t3=$(date +%s.%N)
+"$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$eps3" --seed 3 --without ranger_1 \
+  --step-timeout-ms 2000 >"$logs/launch3.log" 2>&1 &
+launch3_pid=$!
+set +e
+wait "$launch3_pid"; launch3_rc=$?
+wait "$teleop_pid"; teleop_rc=$?
+set -e
+t3=$(awk -v a="$t3" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
+steps3=$(sed -n 's/^summary .*"steps":\([0-9]*\).*/\1/p' "$logs/launch3.log" | awk '{ s += $1 } END { print s + 0 }')
+late=$(grep -c 'no team state from' "$logs/launch3.log" || true)
+silenced=$(grep -c 'not waited for until it speaks' "$logs/launch3.log" || true)
+grep '^TELEOP' "$logs/teleop.log" || tail -n 20 "$logs/teleop.log"
+echo "---- ranger_1 without team states: launch exit $launch3_rc, teleop exit $teleop_rc; $steps3 steps in ${t3} s;" \
+  "$late late-team-state lines (at most 8), $silenced 'not waited for' lines (4 expected)"
+silent_ok=0
+if [ "$launch3_rc" = 0 ] && [ "$teleop_rc" = 0 ] && [ "$late" -le 8 ] && [ "$silenced" = 4 ]; then silent_ok=1; fi
 if [ "$launch_rc" = 0 ] && [ "$peer_rc" = 0 ] && [ "$launch2_rc" = 0 ] && [ "$dash_rc" = 0 ] \
-  && [ "$summaries" = "$eps2" ] && [ "$drawn_eps" = "$eps2" ] && [ "$visited" = 1 ] && [ "$same" = 1 ]; then
+  && [ "$summaries" = "$eps2" ] && [ "$drawn_eps" = "$eps2" ] && [ "$visited" = 1 ] && [ "$same" = 1 ] \
+  && [ "$silent_ok" = 1 ]; then
   echo "rclpy_graph: ok"
 else
-  echo "rclpy_graph: FAILED (launch $launch_rc, peer $peer_rc, dashboard launch $launch2_rc, dashboard $dash_rc, $summaries/$eps2 summaries, $drawn_eps episodes drawn, visitor $visited, trace equal $same)"
+  echo "rclpy_graph: FAILED (launch $launch_rc, peer $peer_rc, dashboard launch $launch2_rc, dashboard $dash_rc, $summaries/$eps2 summaries, $drawn_eps episodes drawn, visitor $visited, trace equal $same, silent teammate $silent_ok)"
   exit 1
 fi

@@ -346,8 +346,8 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         let heard: Vec<bool> = (0..nd + nr).map(|k| row.get(k).is_some_and(Option::is_some)).collect();
         let was_waited: Vec<bool> = (0..nd + nr).map(|k| team_wait.waits_for(k)).collect();
         team_wait.record(me_k, &heard);
-        for k in 0..nd + nr {
-            if was_waited[k] && !team_wait.waits_for(k) {
+        for (k, &waited) in was_waited.iter().enumerate() {
+            if waited && !team_wait.waits_for(k) {
                 log(&format!(
                     "episode {} t {}: teammate {k} sent no team state for {SILENT_AFTER} steps; not waited for until it speaks",
                     s.episode, s.t

@@ -135,80 +135,7 @@ pub fn dqn_targets(rewards: &Tensor, dones: &Tensor, q_next_target: &Tensor, gam
     rewards + (1.0 - dones) * gamma * value
 }
 
-/// A ring buffer of one role's transitions, observations stored as `f32`.
-pub struct Replay {
-    capacity: usize,
-    obs_len: usize,
-    obs: Vec<f32>,
-    next_obs: Vec<f32>,
-    actions: Vec<i64>,
-    rewards: Vec<f32>,
-    dones: Vec<f32>,
-    len: usize,
-    pos: usize,
-}
-
-impl Replay {
-    pub fn new(capacity: usize, obs_len: usize) -> Replay {
-        Replay {
-            capacity,
-            obs_len,
-            obs: Vec::new(),
-            next_obs: Vec::new(),
-            actions: vec![0; capacity],
-            rewards: vec![0.0; capacity],
-            dones: vec![0.0; capacity],
-            len: 0,
-            pos: 0,
-        }
-    }
-
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
-    pub fn push(&mut self, obs: &[f32], action: i64, reward: f32, next_obs: &[f32], done: bool) {
-        let l = self.obs_len;
-        let i = self.pos;
-        if self.obs.len() < (i + 1) * l {
-            // Grow lazily so that small runs never allocate the full capacity.
-            self.obs.extend_from_slice(obs);
-            self.next_obs.extend_from_slice(next_obs);
-        } else {
-            self.obs[i * l..(i + 1) * l].copy_from_slice(obs);
-            self.next_obs[i * l..(i + 1) * l].copy_from_slice(next_obs);
-        }
-        self.actions[i] = action;
-        self.rewards[i] = reward;
-        self.dones[i] = if done { 1.0 } else { 0.0 };
-        self.pos = (i + 1) % self.capacity;
-        self.len = (self.len + 1).min(self.capacity);
-    }
-
-    /// Gathers the transitions at `idx` into tensors `(obs, actions, rewards, next_obs, dones)`.
-    fn batch(&self, idx: &[usize], grid: i64) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
-        let l = self.obs_len;
-        let mut o = Vec::with_capacity(idx.len() * l);
-        let mut n = Vec::with_capacity(idx.len() * l);
-        for &i in idx {
-            o.extend_from_slice(&self.obs[i * l..(i + 1) * l]);
-            n.extend_from_slice(&self.next_obs[i * l..(i + 1) * l]);
-        }
-        let b = idx.len() as i64;
-        let shape = [b, CHANNELS as i64, grid, grid];
-        (
-            Tensor::from_slice(&o).view(shape),
-            Tensor::from_slice(&idx.iter().map(|&i| self.actions[i]).collect::<Vec<_>>()),
-            Tensor::from_slice(&idx.iter().map(|&i| self.rewards[i]).collect::<Vec<_>>()),
-            Tensor::from_slice(&n).view(shape),
-            Tensor::from_slice(&idx.iter().map(|&i| self.dones[i]).collect::<Vec<_>>()),
-        )
-    }
-}
+pub use crate::replay::Replay;
 
 /// One role's online and target networks, optimiser and replay.
 pub struct RoleLearner {
@@ -454,13 +381,13 @@ impl PatrolTrainer {
                 let j = i * nd + k;
                 let o = &self.prev_drone_obs[j * block..(j + 1) * block];
                 let n = &self.venv.drone_observations()[j * block..(j + 1) * block];
-                self.drones.replay.push(o, self.drone_actions[j].index() as i64, reward as f32, n, done);
+                self.drones.replay.push(j, o, self.drone_actions[j].index() as i64, reward as f32, n, done);
             }
             for k in 0..nr {
                 let j = i * nr + k;
                 let o = &self.prev_ranger_obs[j * block..(j + 1) * block];
                 let n = &self.venv.ranger_observations()[j * block..(j + 1) * block];
-                self.rangers.replay.push(o, self.ranger_moves[j].index() as i64, rewards[nd + k] as f32, n, done);
+                self.rangers.replay.push(j, o, self.ranger_moves[j].index() as i64, rewards[nd + k] as f32, n, done);
             }
             if done {
                 let tot = slot.world().totals();
@@ -557,24 +484,6 @@ mod tests {
         assert!((d[0] - 4.6).abs() < 1e-6, "{d:?}");
         assert!((d[1] + 0.5).abs() < 1e-6);
         assert!((y[0] - d[0]).abs() > 1.0);
-    }
-
-    #[test]
-    fn replay_wraps_and_keeps_the_latest() {
-        // A 1x1 "grid": 9 floats per observation.
-        let mut r = Replay::new(3, CHANNELS);
-        for i in 0..5 {
-            let v = i as f32;
-            r.push(&[v; CHANNELS], i, v, &[v + 0.5; CHANNELS], i == 4);
-        }
-        assert_eq!(r.len(), 3);
-        let (o, a, rw, n, d) = r.batch(&[0, 1, 2], 1);
-        assert_eq!(o.size(), vec![3, CHANNELS as i64, 1, 1]);
-        assert_eq!(Vec::<f32>::try_from(n.flatten(0, -1)).unwrap()[0], 3.5);
-        // Positions 0 and 1 were overwritten by transitions 3 and 4.
-        assert_eq!(Vec::<i64>::try_from(a).unwrap(), vec![3, 4, 2]);
-        assert_eq!(Vec::<f32>::try_from(rw).unwrap(), vec![3.0, 4.0, 2.0]);
-        assert_eq!(Vec::<f32>::try_from(d).unwrap(), vec![0.0, 1.0, 0.0]);
     }
 
     #[test]

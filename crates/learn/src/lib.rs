@@ -13,4 +13,5 @@ pub mod optgradfp;
 pub mod pg;
 pub mod policy;
 pub mod qnet;
+pub mod replay;
 pub use tch;

@@ -43,6 +43,10 @@ fn main() -> ExitCode {
     // Library diagnostics (RustDDS, ros2-client) only when asked for: RUST_LOG=rustdds=warn.
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("off")).init();
     let cli = Cli::parse();
+    // One libtorch thread for every command that runs a network (the only place it is set; a
+    // patrol training's `threads` config overrides it for that run): two cores, several
+    // processes, and libtorch's default pool would have them spin against each other.
+    gsg_learn::tch::set_num_threads(1);
     let result = match cli.command {
         Command::Scenario(a) => cmd::scenario::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),

@@ -157,7 +157,6 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     let (nd, nr, cells) = (game.n_drones(), game.n_rangers(), game.cells());
     let brain = match &cfg.policy {
         Some(dir) => {
-            gsg_learn::tch::set_num_threads(1);
             let (p, notes) = LearnedPatrol::load(dir, game.scenario())
                 .map_err(|e| anyhow!("loading the patrol policy {}: {e}", dir.display()))?;
             for n in notes {

@@ -93,7 +93,6 @@ pub struct EmbedCmd {
 
 /// `gsg train embed`: one embedding for a setting, to be shared by every algorithm.
 pub fn run_embed(a: EmbedCmd) -> Result<()> {
-    gsg_learn::tch::set_num_threads(1);
     let l = super::load_scenario(&a.scenario, None, None)?;
     let cfg = a.embed.config()?;
     let start = Instant::now();
@@ -208,9 +207,6 @@ pub struct Args {
 const EVAL_BATCH: usize = 16;
 
 pub fn run(a: Args) -> Result<()> {
-    // One libtorch thread: with libtorch's default (one per core) two jobs on a 2-core machine
-    // spin against each other and run tens of times slower; the timings are "one core".
-    gsg_learn::tch::set_num_threads(1);
     let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let mut config = match &a.config {
         Some(p) => {

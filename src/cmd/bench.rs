@@ -140,7 +140,6 @@ fn bench_infer(scenario: &str, iterations: usize, json: bool) -> Result<()> {
     use gsg_learn::policy::RoleNet;
     use gsg_learn::qnet::QNetConfig;
     let l = super::load_scenario(scenario, None, None)?;
-    gsg_learn::tch::set_num_threads(1);
     let n = l.game.n();
     let drone = RoleNet::new(QNetConfig::drone(n))?;
     let ranger = RoleNet::new(QNetConfig::ranger(n))?;
@@ -250,7 +249,6 @@ fn bench_payoff(scenario: &str, episodes: u64, batches: &str, json: bool) -> Res
     use anyhow::Context as _;
     use gsg_learn::alloc::{Patrol, PayoffSimulator};
     use gsg_learn::embed::{Side, side_cells};
-    gsg_learn::tch::set_num_threads(1);
     let l = super::load_scenario(scenario, None, None)?;
     let dir = std::path::PathBuf::from("policies").join(&l.scenario.name);
     let mut rows = Vec::new();

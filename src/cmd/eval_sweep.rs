@@ -71,9 +71,6 @@ fn policy_name(setting: &str, grid: usize, level: f64) -> String {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    // One libtorch thread: with libtorch's default (one per core) two jobs on a 2-core machine
-    // spin against each other and run tens of times slower; the timings are "one core".
-    gsg_learn::tch::set_num_threads(1);
     let seeds = super::train::parse_seeds(&a.seeds)?;
     let levels: Vec<f64> = a
         .levels

@@ -158,9 +158,6 @@ fn pm(m: Option<MeanSd>, n: usize) -> String {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    // One libtorch thread: with libtorch's default (one per core) two jobs on a 2-core machine
-    // spin against each other and run tens of times slower; the timings are "one core".
-    gsg_learn::tch::set_num_threads(1);
     let settings: Vec<String> =
         a.settings.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();
     let algos: Vec<AllocAlgo> = a
@@ -509,7 +506,6 @@ pub struct ExploitArgs {
 
 /// `gsg eval exploit`: a defender strategy's worst case and the attacker's best cells.
 pub fn run_exploit(a: ExploitArgs) -> Result<()> {
-    gsg_learn::tch::set_num_threads(1);
     let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let plan = a.deployment.as_ref().map(|p| gsg_scenario::deployment::load(p, &l.game)).transpose()?;
     let fixed = plan.as_ref().and_then(|p| p.defender.clone());

@@ -479,7 +479,7 @@ pub fn bench_dds(
     let l = super::load_scenario(scenario, None, None)?;
     let policy = policy.or_else(|| find_policy(&l.scenario, scenario));
     let episodes = episodes.max(2);
-    // In-process.
+    // In-process (one libtorch thread, as every agent node). Episode 0 is the warm-up on both sides.
     let mut env = gsg_core::Env::new(l.game.clone(), seed);
     let mut p: Box<dyn gsg_core::PatrolPolicy> = match &policy {
         Some(dir) => {
@@ -490,8 +490,6 @@ pub fn bench_dds(
         }
         None => Box::new(gsg_core::RandomPatrol),
     };
-    // One libtorch thread, as every agent node uses; episode 0 is the warm-up on both sides.
-    gsg_learn::tch::set_num_threads(1);
     let mut start = Instant::now();
     let mut steps_in = 0usize;
     for ep in 0..episodes {

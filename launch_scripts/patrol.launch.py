@@ -11,7 +11,8 @@ The node list and every command line come from `gsg launch --plan` with the same
 this file and the standalone launcher (`gsg launch`, the README's main command, which needs no
 ROS install) start exactly the same graph. Arguments left empty take `gsg launch`'s defaults,
 except `policy` and `alloc_policy`, which default to the policies shipped for the scenario
-(`policies/<scenario>`, `policies/alloc/<scenario>/copo/seed-0` or `.../copo`) when they exist; `none` turns them off
+(`gsg launch --policy shipped --alloc-policy shipped`, one rule in gsg itself: `policies/<name>`,
+`policies/alloc/<name>/copo/seed-0` or `.../copo`); `none` turns them off
 (random patrol, uniform allocations).
 
 `gsg` is the gsg binary: by default `$GSG_BIN`, else this checkout's `target/release/gsg`
@@ -37,8 +38,8 @@ OPTIONS = [
     ("scenario", "--scenario", "a preset (ss-15, ms-10, ...) or a scenario TOML file"),
     ("episodes", "--episodes", "episodes the world plays before the launch shuts down"),
     ("seed", "--seed", "run seed (the same seed gives the same episodes as `gsg simulate`)"),
-    ("policy", "--policy", "patrol policy folder ('' = policies/<scenario> if shipped, none = random patrol)"),
-    ("alloc_policy", "--alloc-policy", "allocation policy folder ('' = policies/alloc/<scenario>/copo[/seed-0] if shipped, none = uniform)"),
+    ("policy", "--policy", "patrol policy folder ('' = the scenario's shipped one, as gsg launch --policy shipped; none = random patrol)"),
+    ("alloc_policy", "--alloc-policy", "allocation policy folder ('' = the scenario's shipped one, as gsg launch --alloc-policy shipped; none = uniform)"),
     ("deployment", "--deployment", "a planned deployment file (TOML/JSON) the allocator serves for the sides it names"),
     ("trace", "--trace", "write the world's JSON Lines trace here"),
     ("record", "--record", "record every /gsg topic and /clock into this new rosbag2 folder (MCAP)"),
@@ -62,27 +63,15 @@ def default_gsg():
     return shutil.which("gsg") or "gsg"
 
 
-def shipped(kind, scenario):
-    """The policy folder shipped for a preset scenario, or None."""
-    name = Path(scenario).stem if scenario.endswith(".toml") else scenario
-    if kind == "policy":
-        candidates, marker = [ROOT / "policies" / name], "manifest.json"
-    else:
-        # The served coPO policy: training seed 0, or a folder with one training seed.
-        copo = ROOT / "policies" / "alloc" / name / "copo"
-        candidates, marker = [copo / "seed-0", copo], "alloc_manifest.json"
-    return next((str(d) for d in candidates if (d / marker).is_file()), None)
-
-
 def plan_command(values):
     """`gsg launch --plan ...` for the launch arguments' values (a dict of strings)."""
     cmd = [values["gsg"], "launch", "--plan"]
-    scenario = values.get("scenario") or "ss-15"
     for arg, option, _ in OPTIONS:
         v = values.get(arg, "")
         if arg in ("policy", "alloc_policy"):
+            # '' = the scenario's shipped policy, resolved by gsg launch itself (one rule).
             if v == "":
-                v = shipped(arg, scenario) or ""
+                v = "shipped"
             elif v == "none":
                 v = ""
         if v != "":
@@ -97,7 +86,7 @@ def plan(values):
     """The nodes `gsg launch` would start: [{"name", "cmd", "respawn"}]."""
     cmd = plan_command(values)
     try:
-        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=ROOT).stdout
     except FileNotFoundError as e:
         raise RuntimeError(f"patrol.launch.py: no gsg binary at {cmd[0]!r} (set gsg:=PATH or GSG_BIN)") from e
     except subprocess.CalledProcessError as e:

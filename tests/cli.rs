@@ -239,3 +239,48 @@ fn the_launch_plan_lists_every_node_with_its_command() {
     let bad = gsg(&["launch", "--plan", "--scenario", "ms-10", "--without", "ranger_7"]);
     assert!(!bad.status.success() && stderr(&bad).contains("--without ranger_7: no such node"), "{}", stderr(&bad));
 }
+
+/// `--policy shipped` / `--alloc-policy shipped` (what patrol.sh and patrol.launch.py pass): the
+/// scenario's shipped folders, the uncertainty level included, by the one rule of
+/// gsg_learn::shipped; without shipped policies a clear error (patrol) or uniform (allocation).
+#[test]
+fn the_shipped_policies_are_resolved_by_one_rule() {
+    let arg_after = |plan: &serde_json::Value, node: &str, opt: &str| -> Option<String> {
+        let n = plan["nodes"].as_array().unwrap().iter().find(|n| n["name"] == node)?;
+        let cmd: Vec<&str> = n["cmd"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
+        cmd.windows(2).find(|w| w[0] == opt).map(|w| w[1].to_string())
+    };
+    let plan = |extra: &[&str]| {
+        let mut args = vec!["launch", "--plan", "--policy", "shipped", "--alloc-policy", "shipped"];
+        args.extend_from_slice(extra);
+        let o = gsg(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).expect("plan JSON")
+    };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let p = plan(&["--scenario", "ss-10"]);
+    assert_eq!(arg_after(&p, "drone_0", "--policy").map(PathBuf::from), Some(root.join("policies/ss-10")));
+    assert_eq!(
+        arg_after(&p, "allocator", "--alloc-policy").map(PathBuf::from),
+        Some(root.join("policies/alloc/ss-10/copo/seed-0"))
+    );
+    let p = plan(&["--scenario", "ss-15", "--beta", "0.25", "--kappa", "0.25"]);
+    assert_eq!(arg_after(&p, "ranger_1", "--policy").map(PathBuf::from), Some(root.join("policies/ss-15-b0.25-k0.25")));
+    // Outside the repository: no policies/ at all.
+    let away = tmpdir("shipped-away");
+    let o = Command::new(env!("CARGO_BIN_EXE_gsg"))
+        .args(["launch", "--plan", "--scenario", "ss-10", "--policy", "shipped"])
+        .current_dir(&away)
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "no policy should be found in {}", away.display());
+    let e = stderr(&o);
+    assert!(e.contains("--policy shipped") && e.contains("gsg train patrol --scenario ss-10"), "{e}");
+    let o = Command::new(env!("CARGO_BIN_EXE_gsg"))
+        .args(["launch", "--plan", "--scenario", "ss-10", "--alloc-policy", "shipped"])
+        .current_dir(&away)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("uniform deployments"), "{}", stderr(&o));
+}

@@ -423,8 +423,8 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         }
         let ctx = PolicyContext { seed: s.seed, episode: s.episode, t: s.t as usize };
         let action: usize = match (&brain, id.role) {
-            (Brain::Learned(p), Role::Drone) => greedy(&p.drone, &obs, DroneAction::STAY.index()),
-            (Brain::Learned(p), _) => greedy(&p.ranger, &obs, Move::Stay.index()),
+            (Brain::Learned(p), Role::Drone) => greedy(&p.drone, &obs, Role::Drone.stay_action()),
+            (Brain::Learned(p), _) => greedy(&p.ranger, &obs, Role::Ranger.stay_action()),
             (Brain::Random, Role::Drone) => RandomPatrol::drone_action(&ctx, id.index).index(),
             (Brain::Random, _) => RandomPatrol::ranger_move(&ctx, id.index).index(),
         };

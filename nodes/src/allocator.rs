@@ -30,7 +30,6 @@ pub struct AllocatorConfig {
 /// The answer to one request (also used by tests and the in-process twin).
 pub fn answer(game: &Game, source: &Deployments, req: &Req) -> Resp {
     let g: Grid = game.grid();
-    let (nd, nr, na) = (game.n_drones(), game.n_rangers(), game.n_attackers());
     let side = match req.side {
         Req::SIDE_DEFENDER => Side::Defender,
         Req::SIDE_ATTACKER => Side::Attacker,
@@ -45,9 +44,12 @@ pub fn answer(game: &Game, source: &Deployments, req: &Req) -> Resp {
     };
     let cells = source.sample(side, req.seed, req.episode);
     let ids: Vec<String> = match side {
-        Side::Defender => (0..nd).map(|i| format!("drone_{i}")).chain((0..nr).map(|i| format!("ranger_{i}"))).collect(),
-        Side::Attacker => (0..na).map(|i| format!("attacker_{i}")).collect(),
-    };
+        Side::Defender => game.defender_ids(),
+        Side::Attacker => game.attacker_ids(),
+    }
+    .iter()
+    .map(ToString::to_string)
+    .collect();
     if cells.len() != ids.len() {
         return Resp {
             ok: false,

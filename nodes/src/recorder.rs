@@ -14,7 +14,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context as _, Result, anyhow};
 use gsg_bag::{BagWriter, QosSpec, TopicSpec};
-use gsg_core::{AgentId, Game};
+use gsg_core::Game;
 use gsg_msgs::ros2_client::qos::{Durability, History};
 use gsg_msgs::ros2_client::{Name, Node, NodeName, NodeOptions, Subscription};
 use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid};
@@ -47,20 +47,12 @@ pub fn recorded_topics(game: &Game) -> Vec<TopicSpec> {
         TopicSpec::of::<MarkerArray>(&g("markers"), QosSpec::RELIABLE),
         TopicSpec::of::<Clock>("/clock", QosSpec::RELIABLE),
     ];
-    for id in agent_ids(game) {
+    for id in game.agent_ids() {
         let name = id.to_string();
         out.push(TopicSpec::of::<AgentSensor>(&g(&topics::sensor(&name)), QosSpec::RELIABLE));
         out.push(TopicSpec::of::<Action>(&g(&topics::action(&name)), QosSpec::RELIABLE));
     }
     out
-}
-
-fn agent_ids(game: &Game) -> Vec<AgentId> {
-    (0..game.n_drones())
-        .map(AgentId::drone)
-        .chain((0..game.n_rangers()).map(AgentId::ranger))
-        .chain((0..game.n_attackers()).map(AgentId::attacker))
-        .collect()
 }
 
 /// Wall-clock nanoseconds since the epoch (rosbag2 stamps receive times this way).

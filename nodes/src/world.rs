@@ -254,11 +254,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     let game = Arc::clone(&cfg.game);
     let g = game.grid();
     let mut rn = RosNode::start_with("world", cfg.params.clone())?;
-    let ids: Vec<AgentId> = (0..game.n_drones())
-        .map(AgentId::drone)
-        .chain((0..game.n_rangers()).map(AgentId::ranger))
-        .chain((0..game.n_attackers()).map(AgentId::attacker))
-        .collect();
+    let ids: Vec<AgentId> = game.agent_ids();
     let mut peers = Vec::new();
     for id in &ids {
         let name = id.to_string();
@@ -493,7 +489,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
                             p.name,
                             waited.as_millis()
                         ));
-                        p.id.role.n_actions() - 1
+                        p.id.role.stay_action()
                     }
                 };
                 match p.id.role {

@@ -166,7 +166,7 @@ pub struct Args {
     beta: Option<f64>,
     #[arg(long)]
     kappa: Option<f64>,
-    /// The patrol policy folder that plays each pair (default: policies/<scenario name>).
+    /// The patrol policy folder that plays each pair (default: the scenario's shipped one, policies/<name>[-b<beta>-k<kappa>]).
     #[arg(long)]
     patrol_policy: Option<PathBuf>,
     /// Use random patrol instead of a trained one (for experiments and smoke runs).
@@ -326,7 +326,10 @@ fn load_patrol(a: &Args, l: &gsg_scenario::Loaded) -> Result<(Patrol, Option<Str
     if a.random_patrol {
         return Ok((Patrol::Random, None));
     }
-    let dir = a.patrol_policy.clone().unwrap_or_else(|| PathBuf::from("policies").join(&l.scenario.name));
+    let dir = a
+        .patrol_policy
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("policies").join(gsg_learn::shipped::shipped_name(&l.scenario)));
     let (p, notes) = LearnedPatrol::load(&dir, &l.scenario)
         .with_context(|| format!("loading the patrol policy {} (or pass --random-patrol)", dir.display()))?;
     for n in notes {

@@ -65,11 +65,6 @@ fn algo_label(algo: &str) -> String {
     }
 }
 
-fn policy_name(setting: &str, grid: usize, level: f64) -> String {
-    let base = format!("{}-{grid}", setting.to_lowercase());
-    if level == 0.0 { base } else { format!("{base}-b{level}-k{level}") }
-}
-
 pub fn run(a: Args) -> Result<()> {
     let seeds = super::train::parse_seeds(&a.seeds)?;
     let levels: Vec<f64> = a
@@ -114,7 +109,8 @@ pub fn run(a: Args) -> Result<()> {
         for &level in &levels {
             let preset = format!("{}-{}", s.to_lowercase(), a.grid);
             let l = super::load_scenario(&preset, Some(level), Some(level))?;
-            let dir = a.policies.join(policy_name(s, a.grid, level));
+            let name = gsg_learn::shipped::shipped_name(&l.scenario);
+            let dir = a.policies.join(&name);
             let random = rollout::evaluate(&l.game, &mut gsg_core::RandomPatrol, &seeds, a.episodes)?;
             let sweep = rollout::evaluate(&l.game, &mut gsg_core::SweepPatrol::new(&l.game), &seeds, a.episodes)?;
             // The level's patrol policy, loaded once: evaluated alone, then playing the allocations.
@@ -131,7 +127,7 @@ pub fn run(a: Args) -> Result<()> {
                 None => None,
             };
             // The allocation stage at this level, where both policies are shipped.
-            let alloc_root = a.alloc_policies.join(policy_name(s, a.grid, level));
+            let alloc_root = a.alloc_policies.join(&name);
             let shipped: Vec<bool> = algos.iter().map(|al| alloc_root.join(al).is_dir()).collect();
             let mut alloc: Vec<Option<MeanSd>> = vec![None; algos.len()];
             match patrol {

@@ -485,7 +485,7 @@ pub struct ExploitArgs {
     /// defender's (an [attacker] section is ignored: the search picks the attacker).
     #[arg(long)]
     deployment: Option<PathBuf>,
-    /// The patrol policy that plays (default: policies/<scenario name>).
+    /// The patrol policy that plays (default: the scenario's shipped one, policies/<name>[-b<beta>-k<kappa>]).
     #[arg(long)]
     patrol_policy: Option<PathBuf>,
     /// Random patrol instead of a trained one.
@@ -518,7 +518,10 @@ pub fn run_exploit(a: ExploitArgs) -> Result<()> {
     let patrol = if a.random_patrol {
         Patrol::Random
     } else {
-        let dir = a.patrol_policy.clone().unwrap_or_else(|| PathBuf::from("policies").join(&l.scenario.name));
+        let dir = a
+            .patrol_policy
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("policies").join(gsg_learn::shipped::shipped_name(&l.scenario)));
         let (p, notes) = LearnedPatrol::load(&dir, &l.scenario)
             .with_context(|| format!("loading the patrol policy {} (or pass --random-patrol)", dir.display()))?;
         for n in notes {

@@ -28,10 +28,13 @@ pub struct Args {
     episodes: u64,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Patrol policy folder for the drones and rangers; without one they play the uniform random patrol.
+    /// Patrol policy folder for the drones and rangers, or `shipped` (the scenario's shipped policy,
+    /// policies/<name>[-b<beta>-k<kappa>], else the first policies/* of its grid); without one they
+    /// play the uniform random patrol.
     #[arg(long)]
     policy: Option<PathBuf>,
-    /// Allocation policy folder (learned or LP) for the allocator; without one it serves uniform allocations.
+    /// Allocation policy folder (learned or LP) for the allocator, or `shipped` (policies/alloc/<name>/copo/seed-0
+    /// or .../copo, uniform when neither exists); without one it serves uniform allocations.
     #[arg(long)]
     alloc_policy: Option<PathBuf>,
     /// A planned deployment (TOML/JSON) the allocator serves for the sides it names.
@@ -89,7 +92,17 @@ fn set_pdeathsig(cmd: &mut Command) {
 }
 
 /// Makes a path absolute (children and the namespace keep the same working directory, but be safe).
+/// `--policy shipped`, `--alloc-policy shipped`: the scenario's shipped policies (gsg_learn::shipped).
+const SHIPPED: &str = "shipped";
+
+fn is_shipped(p: &Option<PathBuf>) -> bool {
+    p.as_deref() == Some(std::path::Path::new(SHIPPED))
+}
+
 fn absolute(p: &Option<PathBuf>) -> Option<PathBuf> {
+    if is_shipped(p) {
+        return p.clone();
+    }
     p.as_ref().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()))
 }
 
@@ -106,6 +119,29 @@ pub fn run(mut a: Args) -> Result<()> {
     }
     let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let g = &l.game;
+    let root = std::path::Path::new("policies");
+    if is_shipped(&a.policy) {
+        let p = gsg_learn::shipped::shipped_patrol(root, &l.scenario).ok_or_else(|| {
+            let n = g.n();
+            anyhow::anyhow!(
+                "--policy shipped: no trained patrol policy for the {n}x{n} grid of {} under policies/ (a folder with \
+                 manifest.json; train one: gsg train patrol --scenario {} --out policies/{})",
+                a.scenario,
+                a.scenario,
+                gsg_learn::shipped::shipped_name(&l.scenario)
+            )
+        })?;
+        eprintln!("launch: patrol policy {} (shipped for {})", p.display(), a.scenario);
+        a.policy = absolute(&Some(p));
+    }
+    if is_shipped(&a.alloc_policy) {
+        a.alloc_policy = gsg_learn::shipped::shipped_alloc(root, &l.scenario);
+        match &a.alloc_policy {
+            Some(p) => eprintln!("launch: allocation policy {} (shipped for {})", p.display(), a.scenario),
+            None => eprintln!("launch: no allocation policy shipped for {}: uniform deployments", a.scenario),
+        }
+        a.alloc_policy = absolute(&a.alloc_policy);
+    }
     if let Some(p) = &a.deployment {
         // A bad file is an error here, before any node starts.
         gsg_scenario::deployment::load(p, g)?;
@@ -447,21 +483,6 @@ fn reexec_in_netns(exe: &std::path::Path) -> Result<()> {
     if st.success() { Ok(()) } else { bail!("the launcher in the network namespace failed ({st})") }
 }
 
-/// The first policy folder that fits the scenario's grid: `policies/<name>`, then any `policies/*`.
-pub fn find_policy(scenario: &gsg_core::Scenario, name: &str) -> Option<PathBuf> {
-    let fits = |d: &std::path::Path| {
-        gsg_learn::policy::read_manifest(d).map(|m| m.scenario.park.grid == scenario.park.grid).unwrap_or(false)
-    };
-    let own = PathBuf::from("policies").join(name);
-    if fits(&own) {
-        return Some(own);
-    }
-    let mut dirs: Vec<PathBuf> =
-        std::fs::read_dir("policies").ok()?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
-    dirs.sort();
-    dirs.into_iter().find(|d| fits(d))
-}
-
 /// `gsg bench dds`: the same episodes in-process and over the DDS graph; steps per second of each.
 /// The graph's rate is timed between the first and the last episode summary the world prints,
 /// so startup (discovery) and episode 0 are left out; the in-process rate (episodes 1.. too)
@@ -477,7 +498,7 @@ pub fn bench_dds(
 ) -> Result<()> {
     use std::io::BufRead;
     let l = super::load_scenario(scenario, None, None)?;
-    let policy = policy.or_else(|| find_policy(&l.scenario, scenario));
+    let policy = policy.or_else(|| gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario));
     let episodes = episodes.max(2);
     // In-process (one libtorch thread, as every agent node). Episode 0 is the warm-up on both sides.
     let mut env = gsg_core::Env::new(l.game.clone(), seed);
@@ -575,11 +596,7 @@ pub fn bench_dds(
     let _ = std::fs::remove_dir_all(&bag_dir);
     let step_phases = if phases {
         let log = std::fs::read_to_string(&log_path).with_context(|| format!("reading {}", log_path.display()))?;
-        let agents: Vec<String> = (0..g.n_drones())
-            .map(|i| format!("drone_{i}"))
-            .chain((0..g.n_rangers()).map(|i| format!("ranger_{i}")))
-            .chain((0..g.n_attackers()).map(|i| format!("attacker_{i}")))
-            .collect();
+        let agents: Vec<String> = g.agent_ids().iter().map(ToString::to_string).collect();
         Some(gsg_nodes::timing::phases(&log, &agents, 1))
     } else {
         None

@@ -31,6 +31,15 @@ impl Role {
             Role::Ranger | Role::Attacker => Move::COUNT,
         }
     }
+
+    /// The action index of "stay, no comm": what an agent that did not act in time gets, and
+    /// the fallback for an index a network or a peer got wrong.
+    pub const fn stay_action(self) -> usize {
+        match self {
+            Role::Drone => DroneAction::STAY.index(),
+            Role::Ranger | Role::Attacker => Move::Stay.index(),
+        }
+    }
 }
 
 /// An agent id: `drone_0`, `ranger_1`, `attacker_0`...
@@ -136,6 +145,11 @@ mod tests {
         let a = DroneAction::from_index(3 * 3 + 1).unwrap();
         assert_eq!((a.mv, a.comm), (Move::Right, Comm::Notify));
         assert_eq!(DroneAction::STAY.index(), 14);
+        assert_eq!(Role::Drone.stay_action(), 14);
+        assert_eq!(DroneAction::from_index(Role::Drone.stay_action()), Some(DroneAction::STAY));
+        for r in [Role::Ranger, Role::Attacker] {
+            assert_eq!(Move::from_index(r.stay_action()), Some(Move::Stay));
+        }
     }
 
     #[test]

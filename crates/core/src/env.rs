@@ -149,8 +149,7 @@ impl Env {
 
     /// The defender agents, in the order of rewards and observations.
     pub fn agents(&self) -> Vec<AgentId> {
-        let g = self.game();
-        (0..g.n_drones()).map(AgentId::drone).chain((0..g.n_rangers()).map(AgentId::ranger)).collect()
+        self.game().defender_ids()
     }
 
     pub fn game(&self) -> &Arc<Game> {

@@ -67,6 +67,22 @@ impl Game {
     pub fn n_drones(&self) -> usize {
         self.scenario.agents.drones
     }
+    /// The defenders, drones then rangers: the order of allocations, rewards and observations.
+    pub fn defender_ids(&self) -> Vec<crate::AgentId> {
+        (0..self.n_drones())
+            .map(crate::AgentId::drone)
+            .chain((0..self.n_rangers()).map(crate::AgentId::ranger))
+            .collect()
+    }
+    pub fn attacker_ids(&self) -> Vec<crate::AgentId> {
+        (0..self.n_attackers()).map(crate::AgentId::attacker).collect()
+    }
+    /// Every agent: the defenders, then the attackers (the graph's agent nodes in this order).
+    pub fn agent_ids(&self) -> Vec<crate::AgentId> {
+        let mut ids = self.defender_ids();
+        ids.extend(self.attacker_ids());
+        ids
+    }
     pub fn n_rangers(&self) -> usize {
         self.scenario.agents.rangers
     }
@@ -174,6 +190,16 @@ mod tests {
     fn game() -> Arc<Game> {
         let s = Scenario::preset("ms-10").unwrap();
         Game::new(s, DensityMap::random(10, 0)).unwrap()
+    }
+
+    #[test]
+    fn agent_ids_are_drones_rangers_then_attackers() {
+        let g = game();
+        let names = |v: Vec<crate::AgentId>| v.iter().map(ToString::to_string).collect::<Vec<_>>();
+        assert_eq!(names(g.defender_ids()), ["drone_0", "drone_1", "drone_2", "ranger_0", "ranger_1"]);
+        assert_eq!(names(g.attacker_ids()), ["attacker_0", "attacker_1"]);
+        assert_eq!(g.agent_ids().len(), 7);
+        assert_eq!(g.agent_ids()[..5], g.defender_ids()[..]);
     }
 
     #[test]

@@ -14,4 +14,5 @@ pub mod pg;
 pub mod policy;
 pub mod qnet;
 pub mod replay;
+pub mod shipped;
 pub use tch;

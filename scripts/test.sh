@@ -8,26 +8,42 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/torch-env.sh
 
-echo "== cargo fmt --check"
+# Each stage's wall time, printed at the end (and after a failure, up to the failing stage).
+stage_name="" stage_start=$SECONDS total_start=$SECONDS
+stage_times=()
+stage() {
+  [ -z "$stage_name" ] || stage_times+=("$(printf '%5d s  %s' $((SECONDS - stage_start)) "$stage_name")")
+  stage_name="$1" stage_start=$SECONDS
+  echo "== $1"
+}
+report_times() {
+  local rc=$?
+  [ -z "$stage_name" ] || stage_times+=("$(printf '%5d s  %s%s' $((SECONDS - stage_start)) "$stage_name" "$([ $rc = 0 ] || echo '  (failed)')")")
+  echo "== stage times (total $((SECONDS - total_start)) s)"
+  printf '%s\n' "${stage_times[@]}"
+}
+trap report_times EXIT
+
+stage "cargo fmt --check"
 cargo fmt --all -- --check
-echo "== cargo clippy -D warnings"
+stage "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-echo "== trace checker self-test (python, standard library)"
+stage "trace checker self-test (python, standard library)"
 python3 -m unittest -q tests/test_trace_check_selftest.py
-echo "== python test peers (Cyclone DDS, mcap, mcap-ros2-support, rosbags; cached venv)"
+stage "python test peers (Cyclone DDS, mcap, mcap-ros2-support, rosbags; cached venv)"
 peer_py="$(tests/peers/setup.sh)"
-echo "== bag checker self-test (mcap + mcap-ros2-support + rosbags on a rosbags-written bag)"
+stage "bag checker self-test (mcap + mcap-ros2-support + rosbags on a rosbags-written bag)"
 "$peer_py" tests/peers/test_bag_check.py
-echo "== cargo test"
+stage "cargo test"
 cargo test --workspace --locked
-echo "== DDS peers: message classes generated from msgs/*.msg (Cyclone DDS, python)"
+stage "DDS peers: message classes generated from msgs/*.msg (Cyclone DDS, python)"
 "$peer_py" -m unittest discover -s tests/peers -p 'test_msggen.py'
-echo "== DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
+stage "DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
 tests/peers/wire_smoke.sh 8
 tests/peers/service_smoke.sh 8
-echo "== ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service (both mappings)"
+stage "ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service (both mappings)"
 tests/peers/graph_interop.sh 2
-echo "== ROS 2 Jazzy (rclpy on Fast DDS, gsg_msgs built by colcon; cached venv): discovery, every topic, parameters, the allocator service, a tele-operated ranger, the dashboard"
+stage "ROS 2 Jazzy (rclpy on Fast DDS, gsg_msgs built by colcon; cached venv): discovery with type hashes, every topic, parameters, the allocator service, a tele-operated drone and ranger, a visitor, the dashboard, trace = in-process"
 tests/peers/rclpy_graph.sh 2
-echo "== ROS 2 launch file: launch_scripts/patrol.launch.py against stand-ins of the launch API, its processes run"
+stage "ROS 2 launch file: launch_scripts/patrol.launch.py against stand-ins of the launch API, its processes run"
 tests/peers/launch_file_check.sh

@@ -2,23 +2,13 @@
 //! by the independent Python checker), are deterministic, and bad input gives clear errors.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 use gsg_core::trace::TraceLine;
 
-fn gsg(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gsg")).args(args).output().expect("run gsg")
-}
+mod common;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gsg-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{gsg, stderr, tmpdir};
 
 fn simulate_trace(scenario: &str, seed: u64, episodes: u64, extra: &[&str], out: &Path) {
     let mut args = vec![
@@ -108,7 +98,10 @@ fn simulate_json_summary_matches_the_trace() {
 }
 
 fn expect_error(file_name: &str, toml: &str, must_contain: &[&str]) {
-    let dir = tmpdir("bad");
+    expect_error_in(&tmpdir(&format!("bad-{file_name}")), file_name, toml, must_contain);
+}
+
+fn expect_error_in(dir: &Path, file_name: &str, toml: &str, must_contain: &[&str]) {
     let p = dir.join(file_name);
     std::fs::write(&p, toml).unwrap();
     let o = gsg(&["scenario", "validate", p.to_str().unwrap()]);
@@ -130,15 +123,17 @@ fn bad_scenarios_are_clear_errors() {
     expect_error("crowded.toml", "[park]\ngrid = 5\n[agents]\ndrones = 20\nrangers = 10\n", &["agents", "25"]);
     expect_error("tiny.toml", "[park]\ngrid = 4\n", &["park.grid", "N >= 5"]);
     expect_error("type.toml", "[park]\ngrid = \"ten\"\n", &["grid"]);
-    let dir = tmpdir("bad");
+    let dir = tmpdir("bad-density-files");
     std::fs::write(dir.join("shape.csv"), "1,2,3\n4,5,6\n").unwrap();
-    expect_error(
+    expect_error_in(
+        &dir,
         "shape.toml",
         "[park]\ngrid = 5\ndensity = \"file\"\ndensity_file = \"shape.csv\"\n",
         &["shape.csv", "2 rows"],
     );
     std::fs::write(dir.join("negative.csv"), "1 1 1 1 1\n1 1 1 1 1\n1 1 1 -3 1\n1 1 1 1 1\n1 1 1 1 1\n").unwrap();
-    expect_error(
+    expect_error_in(
+        &dir,
         "negative.toml",
         "[park]\ngrid = 5\ndensity = \"file\"\ndensity_file = \"negative.csv\"\n",
         &["negative.csv", "row 2, column 3", "-3"],
@@ -165,8 +160,15 @@ fn bench_env_prints_json_last() {
     assert!(o.status.success(), "{}", stderr(&o));
     let last = String::from_utf8_lossy(&o.stdout).lines().last().unwrap().to_string();
     let v: serde_json::Value = serde_json::from_str(&last).unwrap();
-    assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0);
     assert_eq!(v["scenario"], "ss-10");
+    // The rate is the steps it counts over the time it measured, and every step built the
+    // 5 defenders' observations of 9 x 10 x 10 floats.
+    let (steps, secs, rate) =
+        (v["steps"].as_f64().unwrap(), v["seconds"].as_f64().unwrap(), v["env_steps_per_s"].as_f64().unwrap());
+    assert!(steps >= 1.0 && secs >= 0.2, "{v}");
+    assert!((rate - steps / secs).abs() <= 0.01 * rate, "{v}");
+    assert!(v["episodes"].as_u64().unwrap() >= 1 && v["episodes"].as_f64().unwrap() <= steps / 1.0, "{v}");
+    assert_eq!((v["observations_per_step"].as_u64(), v["observation_floats_per_step"].as_u64()), (Some(5), Some(4500)));
 }
 
 #[test]

@@ -1,28 +1,14 @@
 //! `gsg train patrol` and `gsg eval patrol` end to end on a tiny budget (the CI smoke run of
 //! the patrol trainer), `--resume`, and clear errors for bad policy folders.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn gsg(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gsg")).args(args).output().expect("run gsg")
-}
+mod common;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gsg-train-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{gsg, tmpdir};
 
 fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "stdout:\n{}\nstderr:\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    common::ok(o, "gsg")
 }
 
 #[test]
@@ -171,8 +157,17 @@ fn bad_training_config_is_named() {
 fn bench_infer_reports_latency() {
     let o = gsg(&["bench", "infer", "--scenario", "ss-10", "--iterations", "50", "--json"]);
     let v: serde_json::Value = serde_json::from_str(ok(&o).lines().last().unwrap()).unwrap();
-    assert!(v["decision_batch1_ms"].as_f64().unwrap() > 0.0);
-    assert!(v["decision_all_agents_32_episodes_ms"].as_f64().unwrap() > 0.0);
+    // 32 episodes x 5 defenders per batched decision; the per-agent figure is the batch's time
+    // over its agents.
+    assert_eq!(v["agents_per_batched_decision"].as_u64(), Some(160), "{v}");
+    assert_eq!(v["iterations"].as_u64(), Some(50), "{v}");
+    let (one, all, per) = (
+        v["decision_batch1_ms"].as_f64().unwrap(),
+        v["decision_all_agents_32_episodes_ms"].as_f64().unwrap(),
+        v["per_agent_in_batch_us"].as_f64().unwrap(),
+    );
+    assert!(one.is_finite() && one > 0.0 && all.is_finite() && all > 0.0, "{v}");
+    assert!((per - all * 1000.0 / 160.0).abs() <= 1e-6 * per.max(1.0), "{v}");
 }
 
 #[test]

@@ -476,14 +476,43 @@ fn check_standard<T: RosMessage + serde::Serialize>(value: T, fields_in_order: &
     let spec = idl::parse_msg(T::PACKAGE, T::NAME, T::DEFINITION).unwrap();
     let names: Vec<&str> = spec.fields.iter().map(|f| f.name.as_str()).collect();
     assert_eq!(names, fields_in_order, "{}", T::ROS_TYPE_NAME);
-    let json = serde_json::to_value(&value).unwrap();
-    let keys: Vec<String> = json.as_object().unwrap().keys().map(|k| k.to_string()).collect();
-    let mut want: Vec<String> = fields_in_order.iter().map(|s| s.to_string()).collect();
-    let mut got = keys.clone();
-    want.sort();
-    got.sort();
-    assert_eq!(got, want, "{}", T::ROS_TYPE_NAME);
+    // Serde writes the fields in declaration order, which is the CDR order: read the keys back
+    // in the order written (not sorted), so a struct with fields out of order fails here.
+    let json = serde_json::to_string(&value).unwrap();
+    assert_eq!(keys_in_order(&json), fields_in_order, "{}", T::ROS_TYPE_NAME);
     round_trip(value);
+}
+
+/// The top-level keys of a JSON object, in the order they stand in the text.
+fn keys_in_order(json: &str) -> Vec<String> {
+    struct Keys;
+    impl<'de> serde::de::Visitor<'de> for Keys {
+        type Value = Vec<String>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a JSON object")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Vec<String>, A::Error> {
+            let mut keys = Vec::new();
+            while let Some(k) = map.next_key::<String>()? {
+                map.next_value::<serde::de::IgnoredAny>()?;
+                keys.push(k);
+            }
+            Ok(keys)
+        }
+    }
+    serde::Deserializer::deserialize_map(&mut serde_json::Deserializer::from_str(json), Keys).unwrap()
+}
+
+#[test]
+fn keys_are_read_in_written_order() {
+    assert_eq!(keys_in_order(r#"{"z": 1, "a": {"q": 2}, "m": [3]}"#), ["z", "a", "m"]);
+    // The field order of a struct is what the check sees.
+    #[derive(serde::Serialize)]
+    struct OutOfOrder {
+        y: f64,
+        x: f64,
+    }
+    assert_eq!(keys_in_order(&serde_json::to_string(&OutOfOrder { y: 1.0, x: 2.0 }).unwrap()), ["y", "x"]);
 }
 
 #[test]

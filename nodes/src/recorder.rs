@@ -188,3 +188,32 @@ pub fn run(cfg: RecorderConfig) -> Result<()> {
     log(&format!("bag written: {} ({total} messages, {summaries} episodes)", dir.display()));
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every recorded topic's type is one the recorder can decode (gsg_msgs::with_recorded_type!),
+    /// the dispatch names exactly those types, and each topic's hash is its type's.
+    #[test]
+    fn every_recorded_topic_has_a_decodable_type_and_its_hash() {
+        let game =
+            gsg_core::Game::new(gsg_core::Scenario::preset("mr-10").unwrap(), gsg_core::DensityMap::random(10, 0))
+                .unwrap();
+        let specs = recorded_topics(&game);
+        assert_eq!(specs.len(), 9 + 2 * 7, "9 shared topics, a sensor and an action per agent");
+        let mut types = std::collections::BTreeSet::new();
+        for s in &specs {
+            let named =
+                gsg_msgs::with_recorded_type!(s.ros_type.as_str(), |T| <T as gsg_msgs::RosMessage>::ROS_TYPE_NAME);
+            assert_eq!(named, Some(s.ros_type.as_str()), "{}", s.name);
+            assert_eq!(s.type_hash, gsg_msgs::rihs01::type_hash(&s.ros_type).unwrap(), "{}", s.name);
+            types.insert(s.ros_type.clone());
+        }
+        assert_eq!(types.len(), 11, "{types:?}");
+        assert_eq!(
+            gsg_msgs::with_recorded_type!("std_msgs/msg/String", |T| <T as gsg_msgs::RosMessage>::ROS_TYPE_NAME),
+            None
+        );
+    }
+}

@@ -1,4 +1,4 @@
-//! Shared by the DDS integration tests: a private network namespace per test, temp folders,
+//! Shared by the integration tests: a private network namespace per test, temp folders,
 //! running the `gsg` binary.
 #![allow(dead_code)]
 
@@ -82,11 +82,22 @@ pub fn output_within(mut child: std::process::Child, limit: std::time::Duration)
     (Output { status, stdout: join(out), stderr: join(err) }, timed_out)
 }
 
+/// A fresh, empty folder for one test: `target/tmp/<test crate>-<name>`, emptied when a test
+/// asks for it again (so runs do not pile up folders in /tmp; `cargo clean` removes them).
 pub fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gsg-test-{}-{name}", std::process::id()));
+    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{}-{name}", env!("CARGO_CRATE_NAME")));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// `gsg ARGS`, its output (no extra environment).
+pub fn gsg(args: &[&str]) -> Output {
+    Command::new(GSG).args(args).output().expect("run gsg")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 pub fn run(args: &[&str]) -> Output {

@@ -185,17 +185,17 @@ mod tests {
 
     #[test]
     fn hash_is_stable_across_versions() {
-        // Pinned so that a change to the algorithm (which would break reproducibility of every
-        // recorded run) fails loudly. Computed once from the algorithm documented above.
+        // Literal values, pinned on 2026-12-16 from this implementation: a change to the
+        // algorithm (which would break the reproducibility of every recorded run, trace and
+        // bag) fails here loudly.
         let k = RngKey::new(0, 0, 0, None, Purpose::Density);
-        let again = {
-            let mut h = 0u64;
-            for w in [0u64, 0, 0, 0, 1] {
-                h = mix64(h.wrapping_add(GOLDEN) ^ w);
-            }
-            h
-        };
-        assert_eq!(k.hash(), again);
+        assert_eq!(k.hash(), 0xd9ac_f02f_0a41_b2b9);
+        let mut s = k.stream();
+        assert_eq!((s.next_u64(), s.below(1000)), (0x0e61_b751_18ff_5bdf, 638));
+        let k = RngKey::new(7, 3, 11, Some(crate::AgentId::drone(2)), Purpose::Exploration);
+        assert_eq!(k.hash(), 0x3a09_19b0_09cf_0526);
+        let mut s = k.stream();
+        assert_eq!((s.next_u64(), s.below(1000)), (0xd04d_70d0_5712_d564, 623));
         assert_eq!(mix64(0), 0);
         assert_eq!(mix64(GOLDEN), 0xE220_A839_7B1D_CDAF);
     }

@@ -35,6 +35,9 @@ enum Command {
     Bag(cmd::bag::Args),
     /// Draw a recorded episode (GIF or PNG) or an attack heatmap from a bag.
     Render(cmd::bag::RenderArgs),
+    /// What a patrol does (signal or notify by the distance to the rangers, group structure,
+    /// outcomes), for the learned policy beside random patrol and the sweep heuristic, or of traces.
+    Analyze(cmd::analyze::Args),
     /// Print the libtorch this binary is linked with.
     Doctor,
 }
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
         Command::Launch(a) => cmd::launch::run(a),
         Command::Bag(a) => cmd::bag::run(a),
         Command::Render(a) => cmd::bag::render(a),
+        Command::Analyze(a) => cmd::analyze::run(a),
         Command::Doctor => cmd::doctor(),
     };
     match result {

@@ -286,3 +286,43 @@ fn the_shipped_policies_are_resolved_by_one_rule() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("uniform deployments"), "{}", stderr(&o));
 }
+
+/// `gsg analyze`: the behaviour of random patrol measured in-process equals the same measure
+/// read back from `gsg simulate`'s trace of the same episodes (the report is a function of
+/// the trace), and the report has its sections and pictures.
+#[test]
+fn analyze_reads_the_same_behaviour_from_a_trace_as_in_process() {
+    let d = tmpdir("analyze");
+    let trace = d.join("random.jsonl");
+    simulate_trace("ss-10", 4, 12, &["--defender", "random"], &trace);
+    let (live, from_trace) = (d.join("live"), d.join("trace"));
+    let o =
+        gsg(&["analyze", "--scenario", "ss-10", "--episodes", "12", "--seeds", "4", "--out", live.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = gsg(&["analyze", "--trace", trace.to_str().unwrap(), "--out", from_trace.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = |dir: &Path, column: &str| -> Vec<String> {
+        std::fs::read_to_string(dir.join("behaviour.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .filter(|l| l.starts_with(&format!("\"{column}")))
+            .map(|l| l.split_once(',').unwrap().1.to_string())
+            .collect()
+    };
+    let (a, b) = (rows(&live, "random patrol"), rows(&from_trace, trace.to_str().unwrap()));
+    assert!(a.len() > 20, "{a:?}");
+    assert_eq!(a, b, "random patrol in-process vs its trace");
+    let md = std::fs::read_to_string(live.join("behaviour.md")).unwrap();
+    for section in ["## Strategic signalling", "## Outcomes", "## Group structure", "sweep heuristic", "learned ("] {
+        assert!(md.contains(section), "{section}: {md}");
+    }
+    for png in ["group_distance.png", "comm_by_distance.png"] {
+        assert!(std::fs::metadata(live.join(png)).unwrap().len() > 1000, "{png}");
+    }
+    // A file that is not a trace: a clear error naming it and the line.
+    let bad = d.join("bad.jsonl");
+    std::fs::write(&bad, "{\"type\": \"nonsense\"}\n").unwrap();
+    let o = gsg(&["analyze", "--trace", bad.to_str().unwrap(), "--out", d.join("x").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("bad.jsonl: line 1"), "{}", stderr(&o));
+}

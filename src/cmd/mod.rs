@@ -1,4 +1,5 @@
 pub mod alloc;
+pub mod analyze;
 pub mod bag;
 pub mod bench;
 pub mod eval;

@@ -7,6 +7,7 @@
 
 pub mod agent;
 pub mod attacker;
+pub mod behaviour;
 pub mod density;
 pub mod env;
 pub mod game;

@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# The behaviour report (gsg analyze, docs/behaviour.md) of every shipped patrol policy beside random
+# patrol and the sweep heuristic, into results/behaviour/<name>/, and a summary of the paper's
+# claims across settings in results/behaviour/README.md. Idempotent; a few seconds per setting.
+# Environment: GSG_EPISODES (200 per seed), GSG_SEEDS (1,2,3), GSG_BIN (built if absent).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+gsg="${GSG_BIN:-target/release/gsg}"
+if [ ! -x "$gsg" ]; then
+  source scripts/torch-env.sh
+  cargo build --release --locked -q -p gsg
+fi
+episodes="${GSG_EPISODES:-200}"
+seeds="${GSG_SEEDS:-1,2,3}"
+names=()
+for d in policies/*/; do
+  name="$(basename "$d")"
+  [ -f "$d/manifest.json" ] || continue
+  names+=("$name")
+  scenario="${name%%-b*}"
+  level=()
+  if [[ "$name" =~ -b([0-9.]+)-k([0-9.]+)$ ]]; then level=(--beta "${BASH_REMATCH[1]}" --kappa "${BASH_REMATCH[2]}"); fi
+  echo "== $name"
+  "$gsg" analyze --scenario "$scenario" "${level[@]}" --policy "policies/$name" --episodes "$episodes" --seeds "$seeds" \
+    --out "results/behaviour/$name" >/dev/null
+done
+python3 - "$episodes" "$seeds" "${names[@]}" <<'PY'
+import json, sys
+episodes, seeds, names = sys.argv[1], sys.argv[2], sys.argv[3:]
+rows = []
+for n in names:
+    c = json.load(open(f"results/behaviour/{n}/claims.json"))
+    learned = next(v for k, v in c.items() if k.startswith("learned"))
+    s, t = learned["signal_more_when_ranger_far"], learned["notify_more_when_ranger_near"]
+    def cell(x):
+        if x["verdict"] == "no test":
+            return "no test"
+        return f"**{x['verdict']}** ({100*x['a']['p']:.1f}% vs {100*x['b']['p']:.1f}%, p {x['p_value']:.2g})"
+    d = learned["mean_distance"]
+    rows.append(f"| [{n}]({n}/behaviour.md) | {cell(s)} | {cell(t)} | {learned['signals_per_episode']:.2f} | "
+                f"{learned['flees_per_episode']:.3f} | {d['within_drones']:.2f} / {d['within_rangers']:.2f} / {d['drone_to_ranger']:.2f} |")
+with open("results/behaviour/README.md", "w") as f:
+    f.write(f"""# Behaviour of the shipped patrol policies (learned column)
+
+`scripts/behaviour.sh`: `gsg analyze` of every shipped policy, {episodes} episodes per seed, seeds {seeds},
+uniform random allocations (docs/behaviour.md). The paper's strategic-signalling claim as two
+one-sided tests at the 5% level, after a drone's own detection, ranger near = at most 3 cells:
+P(signal | far) > P(signal | near), and P(notify | near) > P(notify | far). Each folder compares the
+learned policy with random patrol and the sweep heuristic on the same episodes.
+
+| policy | signal more when ranger far | notify more when ranger near | signals per episode | flees per episode | mean distance within drones / within rangers / drone to ranger |
+|---|---|---|---|---|---|
+""" + "\n".join(rows) + "\n")
+print("results/behaviour/README.md written")
+PY

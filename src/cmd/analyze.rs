@@ -1,0 +1,365 @@
+//! `gsg analyze`: the behaviour report of a patrol (gsg_core::behaviour) for the learned policy
+//! beside random patrol and the sweep heuristic on the same episodes, or of recorded traces:
+//! Markdown, CSV and two pictures.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args as ClapArgs;
+use gsg_core::behaviour::{Behaviour, CommCounts, DISTANCE_BINS, NEAR, SINCE_BINS, Share};
+use gsg_core::rollout::play_episode;
+use gsg_core::trace::TraceLine;
+use gsg_core::{Allocation, Env, PatrolPolicy, RandomPatrol, SweepPatrol};
+use gsg_learn::policy::LearnedPatrol;
+
+#[derive(ClapArgs)]
+pub struct Args {
+    /// A preset (`ss-15`, ...) or a scenario TOML file.
+    #[arg(long)]
+    scenario: Option<String>,
+    #[arg(long)]
+    beta: Option<f64>,
+    #[arg(long)]
+    kappa: Option<f64>,
+    /// The learned patrol policy (default: the scenario's shipped one).
+    #[arg(long)]
+    policy: Option<PathBuf>,
+    /// Episodes per seed.
+    #[arg(long, default_value_t = 200)]
+    episodes: u64,
+    #[arg(long, default_value = "1,2,3")]
+    seeds: String,
+    /// Analyse these JSON Lines traces instead (`gsg simulate --trace`, `gsg launch --trace`):
+    /// one column per file.
+    #[arg(long, num_args = 1.., conflicts_with_all = ["scenario", "policy"])]
+    trace: Vec<PathBuf>,
+    /// The folder for behaviour.md, behaviour.csv and the pictures.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let columns: Vec<(String, Behaviour)> = if !a.trace.is_empty() {
+        a.trace.iter().map(|f| Ok((f.display().to_string(), from_trace(f)?))).collect::<Result<_>>()?
+    } else {
+        let Some(scenario) = &a.scenario else { bail!("give --scenario (with --policy), or --trace FILE...") };
+        let l = super::load_scenario(scenario, a.beta, a.kappa)?;
+        let seeds = super::train::parse_seeds(&a.seeds)?;
+        let dir = match &a.policy {
+            Some(p) => p.clone(),
+            None => gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario)
+                .with_context(|| format!("no shipped patrol policy for {scenario}: give --policy DIR"))?,
+        };
+        let (learned, notes) = LearnedPatrol::load(&dir, &l.scenario)
+            .with_context(|| format!("loading the patrol policy {}", dir.display()))?;
+        for n in notes {
+            eprintln!("note: {n}");
+        }
+        let mut policies: Vec<(String, Box<dyn PatrolPolicy>)> = vec![
+            (format!("learned ({})", dir.display()), Box::new(learned)),
+            ("random patrol".into(), Box::new(RandomPatrol)),
+            ("sweep heuristic".into(), Box::new(SweepPatrol::new(&l.game))),
+        ];
+        let mut out = Vec::new();
+        for (name, p) in policies.iter_mut() {
+            let mut b = Behaviour::default();
+            for &seed in &seeds {
+                let mut env = Env::new(l.game.clone(), seed);
+                for ep in 0..a.episodes {
+                    let alloc = Allocation::uniform(&l.game, seed, ep);
+                    let mut lines = Vec::new();
+                    play_episode(&mut env, p.as_mut(), seed, ep, &alloc, |x| lines.push(x))?;
+                    b.add_episode(&lines);
+                }
+            }
+            eprintln!("{name}: {} episodes analysed", b.episodes);
+            out.push((name.clone(), b));
+        }
+        out
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let what = match (&a.scenario, a.trace.is_empty()) {
+        (Some(s), true) => format!(
+            "`gsg analyze --scenario {s}{}{} --episodes {} --seeds {}`: uniform random allocations of both sides, the same \
+             episodes for every column",
+            a.beta.map(|b| format!(" --beta {b}")).unwrap_or_default(),
+            a.kappa.map(|k| format!(" --kappa {k}")).unwrap_or_default(),
+            a.episodes,
+            a.seeds
+        ),
+        _ => format!(
+            "`gsg analyze --trace {}`",
+            a.trace.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ")
+        ),
+    };
+    let md = markdown(&what, &columns);
+    std::fs::write(a.out.join("behaviour.md"), &md).with_context(|| format!("writing {}", a.out.display()))?;
+    std::fs::write(a.out.join("behaviour.csv"), csv(&columns))?;
+    std::fs::write(a.out.join("claims.json"), serde_json::to_string_pretty(&claims(&columns))?)?;
+    pictures(&a.out, &columns)?;
+    print!("{md}");
+    eprintln!(
+        "written {}/behaviour.{{md,csv}}, claims.json, group_distance.png, comm_by_distance.png",
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn from_trace(path: &std::path::Path) -> Result<Behaviour> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut b = Behaviour::default();
+    let mut episode: Vec<TraceLine> = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let l: TraceLine = serde_json::from_str(line)
+            .with_context(|| format!("{}: line {}: not a gsg trace line", path.display(), i + 1))?;
+        if matches!(l, TraceLine::Episode(_)) && !episode.is_empty() {
+            b.add_episode(&episode);
+            episode.clear();
+        }
+        episode.push(l);
+    }
+    if !episode.is_empty() {
+        b.add_episode(&episode);
+    }
+    if b.episodes == 0 {
+        bail!("{}: no episode in the trace", path.display());
+    }
+    Ok(b)
+}
+
+fn pct(s: &Share) -> String {
+    if s.n == 0 {
+        "—".into()
+    } else {
+        format!("{:.1}% [{:.1}, {:.1}] (n {})", 100.0 * s.p, 100.0 * s.lo, 100.0 * s.hi, s.n)
+    }
+}
+
+fn bin_label(b: (usize, usize)) -> String {
+    if b.1 == usize::MAX {
+        format!("{}+", b.0)
+    } else if b.0 == b.1 {
+        b.0.to_string()
+    } else {
+        format!("{}-{}", b.0, b.1)
+    }
+}
+
+fn shares(c: &CommCounts) -> (Share, Share) {
+    (Share::of(c.signal, c.total()), Share::of(c.notify, c.total()))
+}
+
+fn markdown(what: &str, cols: &[(String, Behaviour)]) -> String {
+    let mut m = String::new();
+    let head = |m: &mut String, first: &str| {
+        let _ = writeln!(m, "| {first} | {} |", cols.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(m, "|---|{}", "---|".repeat(cols.len()));
+    };
+    let _ = writeln!(
+        m,
+        "# Behaviour of the patrol\n\n{what}; {} episodes per column. Shares with their 95% Wilson interval and count (docs/behaviour.md defines every row).\n",
+        cols.first().map_or(0, |c| c.1.episodes)
+    );
+    let _ = writeln!(m, "## Strategic signalling (the paper's Section 6 claim)\n");
+    let _ = writeln!(
+        m,
+        "After its own detection, a drone's comm in the next step, by the distance from it to the nearest ranger (near: at most {NEAR} cells).\n"
+    );
+    head(&mut m, "");
+    for (label, pick) in [
+        ("P(signal | detection, ranger far)", 0usize),
+        ("P(signal | detection, ranger near)", 1),
+        ("P(notify | detection, ranger near)", 2),
+        ("P(notify | detection, ranger far)", 3),
+    ] {
+        let cells: Vec<String> = cols
+            .iter()
+            .map(|(_, b)| {
+                let (fs, fn_) = shares(&b.after_detection_far);
+                let (ns, nn) = shares(&b.after_detection_near);
+                pct(&[fs, ns, nn, fn_][pick])
+            })
+            .collect();
+        let _ = writeln!(m, "| {label} | {} |", cells.join(" | "));
+    }
+    for (label, which) in
+        [("signal more when far: one-sided z-test", 0usize), ("notify more when near: one-sided z-test", 1)]
+    {
+        let cells: Vec<String> = cols
+            .iter()
+            .map(|(_, b)| {
+                let (s, n) = b.strategic_signalling();
+                let t = if which == 0 { s } else { n };
+                if t.p_value.is_nan() {
+                    "no test (a group is empty, or no drone ever uses this comm)".into()
+                } else {
+                    format!(
+                        "**{}** (z {:.2}, p {:.2e})",
+                        if t.holds() { "holds" } else { "does not hold" },
+                        t.z,
+                        t.p_value
+                    )
+                }
+            })
+            .collect();
+        let _ = writeln!(m, "| {label} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(m, "\n### Comm after a detection, by distance to the nearest ranger (signal / notify)\n");
+    head(&mut m, "distance");
+    for (i, &bin) in DISTANCE_BINS.iter().enumerate() {
+        let cells: Vec<String> = cols
+            .iter()
+            .map(|(_, b)| {
+                let (s, n) = shares(&b.after_detection[i]);
+                if s.n == 0 { "—".into() } else { format!("{:.1}% / {:.1}% (n {})", 100.0 * s.p, 100.0 * n.p, s.n) }
+            })
+            .collect();
+        let _ = writeln!(m, "| {} | {} |", bin_label(bin), cells.join(" | "));
+    }
+    let _ = writeln!(m, "\n## Comms without a detection, and against the steps since the team's last detection\n");
+    head(&mut m, "");
+    let row = |m: &mut String, label: &str, f: &dyn Fn(&Behaviour) -> String| {
+        let _ = writeln!(m, "| {label} | {} |", cols.iter().map(|(_, b)| f(b)).collect::<Vec<_>>().join(" | "));
+    };
+    row(&mut m, "signal without own detection (deceptive)", &|b| pct(&shares(&b.without_detection).0));
+    row(&mut m, "notify without own detection", &|b| pct(&shares(&b.without_detection).1));
+    row(&mut m, "signal / notify before the team's first detection", &|b| {
+        let (s, n) = shares(&b.before_any_detection);
+        format!("{:.1}% / {:.1}% (n {})", 100.0 * s.p, 100.0 * n.p, s.n)
+    });
+    for (i, &bin) in SINCE_BINS.iter().enumerate() {
+        let steps = if bin == (1, 1) { "step" } else { "steps" };
+        row(&mut m, &format!("signal / notify, {} {steps} since a detection", bin_label(bin)), &|b| {
+            let (s, n) = shares(&b.since_detection[i]);
+            if s.n == 0 { "—".into() } else { format!("{:.1}% / {:.1}% (n {})", 100.0 * s.p, 100.0 * n.p, s.n) }
+        });
+    }
+    let _ = writeln!(m, "\n## Outcomes\n");
+    head(&mut m, "");
+    row(&mut m, "signals per episode", &|b| format!("{:.2}", b.signals as f64 / b.episodes.max(1) as f64));
+    row(&mut m, "signals on target (an active attacker in the cell)", &|b| {
+        pct(&Share::of(b.signals_on_target, b.signals))
+    });
+    row(&mut m, "of those, an attacker starts to flee", &|b| {
+        pct(&Share::of(b.signals_on_target_flee, b.signals_on_target))
+    });
+    row(&mut m, "flees per episode", &|b| format!("{:.3}", b.flees as f64 / b.episodes.max(1) as f64));
+    row(&mut m, "captures per episode", &|b| format!("{:.3}", b.captures as f64 / b.episodes.max(1) as f64));
+    row(&mut m, &format!("notify rate in the {} steps up to a capture", gsg_core::behaviour::BEFORE_CAPTURE), &|b| {
+        pct(&Share::of(b.notifies_before_capture, b.steps_before_capture))
+    });
+    row(&mut m, "notify rate over all drone-steps", &|b| pct(&Share::of(b.notifies, b.drone_steps)));
+    let _ = writeln!(m, "\n## Group structure (mean Manhattan distance; `group_distance.png` over time)\n");
+    head(&mut m, "");
+    for (i, label) in ["within drones", "within rangers", "drone to ranger"].iter().enumerate() {
+        row(&mut m, label, &|b| {
+            let g = b.group_means();
+            let mean = g.iter().map(|(_, v)| v[i]).sum::<f64>() / g.len().max(1) as f64;
+            format!("{mean:.2}")
+        });
+    }
+    m
+}
+
+/// The paper's claims per column, as numbers and verdicts (for summaries across settings).
+fn claims(cols: &[(String, Behaviour)]) -> serde_json::Value {
+    let test = |t: gsg_core::behaviour::ProportionTest| {
+        serde_json::json!({"a": t.a, "b": t.b, "z": t.z, "p_value": t.p_value,
+            "verdict": if t.p_value.is_nan() { "no test" } else if t.holds() { "holds" } else { "does not hold" }})
+    };
+    let mut out = serde_json::Map::new();
+    for (name, b) in cols {
+        let (s, n) = b.strategic_signalling();
+        let g = b.group_means();
+        let mean = |i: usize| g.iter().map(|(_, v)| v[i]).sum::<f64>() / g.len().max(1) as f64;
+        out.insert(
+            name.clone(),
+            serde_json::json!({
+                "episodes": b.episodes,
+                "signal_more_when_ranger_far": test(s),
+                "notify_more_when_ranger_near": test(n),
+                "signals_per_episode": b.signals as f64 / b.episodes.max(1) as f64,
+                "flees_per_episode": b.flees as f64 / b.episodes.max(1) as f64,
+                "mean_distance": {"within_drones": mean(0), "within_rangers": mean(1), "drone_to_ranger": mean(2)},
+            }),
+        );
+    }
+    serde_json::Value::Object(out)
+}
+
+fn csv(cols: &[(String, Behaviour)]) -> String {
+    let mut c = String::from("column,measure,bin,k,n,share,lo,hi\n");
+    let mut put = |col: &str, measure: &str, bin: &str, s: Share| {
+        let _ = writeln!(c, "\"{col}\",{measure},{bin},{},{},{},{},{}", s.k, s.n, s.p, s.lo, s.hi);
+    };
+    for (name, b) in cols {
+        for (tag, counts) in [("near", &b.after_detection_near), ("far", &b.after_detection_far)] {
+            let (s, n) = shares(counts);
+            put(name, "signal_after_detection", tag, s);
+            put(name, "notify_after_detection", tag, n);
+        }
+        for (i, &bin) in DISTANCE_BINS.iter().enumerate() {
+            let (s, n) = shares(&b.after_detection[i]);
+            put(name, "signal_after_detection", &bin_label(bin), s);
+            put(name, "notify_after_detection", &bin_label(bin), n);
+        }
+        for (i, &bin) in SINCE_BINS.iter().enumerate() {
+            let (s, n) = shares(&b.since_detection[i]);
+            put(name, "signal_since_detection", &bin_label(bin), s);
+            put(name, "notify_since_detection", &bin_label(bin), n);
+        }
+        let (s, n) = shares(&b.without_detection);
+        put(name, "signal_without_detection", "", s);
+        put(name, "notify_without_detection", "", n);
+        put(name, "signal_on_target", "", Share::of(b.signals_on_target, b.signals));
+        put(name, "flee_after_signal_on_target", "", Share::of(b.signals_on_target_flee, b.signals_on_target));
+        put(name, "notify_before_capture", "", Share::of(b.notifies_before_capture, b.steps_before_capture));
+        put(name, "notify", "", Share::of(b.notifies, b.drone_steps));
+    }
+    c
+}
+
+fn pictures(dir: &std::path::Path, cols: &[(String, Behaviour)]) -> Result<()> {
+    let mut series = Vec::new();
+    for (name, b) in cols {
+        let g = b.group_means();
+        for (i, what) in ["drones", "rangers", "drone-ranger"].iter().enumerate() {
+            series.push((format!("{name}: {what}"), g.iter().map(|(t, v)| (*t as f64, v[i])).collect::<Vec<_>>()));
+        }
+    }
+    crate::plot::curves(
+        &dir.join("group_distance.png"),
+        "Mean distance within drones, within rangers and between them",
+        "step",
+        "cells",
+        &series,
+        1,
+    )?;
+    let groups: Vec<String> =
+        ["signal | far", "signal | near", "notify | near", "notify | far"].iter().map(|s| s.to_string()).collect();
+    let names: Vec<String> = cols.iter().map(|(n, _)| n.clone()).collect();
+    let values: Vec<Vec<Option<(f64, f64)>>> = (0..4)
+        .map(|g| {
+            cols.iter()
+                .map(|(_, b)| {
+                    let (fs, fn_) = shares(&b.after_detection_far);
+                    let (ns, nn) = shares(&b.after_detection_near);
+                    let s = [fs, ns, nn, fn_][g];
+                    (s.n > 0).then(|| (100.0 * s.p, 100.0 * (s.hi - s.lo) / 2.0))
+                })
+                .collect()
+        })
+        .collect();
+    crate::plot::grouped_bars(
+        &dir.join("comm_by_distance.png"),
+        "Comm after a detection: ranger near or far (95% interval)",
+        "% of responses",
+        &groups,
+        &names,
+        &values,
+    )
+}

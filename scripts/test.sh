@@ -45,5 +45,7 @@ stage "ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated rang
 tests/peers/graph_interop.sh 2
 stage "ROS 2 Jazzy (rclpy on Fast DDS, gsg_msgs built by colcon; cached venv): discovery with type hashes, every topic, parameters, the allocator service, a tele-operated drone and ranger, a visitor, the dashboard, trace = in-process"
 tests/peers/rclpy_graph.sh 2
+stage "three hosts: the graph over three network namespaces on a bridge (gsg launch --only), trace = in-process"
+tests/peers/multihost.sh 5
 stage "ROS 2 launch file: launch_scripts/patrol.launch.py against stand-ins of the launch API, its processes run"
 tests/peers/launch_file_check.sh

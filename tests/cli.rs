@@ -238,6 +238,12 @@ fn the_launch_plan_lists_every_node_with_its_command() {
         assert_eq!(n["respawn"].as_bool(), Some(name != "world" && name != "recorder"), "{name}");
     }
     assert!(!bag.exists(), "--plan created the bag folder");
+    let only = gsg(&["launch", "--plan", "--scenario", "ms-10", "--only", "world,drone_1,clock"]);
+    let plan: serde_json::Value = serde_json::from_slice(&only.stdout).expect("plan JSON");
+    let names: Vec<&str> = plan["nodes"].as_array().unwrap().iter().map(|n| n["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["clock", "drone_1", "world"], "--only keeps the start order");
+    let bad = gsg(&["launch", "--plan", "--scenario", "ms-10", "--only", "drone_9"]);
+    assert!(!bad.status.success() && stderr(&bad).contains("--only drone_9: no such node"), "{}", stderr(&bad));
     let bad = gsg(&["launch", "--plan", "--scenario", "ms-10", "--without", "ranger_7"]);
     assert!(!bad.status.success() && stderr(&bad).contains("--without ranger_7: no such node"), "{}", stderr(&bad));
 }

@@ -56,8 +56,13 @@ pub struct Args {
     #[arg(long)]
     kappa: Option<f64>,
     /// Do not start these nodes (e.g. `--without ranger_1`, to run it yourself or tele-operate it).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', conflicts_with = "only")]
     without: Vec<String>,
+    /// Start only these nodes: this host's part of a graph spread over several hosts (e.g. `--only
+    /// world,allocator,clock` on one, `--only drone_0,drone_1,drone_2` on another; docs/ros2.md).
+    /// Without the world the launcher runs until Ctrl-C / SIGTERM.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
     /// Do not start the clock node (`/clock`, rosgraph_msgs/msg/Clock).
     #[arg(long)]
     no_clock: bool,
@@ -224,15 +229,17 @@ pub fn run(mut a: Args) -> Result<()> {
         world.args(["--rate", &hz.to_string()]);
     }
     specs.push(("world".into(), world));
-    for w in &a.without {
-        if !specs.iter().any(|(n, _)| n == w) {
-            bail!(
-                "--without {w}: no such node (nodes: {})",
-                specs.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
-            );
+    for (flag, names) in [("--without", &a.without), ("--only", &a.only)] {
+        for w in names {
+            if !specs.iter().any(|(n, _)| n == w) {
+                bail!(
+                    "{flag} {w}: no such node (nodes: {})",
+                    specs.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
+                );
+            }
         }
     }
-    specs.retain(|(n, _)| !a.without.contains(n));
+    specs.retain(|(n, _)| !a.without.contains(n) && (a.only.is_empty() || a.only.contains(n)));
     if a.plan {
         println!("{}", plan_json(&specs)?);
         return Ok(());

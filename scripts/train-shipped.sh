@@ -12,7 +12,7 @@ if [ "$GSG" = target/release/gsg ]; then
 fi
 # name preset beta kappa steps parallel-episodes
 RUNS="
-ss-15 ss-15 0 0 600000 16
+ss-15 ss-15 0 0 600000 4
 ms-15 ms-15 0 0 600000 16
 ss-10 ss-10 0 0 200000 16
 ms-10 ms-10 0 0 200000 4

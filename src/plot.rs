@@ -322,6 +322,7 @@ pub fn curves(
         RGBColor(120, 120, 120),
         RGBColor(150, 90, 40),
         RGBColor(20, 20, 20),
+        RGBColor(0, 170, 170),
     ];
     for (k, (name, pts)) in smooth.into_iter().enumerate() {
         let c = palette[k % palette.len()];

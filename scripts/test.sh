@@ -2,7 +2,8 @@
 # The test command (README): installs what it needs (the cached PyTorch for tch), then checks
 # formatting, lints with warnings as errors, and runs every test of the workspace (unit,
 # integration, property, determinism, the independent trace checker on every preset, recorded
-# bags read by the independent Python readers, real rclpy peers of the ROS 2 graph).
+# bags read by the independent Python readers, real rclpy peers of the ROS 2 graph, the main job's
+# bag opened in Foxglove Studio's web build in headless chromium).
 # Idempotent; safe to run on a fresh machine or a clean clone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -47,5 +48,7 @@ stage "ROS 2 Jazzy (rclpy on Fast DDS, gsg_msgs built by colcon; cached venv): d
 tests/peers/rclpy_graph.sh 2
 stage "three hosts: the graph over three network namespaces on a bridge (gsg launch --only), trace = in-process"
 tests/peers/multihost.sh 5
+stage "Foxglove Studio (web build 1.48.0 in headless chromium, puppeteer-core; cached npm packages): the main job's bag with docs/foxglove/gsg-patrol-layout.json, every panel shows the bag's data"
+tests/foxglove/run.sh 4
 stage "ROS 2 launch file: launch_scripts/patrol.launch.py against stand-ins of the launch API, its processes run"
 tests/peers/launch_file_check.sh

@@ -248,6 +248,20 @@ fn the_launch_plan_lists_every_node_with_its_command() {
     assert!(!bad.status.success() && stderr(&bad).contains("--without ranger_7: no such node"), "{}", stderr(&bad));
 }
 
+/// `--foxglove PORT` adds the bridge node (`gsg node foxglove --port PORT`) to the graph; outside
+/// `--host-network` (and `--plan`) it is refused, naming why, before anything starts.
+#[test]
+fn the_foxglove_bridge_joins_the_graph_only_on_the_host_network() {
+    let o = gsg(&["launch", "--plan", "--scenario", "ss-10", "--foxglove", "9123"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan: serde_json::Value = serde_json::from_slice(&o.stdout).expect("plan JSON");
+    let fox = plan["nodes"].as_array().unwrap().iter().find(|n| n["name"] == "foxglove").expect("a foxglove node");
+    let cmd: Vec<&str> = fox["cmd"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
+    assert_eq!(&cmd[1..], ["node", "foxglove", "--scenario", "ss-10", "--port", "9123"]);
+    let bad = gsg(&["launch", "--scenario", "ss-10", "--episodes", "1", "--foxglove", "9123"]);
+    assert!(!bad.status.success() && stderr(&bad).contains("--foxglove needs --host-network"), "{}", stderr(&bad));
+}
+
 /// `--policy shipped` / `--alloc-policy shipped` (what patrol.sh and patrol.launch.py pass): the
 /// scenario's shipped folders, the uncertainty level included, by the one rule of
 /// gsg_learn::shipped; without shipped policies a clear error (patrol) or uniform (allocation).

@@ -10,6 +10,8 @@
 //! - [`allocator`]: the `allocator` node serving `/gsg/allocator/get_deployment`.
 //! - [`recorder`]: the `recorder` node writing every `/gsg` topic and `/clock` to a rosbag2 bag
 //!   (MCAP storage); [`replay`] publishes a recorded bag again.
+//! - [`foxglove`]: a live bridge to Foxglove/Lichtblick (the role of foxglove_bridge): every
+//!   recorded topic served on the Foxglove SDK's websocket server. [`tap`] feeds both.
 //! - [`timing`]: per-step timestamps of every node (`GSG_STEP_TIMING=1`) and where a step's
 //!   time goes (`gsg bench dds --phases`).
 //!
@@ -20,10 +22,12 @@ pub mod agent;
 pub mod allocator;
 pub mod clock;
 pub mod common;
+pub mod foxglove;
 pub mod inject;
 pub mod pace;
 pub mod recorder;
 pub mod replay;
 pub mod ros_types;
+pub mod tap;
 pub mod timing;
 pub mod world;

@@ -3,8 +3,8 @@
 //!
 //! It has no spinner, for the same reason as the clock node: ros2-client's spinner subscribes
 //! `/clock` as `builtin_interfaces/msg/Time`, which would clash with recording `/clock` as
-//! `rosgraph_msgs/msg/Clock`. Each message is taken typed and re-serialized with the CDR code
-//! ros2-client uses (the bytes of what was sent). Subscriptions keep up to 1000 samples per topic,
+//! `rosgraph_msgs/msg/Clock`. Messages come through [`crate::tap`] (taken typed, re-serialized to
+//! the CDR bytes that were sent). Subscriptions keep up to 1000 samples per topic,
 //! so a slow disk does not drop messages; the bag's chunk is flushed at every episode's end, so a
 //! `kill -9` loses at most the episode in progress. SIGINT/SIGTERM: drain what is waiting, then
 //! finish the file (summary, `metadata.yaml`).
@@ -15,12 +15,9 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use anyhow::{Context as _, Result, anyhow};
 use gsg_bag::{BagWriter, QosSpec, TopicSpec};
 use gsg_core::Game;
-use gsg_msgs::ros2_client::qos::{Durability, History};
-use gsg_msgs::ros2_client::{Name, Node, NodeName, NodeOptions, Subscription};
+use gsg_msgs::ros2_client::{NodeName, NodeOptions};
 use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid};
-use gsg_msgs::{
-    Action, AgentSensor, Deployment, EpisodeSummary, Notify, RosMessage, Signal, TeamState, WorldState, qos, topics,
-};
+use gsg_msgs::{Action, AgentSensor, Deployment, EpisodeSummary, Notify, Signal, TeamState, WorldState, topics};
 
 use crate::common::{log, set_label, stopping};
 
@@ -60,75 +57,6 @@ fn now_ns() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
 }
 
-/// One subscribed topic feeding the bag.
-trait Tap {
-    /// Takes what is waiting; returns how many messages it wrote and whether one was an episode
-    /// summary.
-    fn poll(&mut self, bag: &mut BagWriter) -> Result<(usize, bool)>;
-}
-
-struct TypedTap<M: RosMessage> {
-    sub: Subscription<M>,
-    index: usize,
-    name: String,
-    is_summary: bool,
-    errors: u64,
-}
-
-impl<M> Tap for TypedTap<M>
-where
-    M: RosMessage + serde::Serialize + serde::de::DeserializeOwned,
-{
-    fn poll(&mut self, bag: &mut BagWriter) -> Result<(usize, bool)> {
-        let mut n = 0;
-        for _ in 0..1000 {
-            match self.sub.take() {
-                Ok(Some((m, _))) => {
-                    let bytes =
-                        gsg_msgs::to_cdr(&m).map_err(|e| anyhow!("re-serializing a {}: {e}", M::ROS_TYPE_NAME))?;
-                    let t = now_ns();
-                    bag.write(self.index, t, t, &bytes)?;
-                    n += 1;
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    // An undecodable sample is not recorded (it is not of the topic's type).
-                    self.errors += 1;
-                    log(&format!("undecodable sample on {} (not recorded): {e:?}", self.name));
-                    break;
-                }
-            }
-        }
-        Ok((n, n > 0 && self.is_summary))
-    }
-}
-
-fn tap<M>(node: &mut Node, bag: &BagWriter, spec: &TopicSpec) -> Result<Box<dyn Tap>>
-where
-    M: RosMessage + serde::Serialize + serde::de::DeserializeOwned,
-{
-    let name = Name::parse(&spec.name).map_err(|e| anyhow!("topic name {}: {e:?}", spec.name))?;
-    // Deep history so nothing is dropped while the disk is slow; transient local where the
-    // publisher offers it (the map), so a late recorder still gets it.
-    let mut q = qos::reliable().history(History::KeepLast { depth: 1000 });
-    if spec.qos.transient_local {
-        q = q.durability(Durability::TransientLocal);
-    }
-    let topic =
-        node.create_topic(&name, M::message_type_name(), &q).map_err(|e| anyhow!("topic {}: {e}", spec.name))?;
-    let sub = node
-        .create_subscription::<M>(&topic, Some(gsg_msgs::qos::typed::<M>(q)?))
-        .map_err(|e| anyhow!("subscription {}: {e}", spec.name))?;
-    let index = bag.topic_index(&spec.name).ok_or_else(|| anyhow!("{} is not in the bag", spec.name))?;
-    Ok(Box::new(TypedTap::<M> {
-        sub,
-        index,
-        name: spec.name.clone(),
-        is_summary: M::ROS_TYPE_NAME == EpisodeSummary::ROS_TYPE_NAME,
-        errors: 0,
-    }))
-}
-
 pub fn run(cfg: RecorderConfig) -> Result<()> {
     set_label("recorder");
     let context = crate::common::new_context()?;
@@ -137,19 +65,22 @@ pub fn run(cfg: RecorderConfig) -> Result<()> {
         context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node recorder: {e}"))?;
     let specs = recorded_topics(&cfg.game);
     let mut bag = BagWriter::create(&cfg.out, &specs).with_context(|| format!("creating bag {}", cfg.out.display()))?;
-    let mut taps: Vec<Box<dyn Tap>> = Vec::new();
-    for spec in &specs {
-        let t = gsg_msgs::with_recorded_type!(spec.ros_type.as_str(), |T| tap::<T>(&mut node, &bag, spec))
-            .ok_or_else(|| anyhow!("no recorder for type {}", spec.ros_type))??;
-        taps.push(t);
-    }
+    // Deep history so nothing is dropped while the disk is slow.
+    let mut taps = crate::tap::taps(&mut node, &specs, 1000)?;
+    let index: Vec<usize> = specs
+        .iter()
+        .map(|s| bag.topic_index(&s.name).ok_or_else(|| anyhow!("{} is not in the bag", s.name)))
+        .collect::<Result<_>>()?;
     log(&format!("recording {} topics into {}", specs.len(), cfg.out.display()));
     let mut summaries = 0u64;
     let mut stop_at: Option<Instant> = None;
     loop {
         let mut got = 0;
-        for t in taps.iter_mut() {
-            let (n, summary) = t.poll(&mut bag)?;
+        for (t, &i) in taps.iter_mut().zip(&index) {
+            let (n, summary) = t.take(1000, &mut |bytes| {
+                let t = now_ns();
+                bag.write(i, t, t, bytes).map_err(Into::into)
+            })?;
             got += n;
             if summary {
                 summaries += 1;

@@ -80,6 +80,11 @@ pub struct Args {
     /// wall-clock second (/clock follows). Default: as fast as the lockstep allows.
     #[arg(long, value_parser = gsg_nodes::pace::parse_rate)]
     rate: Option<f64>,
+    /// Also start the Foxglove bridge (`gsg node foxglove`) on this port of 127.0.0.1: a live view in
+    /// the Foxglove or Lichtblick app (`ws://localhost:PORT`). Needs --host-network (a private
+    /// namespace's port cannot be reached from this host's apps).
+    #[arg(long, value_name = "PORT")]
+    foxglove: Option<u16>,
     /// Print every node's command line as JSON (`{"nodes": [{"name", "cmd", "respawn"}]}`) and start
     /// nothing: the ROS 2 launch file `launch_scripts/patrol.launch.py` starts what this prints.
     #[arg(long)]
@@ -119,6 +124,11 @@ pub fn run(mut a: Args) -> Result<()> {
     a.trace = absolute(&a.trace);
     a.record = absolute(&a.record);
     let exe = std::env::current_exe().context("finding the gsg binary")?;
+    if a.foxglove.is_some() && !a.plan && !a.host_network && std::env::var(IN_NETNS).as_deref() != Ok("1") {
+        bail!(
+            "--foxglove needs --host-network: by default the graph runs in a private network namespace, whose port no app on this host can reach"
+        );
+    }
     if !a.plan && !a.host_network && std::env::var(IN_NETNS).as_deref() != Ok("1") {
         return reexec_in_netns(&exe);
     }
@@ -175,6 +185,11 @@ pub fn run(mut a: Args) -> Result<()> {
         rec.args(["node", "recorder", "--scenario", &a.scenario, "--episodes", &a.episodes.to_string()]);
         rec.arg("--out").arg(bag);
         specs.push(("recorder".into(), rec));
+    }
+    if let Some(port) = a.foxglove {
+        let mut fox = Command::new(&exe);
+        fox.args(["node", "foxglove", "--scenario", &a.scenario, "--port", &port.to_string()]);
+        specs.push(("foxglove".into(), fox));
     }
     let mut alloc = Command::new(&exe);
     alloc.args(["node", "allocator"]);

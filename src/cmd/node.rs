@@ -26,6 +26,9 @@ enum Node {
     Clock,
     /// The recorder node `/gsg/recorder`: every `/gsg` topic and `/clock` into a rosbag2 bag (MCAP).
     Recorder(RecorderArgs),
+    /// The Foxglove bridge `/gsg/foxglove`: every recorded topic live on a Foxglove websocket server
+    /// (`ws://HOST:PORT`; open it in the Foxglove or Lichtblick app, docs/recording.md).
+    Foxglove(FoxgloveArgs),
     /// A misbehaving peer (tests): one bad action per world step on `/gsg/<target>/action`.
     #[command(hide = true)]
     Inject(InjectArgs),
@@ -107,6 +110,19 @@ pub struct RecorderArgs {
     /// Stop by itself after this many episode summaries (else at SIGINT/SIGTERM).
     #[arg(long)]
     episodes: Option<u64>,
+}
+
+#[derive(ClapArgs)]
+pub struct FoxgloveArgs {
+    /// The scenario (for the agents' topic names).
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    /// The address to listen on (`0.0.0.0`: every interface).
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    /// The port (0: a free one, printed).
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -236,6 +252,10 @@ pub fn run(a: Args) -> Result<()> {
                 out: r.out,
                 episodes: r.episodes,
             })
+        }
+        Node::Foxglove(f) => {
+            let l = super::load_scenario(&f.scenario, None, None)?;
+            gsg_nodes::foxglove::run(gsg_nodes::foxglove::FoxgloveConfig { game: l.game, host: f.host, port: f.port })
         }
         Node::Agent(g) => {
             let l = super::load_scenario(&g.scenario, g.beta, g.kappa)?;

@@ -46,6 +46,15 @@ fn main() -> ExitCode {
     // Library diagnostics (RustDDS, ros2-client) only when asked for: RUST_LOG=rustdds=warn.
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("off")).init();
     let cli = Cli::parse();
+    // Commands whose output goes to a reader (`gsg bag dump | head`) end quietly when the reader
+    // closes the pipe, as Unix tools do, instead of panicking in println!. Nodes and the launcher
+    // keep Rust's default (SIGPIPE ignored): a closed socket there is an error to handle, not death.
+    if !matches!(cli.command, Command::Node(_) | Command::Launch(_)) {
+        // SAFETY: called once at start-up, before any thread is spawned.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     // One libtorch thread for every command that runs a network (the only place it is set; a
     // patrol training's `threads` config overrides it for that run): two cores, several
     // processes, and libtorch's default pool would have them spin against each other.

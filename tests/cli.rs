@@ -346,3 +346,17 @@ fn analyze_reads_the_same_behaviour_from_a_trace_as_in_process() {
     let o = gsg(&["analyze", "--trace", bad.to_str().unwrap(), "--out", d.join("x").to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("bad.jsonl: line 1"), "{}", stderr(&o));
 }
+
+/// A reader that stops early (`| head -n 1`) ends the command quietly, as with Unix tools: no
+/// panic from a closed stdout.
+#[test]
+fn a_closed_pipe_ends_a_command_without_a_panic() {
+    let o = Command::new("sh")
+        .args(["-c", &format!("'{}' simulate --scenario ss-10 --episodes 3000 --seed 1 | head -n 1", common::GSG)])
+        .output()
+        .expect("sh");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -37,8 +37,11 @@ for n in names:
             return "no test"
         return f"**{x['verdict']}** ({100*x['a']['p']:.1f}% vs {100*x['b']['p']:.1f}%, p {x['p_value']:.2g})"
     d = learned["mean_distance"]
+    import os
+    shots = " ".join(f"[{k}]({n}/snapshots/learned-{k}.png)" for k in ("strategic-signal", "near-notify")
+                     if os.path.exists(f"results/behaviour/{n}/snapshots/learned-{k}.png")) or "none"
     rows.append(f"| [{n}]({n}/behaviour.md) | {cell(s)} | {cell(t)} | {learned['signals_per_episode']:.2f} | "
-                f"{learned['flees_per_episode']:.3f} | {d['within_drones']:.2f} / {d['within_rangers']:.2f} / {d['drone_to_ranger']:.2f} |")
+                f"{learned['flees_per_episode']:.3f} | {d['within_drones']:.2f} / {d['within_rangers']:.2f} / {d['drone_to_ranger']:.2f} | {shots} |")
 with open("results/behaviour/README.md", "w") as f:
     f.write(f"""# Behaviour of the shipped patrol policies (learned column)
 
@@ -46,10 +49,12 @@ with open("results/behaviour/README.md", "w") as f:
 uniform random allocations (docs/behaviour.md). The paper's strategic-signalling claim as two
 one-sided tests at the 5% level, after a drone's own detection, ranger near = at most 3 cells:
 P(signal | far) > P(signal | near), and P(notify | near) > P(notify | far). Each folder compares the
-learned policy with random patrol and the sweep heuristic on the same episodes.
+learned policy with random patrol and the sweep heuristic on the same episodes; the last column
+links the learned policy's first strategic signal (signal after its own detection, rangers far)
+and first notify with a ranger near, drawn in the paper's style (each folder's `snapshots/`).
 
-| policy | signal more when ranger far | notify more when ranger near | signals per episode | flees per episode | mean distance within drones / within rangers / drone to ranger |
-|---|---|---|---|---|---|
+| policy | signal more when ranger far | notify more when ranger near | signals per episode | flees per episode | mean distance within drones / within rangers / drone to ranger | first moments |
+|---|---|---|---|---|---|---|
 """ + "\n".join(rows) + "\n")
 print("results/behaviour/README.md written")
 PY

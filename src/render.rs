@@ -97,10 +97,25 @@ fn centre(n: usize, c: &Cell) -> Option<(i32, i32)> {
         .then(|| (c.col as i32 * CELL + CELL / 2, TOP + c.row as i32 * CELL + CELL / 2))
 }
 
-fn draw_frame(area: &DrawingArea<BitMapBackend, Shift>, rec: &Recording, ws: &WorldState, horizon: u32) -> Result<()> {
-    let n = rec.n;
+/// What a snapshot adds to a frame: boxed drones (the ones the moment is about), a star on each
+/// attacker that starts to flee, and its own title.
+#[derive(Default)]
+struct Marks {
+    boxed: Vec<usize>,
+    stars: Vec<usize>,
+    title: Option<String>,
+}
+
+fn draw_frame(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    n: usize,
+    density: &[f64],
+    ws: &WorldState,
+    horizon: u32,
+    marks: &Marks,
+) -> Result<()> {
     area.fill(&WHITE).map_err(err)?;
-    for (i, &d) in rec.density.iter().enumerate() {
+    for (i, &d) in density.iter().enumerate() {
         let (r, c) = ((i / n) as i32, (i % n) as i32);
         area.draw(&Rectangle::new(
             [(c * CELL, TOP + r * CELL), ((c + 1) * CELL, TOP + (r + 1) * CELL)],
@@ -131,6 +146,11 @@ fn draw_frame(area: &DrawingArea<BitMapBackend, Shift>, rec: &Recording, ws: &Wo
                 .map_err(err)?;
             area.draw(&Rectangle::new([(x - h - 4, y - h - 4), (x + h - 4, y + h - 4)], BLACK.stroke_width(1)))
                 .map_err(err)?;
+            if marks.boxed.contains(&i) {
+                let (x0, y0) = (x - CELL / 2 + 1, y - CELL / 2 + 1);
+                area.draw(&Rectangle::new([(x0, y0), (x0 + CELL - 2, y0 + CELL - 2)], BLACK.stroke_width(3)))
+                    .map_err(err)?;
+            }
         }
     }
     for (i, c) in ws.attackers.iter().enumerate() {
@@ -162,11 +182,27 @@ fn draw_frame(area: &DrawingArea<BitMapBackend, Shift>, rec: &Recording, ws: &Wo
                 area.draw(&Circle::new((x, y), r, ATTACKER.filled())).map_err(err)?;
             }
         }
+        if marks.stars.contains(&i) {
+            // A five-pointed star over the attacker that flees now (the paper's flee mark).
+            let pts: Vec<(i32, i32)> = (0..10)
+                .map(|k| {
+                    let a = std::f64::consts::PI * (k as f64) / 5.0 - std::f64::consts::FRAC_PI_2;
+                    let rad = if k % 2 == 0 { f64::from(CELL) * 0.45 } else { f64::from(CELL) * 0.18 };
+                    (x + (rad * a.cos()) as i32, y + (rad * a.sin()) as i32)
+                })
+                .collect();
+            area.draw(&Polygon::new(pts.clone(), RGBColor(255, 215, 0).filled())).map_err(err)?;
+            let mut outline = pts;
+            outline.push(outline[0]);
+            area.draw(&PathElement::new(outline, BLACK.stroke_width(1))).map_err(err)?;
+        }
     }
-    let title = format!(
-        "episode {}  t {}/{}  utility {:.2}  captures {}  fled {}",
-        ws.episode, ws.t, horizon, ws.defender_utility, ws.captures, ws.fled
-    );
+    let title = marks.title.clone().unwrap_or_else(|| {
+        format!(
+            "episode {}  t {}/{}  utility {:.2}  captures {}  fled {}",
+            ws.episode, ws.t, horizon, ws.defender_utility, ws.captures, ws.fled
+        )
+    });
     area.draw(&Text::new(title, (6, 8), ("sans-serif", 16))).map_err(err)?;
     let y = TOP + n as i32 * CELL + 8;
     let mut x = 6;
@@ -199,7 +235,7 @@ pub fn render_episode(bag: &Path, e: u64, out: &Path, frame_ms: u32) -> Result<u
                 .map_err(|e| anyhow!("creating {}: {e}", out.display()))?
                 .into_drawing_area();
             for ws in &frames {
-                draw_frame(&root, &rec, ws, horizon)?;
+                draw_frame(&root, rec.n, &rec.density, ws, horizon, &Marks::default())?;
                 root.present().map_err(|e| anyhow!("writing {}: {e}", out.display()))?;
             }
         }
@@ -210,13 +246,49 @@ pub fn render_episode(bag: &Path, e: u64, out: &Path, frame_ms: u32) -> Result<u
             root.fill(&WHITE).map_err(err)?;
             let panels = root.split_evenly((rows, cols));
             for (ws, panel) in frames.iter().zip(panels.iter()) {
-                draw_frame(panel, &rec, ws, horizon)?;
+                draw_frame(panel, rec.n, &rec.density, ws, horizon, &Marks::default())?;
             }
             root.present().map_err(|e| anyhow!("writing {}: {e}", out.display()))?;
         }
         _ => bail!("--out {}: give a .gif (animation) or .png (contact sheet) file", out.display()),
     }
     Ok(frames.len())
+}
+
+/// A snapshot of one moment of a behaviour report (gsg_core::behaviour::Moment) in the paper's
+/// style: the drones it is about boxed, a star on an attacker that flees now, a captured one
+/// crossed; `caption` is the title.
+pub fn snapshot(m: &gsg_core::behaviour::Moment, caption: &str, out: &Path) -> Result<()> {
+    plot::register_font();
+    let n = m.density.len();
+    if n == 0 || m.density.iter().any(|r| r.len() != n) {
+        bail!("snapshot {}: the density map is not square", out.display());
+    }
+    let density: Vec<f64> = m.density.iter().flatten().copied().collect();
+    let cell = |p: &[usize; 2]| Cell { row: p[0] as u16, col: p[1] as u16 };
+    let status = |s: &gsg_core::AttackerStatus| match s {
+        gsg_core::AttackerStatus::Active => AgentSensor::STATUS_ACTIVE,
+        gsg_core::AttackerStatus::Fleeing => AgentSensor::STATUS_FLEEING,
+        gsg_core::AttackerStatus::Captured => AgentSensor::STATUS_CAPTURED,
+        gsg_core::AttackerStatus::Fled => AgentSensor::STATUS_FLED,
+    };
+    let ws = WorldState {
+        episode: m.episode,
+        t: m.t as u32 + 1,
+        drones: m.drones.iter().map(cell).collect(),
+        rangers: m.rangers.iter().map(cell).collect(),
+        attackers: m.attackers.iter().map(cell).collect(),
+        drone_comm: m.comm.iter().map(|&c| c as u8).collect(),
+        attacker_status: m.status.iter().map(status).collect(),
+        ..WorldState::default()
+    };
+    let (w, h) = frame_size(n);
+    let root = BitMapBackend::new(out, (w.max(560), h)).into_drawing_area();
+    let marks =
+        Marks { boxed: m.drones_of_note.clone(), stars: m.fleeing_now.clone(), title: Some(caption.to_string()) };
+    draw_frame(&root, n, &density, &ws, 0, &marks)?;
+    root.present().map_err(|e| anyhow!("writing {}: {e}", out.display()))?;
+    Ok(())
 }
 
 /// Where the attackers were: for every recorded world state, each active or fleeing attacker's

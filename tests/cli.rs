@@ -340,6 +340,16 @@ fn analyze_reads_the_same_behaviour_from_a_trace_as_in_process() {
     for png in ["group_distance.png", "comm_by_distance.png"] {
         assert!(std::fs::metadata(live.join(png)).unwrap().len() > 1000, "{png}");
     }
+    // Snapshots: every picture the report links exists; random patrol signals without detections
+    // at some point in 12 episodes (its comm is uniform), so that one is always there.
+    assert!(md.contains("## Snapshots"), "{md}");
+    let linked: Vec<&str> = md.split("](snapshots/").skip(1).map(|r| r.split(')').next().unwrap()).collect();
+    assert!(linked.contains(&"random-deceptive-signal.png"), "{linked:?}");
+    for png in &linked {
+        assert!(std::fs::metadata(live.join("snapshots").join(png)).unwrap().len() > 1000, "{png}");
+    }
+    let pictures = std::fs::read_dir(live.join("snapshots")).unwrap().count();
+    assert_eq!(pictures, linked.len(), "one picture per linked moment");
     // A file that is not a trace: a clear error naming it and the line.
     let bad = d.join("bad.jsonl");
     std::fs::write(&bad, "{\"type\": \"nonsense\"}\n").unwrap();

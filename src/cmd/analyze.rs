@@ -72,6 +72,7 @@ pub fn run(a: Args) -> Result<()> {
                     play_episode(&mut env, p.as_mut(), seed, ep, &alloc, |x| lines.push(x))?;
                     b.add_episode(&lines);
                 }
+                b.tag_moments(seed);
             }
             eprintln!("{name}: {} episodes analysed", b.episodes);
             out.push((name.clone(), b));
@@ -93,14 +94,15 @@ pub fn run(a: Args) -> Result<()> {
             a.trace.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ")
         ),
     };
-    let md = markdown(&what, &columns);
+    let mut md = markdown(&what, &columns);
+    md.push_str(&snapshots(&a.out, &columns)?);
     std::fs::write(a.out.join("behaviour.md"), &md).with_context(|| format!("writing {}", a.out.display()))?;
     std::fs::write(a.out.join("behaviour.csv"), csv(&columns))?;
     std::fs::write(a.out.join("claims.json"), serde_json::to_string_pretty(&claims(&columns))?)?;
     pictures(&a.out, &columns)?;
     print!("{md}");
     eprintln!(
-        "written {}/behaviour.{{md,csv}}, claims.json, group_distance.png, comm_by_distance.png",
+        "written {}/behaviour.{{md,csv}}, claims.json, group_distance.png, comm_by_distance.png, snapshots/",
         a.out.display()
     );
     Ok(())
@@ -263,6 +265,73 @@ fn markdown(what: &str, cols: &[(String, Behaviour)]) -> String {
         });
     }
     m
+}
+
+/// A column's short name for file names: `learned`, `random`, `sweep`, or a trace file's stem.
+fn slug(name: &str) -> String {
+    let base = std::path::Path::new(name.split_whitespace().next().unwrap_or("column"))
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let s: String = base.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect();
+    if s.is_empty() { "column".into() } else { s }
+}
+
+/// The first moment of each kind per column (gsg_core::behaviour::Moment: a rule fixed in
+/// advance, the first one found), drawn into `snapshots/<column>-<kind>.png`; returns the report's
+/// section.
+fn snapshots(dir: &std::path::Path, cols: &[(String, Behaviour)]) -> Result<String> {
+    use gsg_core::behaviour::MomentKind;
+    let sdir = dir.join("snapshots");
+    std::fs::create_dir_all(&sdir).with_context(|| format!("creating {}", sdir.display()))?;
+    // A report's pictures are only its own: those of an earlier run in this folder go.
+    for e in std::fs::read_dir(&sdir).with_context(|| format!("reading {}", sdir.display()))? {
+        let p = e?.path();
+        if p.extension().is_some_and(|x| x == "png") {
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+        }
+    }
+    let mut m = String::new();
+    let _ = writeln!(
+        m,
+        "\n## Snapshots (the first moment of each kind; boxed: the drones it is about, star: an attacker fleeing now, \
+         X: a capture; grey drones signal, yellow notify)\n"
+    );
+    let _ = writeln!(m, "| moment | {} |", cols.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(" | "));
+    let _ = writeln!(m, "|---|{}", "---|".repeat(cols.len()));
+    let mut used = std::collections::BTreeSet::new();
+    let slugs: Vec<String> = cols
+        .iter()
+        .enumerate()
+        .map(|(i, (n, _))| {
+            let s = slug(n);
+            if used.insert(s.clone()) { s } else { format!("{s}-{i}") }
+        })
+        .collect();
+    for kind in MomentKind::ALL {
+        let mut cells = Vec::new();
+        for ((_, b), s) in cols.iter().zip(&slugs) {
+            match b.moments.iter().find(|x| x.kind == kind) {
+                Some(x) => {
+                    let file = format!("{s}-{}.png", kind.name());
+                    let drones: Vec<String> = x.drones_of_note.iter().map(|k| format!("drone_{k}")).collect();
+                    let dist = x.ranger_distance.map(|d| format!(", nearest ranger {d} cells")).unwrap_or_default();
+                    let caption = format!(
+                        "{}: episode {} step {} ({}{dist})",
+                        kind.describe(),
+                        x.episode,
+                        x.t,
+                        drones.join(", ")
+                    );
+                    crate::render::snapshot(x, &caption, &sdir.join(&file))?;
+                    cells.push(format!("[episode {} step {}](snapshots/{file})", x.episode, x.t));
+                }
+                None => cells.push(format!("none in {} episodes", b.episodes)),
+            }
+        }
+        let _ = writeln!(m, "| {} | {} |", kind.describe(), cells.join(" | "));
+    }
+    Ok(m)
 }
 
 /// The paper's claims per column, as numbers and verdicts (for summaries across settings).

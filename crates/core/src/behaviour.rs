@@ -53,6 +53,78 @@ impl CommCounts {
     }
 }
 
+/// The kinds of moment the report shows a picture of, each for a claim of the paper's Section 6.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MomentKind {
+    /// A drone signals in answer to its own detection while the nearest ranger is far (> NEAR).
+    StrategicSignal,
+    /// A drone notifies in answer to its own detection while a ranger is near (<= NEAR).
+    NearNotify,
+    /// A drone signals without a detection of its own in the step before (a deceptive signal).
+    DeceptiveSignal,
+    /// An attacker starts to flee while a drone signals on its cell.
+    FleeAfterSignal,
+    /// A capture with a notify in the `BEFORE_CAPTURE` steps up to it.
+    CaptureAfterNotify,
+}
+
+impl MomentKind {
+    pub const ALL: [MomentKind; 5] = [
+        MomentKind::StrategicSignal,
+        MomentKind::NearNotify,
+        MomentKind::DeceptiveSignal,
+        MomentKind::FleeAfterSignal,
+        MomentKind::CaptureAfterNotify,
+    ];
+    /// `strategic-signal`, ... (file names).
+    pub fn name(self) -> &'static str {
+        match self {
+            MomentKind::StrategicSignal => "strategic-signal",
+            MomentKind::NearNotify => "near-notify",
+            MomentKind::DeceptiveSignal => "deceptive-signal",
+            MomentKind::FleeAfterSignal => "flee-after-signal",
+            MomentKind::CaptureAfterNotify => "capture-after-notify",
+        }
+    }
+    pub fn describe(self) -> &'static str {
+        match self {
+            MomentKind::StrategicSignal => "signal after its own detection, nearest ranger far",
+            MomentKind::NearNotify => "notify after its own detection, a ranger near",
+            MomentKind::DeceptiveSignal => "signal without a detection",
+            MomentKind::FleeAfterSignal => "an attacker flees from a signal",
+            MomentKind::CaptureAfterNotify => "a capture after a notify",
+        }
+    }
+}
+
+/// One moment of a run, as a picture needs it: the park after step `t`'s moves.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Moment {
+    pub kind: MomentKind,
+    /// The seed of the run it came from, where the caller knows it ([`Behaviour::tag_moments`]).
+    pub seed: Option<u64>,
+    pub episode: u64,
+    pub t: usize,
+    pub density: Vec<Vec<f64>>,
+    pub drones: Vec<[usize; 2]>,
+    pub rangers: Vec<[usize; 2]>,
+    pub attackers: Vec<[usize; 2]>,
+    /// Each drone's comm at `t`: 0 signal, 1 notify, 2 none.
+    pub comm: Vec<usize>,
+    pub status: Vec<AttackerStatus>,
+    /// The drones the moment is about (drawn boxed).
+    pub drones_of_note: Vec<usize>,
+    /// The attackers that start to flee at `t` (drawn with a star).
+    pub fleeing_now: Vec<usize>,
+    /// Manhattan distance from the drone of note to its nearest ranger where it detected (the
+    /// detection-response kinds).
+    pub ranger_distance: Option<usize>,
+}
+
+/// A moment found in an episode: kind, step, drones of note, attackers fleeing now, distance.
+type Found = (MomentKind, usize, Vec<usize>, Vec<usize>, Option<usize>);
+
 /// Accumulates the statistics of many episodes.
 #[derive(Clone, Debug, Default)]
 pub struct Behaviour {
@@ -84,6 +156,9 @@ pub struct Behaviour {
     /// drone to ranger, and how many episodes reached t.
     pub group_sums: Vec<[f64; 3]>,
     pub group_n: Vec<u64>,
+    /// The first moment of each kind, in the order episodes were added (a rule fixed in
+    /// advance: the first one, not the most telling one).
+    pub moments: Vec<Moment>,
 }
 
 fn manhattan(a: [usize; 2], b: [usize; 2]) -> usize {
@@ -159,6 +234,7 @@ impl Behaviour {
             .collect();
         self.episodes += 1;
         let mut last_detection: Option<usize> = None;
+        let mut found: Vec<Found> = Vec::new();
         for (t, s) in steps.iter().enumerate() {
             self.drone_steps += nd as u64;
             self.notifies += s.comm.iter().filter(|&&c| c == NOTIFY).count() as u64;
@@ -186,6 +262,12 @@ impl Behaviour {
                     if prev.detected[k] {
                         let dist =
                             prev.rangers.iter().map(|&r| manhattan(prev.drones[k], r)).min().unwrap_or(usize::MAX);
+                        if comm == SIGNAL && dist > NEAR {
+                            found.push((MomentKind::StrategicSignal, t, vec![k], vec![], Some(dist)));
+                        }
+                        if comm == NOTIFY && dist <= NEAR {
+                            found.push((MomentKind::NearNotify, t, vec![k], vec![], Some(dist)));
+                        }
                         if let Some(b) = bin_of(&DISTANCE_BINS, dist) {
                             self.after_detection[b].add(comm);
                         }
@@ -196,6 +278,9 @@ impl Behaviour {
                         }
                     } else {
                         self.without_detection.add(comm);
+                        if comm == SIGNAL {
+                            found.push((MomentKind::DeceptiveSignal, t, vec![k], vec![], None));
+                        }
                     }
                     match last_detection {
                         Some(l) => {
@@ -228,6 +313,16 @@ impl Behaviour {
                 .count();
             let started_flee = flee_starts > 0;
             self.flees += flee_starts as u64;
+            let fleeing_now: Vec<usize> = before
+                .iter()
+                .zip(&after)
+                .enumerate()
+                .filter(|(_, (b, a))| {
+                    **b == AttackerStatus::Active && matches!(a, AttackerStatus::Fleeing | AttackerStatus::Fled)
+                })
+                .map(|(i, _)| i)
+                .collect();
+            let mut signalling_on_target = Vec::new();
             for k in 0..nd {
                 if s.comm[k] == SIGNAL {
                     self.signals += 1;
@@ -235,11 +330,15 @@ impl Behaviour {
                         attackers.iter().zip(&before).any(|(p, st)| *p == s.drones[k] && *st == AttackerStatus::Active);
                     if on_target {
                         self.signals_on_target += 1;
+                        signalling_on_target.push(k);
                         if started_flee {
                             self.signals_on_target_flee += 1;
                         }
                     }
                 }
+            }
+            if started_flee && !signalling_on_target.is_empty() {
+                found.push((MomentKind::FleeAfterSignal, t, signalling_on_target, fleeing_now, None));
             }
             // Captures: notifies in the window up to and including this step.
             let captured = before
@@ -250,16 +349,58 @@ impl Behaviour {
             if captured > 0 {
                 self.captures += captured as u64;
                 let lo = t.saturating_sub(BEFORE_CAPTURE - 1);
+                let mut notifiers = Vec::new();
                 for w in &steps[lo..=t] {
                     self.notifies_before_capture += w.comm.iter().filter(|&&c| c == NOTIFY).count() as u64;
                     self.steps_before_capture += nd as u64;
+                    notifiers.extend((0..nd).filter(|&k| w.comm[k] == NOTIFY));
+                }
+                notifiers.sort_unstable();
+                notifiers.dedup();
+                if !notifiers.is_empty() {
+                    found.push((MomentKind::CaptureAfterNotify, t, notifiers, vec![], None));
                 }
             }
+        }
+        for (kind, t, of_note, fleeing, dist) in found {
+            if self.moments.iter().any(|m| m.kind == kind) {
+                continue;
+            }
+            let s = &steps[t];
+            self.moments.push(Moment {
+                kind,
+                seed: None,
+                episode: ep.episode,
+                t,
+                density: ep.density.clone(),
+                drones: s.drones.clone(),
+                rangers: s.rangers.clone(),
+                attackers: s.rec.positions.0.iter().skip(nd + nr).map(|(_, p)| *p).collect(),
+                comm: s.comm.clone(),
+                status: s.rec.status.0.iter().map(|(_, x)| *x).collect(),
+                drones_of_note: of_note,
+                fleeing_now: fleeing,
+                ranger_distance: dist,
+            });
+        }
+        self.moments.sort_by_key(|m| m.kind);
+    }
+
+    /// Marks the moments found so far without a seed as coming from the run of `seed`.
+    pub fn tag_moments(&mut self, seed: u64) {
+        for m in self.moments.iter_mut().filter(|m| m.seed.is_none()) {
+            m.seed = Some(seed);
         }
     }
 
     pub fn merge(&mut self, o: &Behaviour) {
         self.episodes += o.episodes;
+        for m in &o.moments {
+            if !self.moments.iter().any(|x| x.kind == m.kind) {
+                self.moments.push(m.clone());
+            }
+        }
+        self.moments.sort_by_key(|m| m.kind);
         for (a, b) in self.after_detection.iter_mut().zip(&o.after_detection) {
             a.merge(b);
         }
@@ -460,9 +601,38 @@ mod tests {
         assert_eq!(b.since_detection[0].total(), 4);
         let g = b.group_means();
         assert_eq!(g[0], (0, [10.0, 0.0, (1.0 + 9.0) / 2.0]));
+        // The first moment of each kind, with the park after that step.
+        let got: Vec<Found> = b
+            .moments
+            .iter()
+            .map(|m| (m.kind, m.t, m.drones_of_note.clone(), m.fleeing_now.clone(), m.ranger_distance))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (MomentKind::StrategicSignal, 1, vec![1], vec![], Some(9)),
+                (MomentKind::NearNotify, 1, vec![0], vec![], Some(1)),
+                (MomentKind::FleeAfterSignal, 1, vec![1], vec![0], None),
+                (MomentKind::CaptureAfterNotify, 2, vec![0], vec![], None),
+            ]
+        );
+        let capture = &b.moments[3];
+        assert_eq!((capture.rangers.clone(), capture.status.clone()), (vec![[5, 5]], vec![Captured]));
+        assert_eq!(b.moments[0].comm, [1, 0], "drone_0 notifies, drone_1 signals at t = 1");
+        // A signal without a detection is deceptive; only the first of a kind is kept.
+        let mut d = Behaviour::default();
+        d.add_episode(&[
+            episode(),
+            step(0, [14, 14, 4, 4], [[0, 0], [9, 9], [0, 1], [5, 5]], [false, false], Active),
+            step(1, [12, 12, 4, 4], [[0, 0], [9, 9], [0, 1], [5, 5]], [false, false], Active),
+        ]);
+        let kinds: Vec<(MomentKind, Vec<usize>)> =
+            d.moments.iter().map(|m| (m.kind, m.drones_of_note.clone())).collect();
+        assert_eq!(kinds, [(MomentKind::DeceptiveSignal, vec![0])]);
         // Merging is adding.
         let mut two = b.clone();
         two.merge(&b);
+        assert_eq!(two.moments, b.moments, "merging keeps the first of each kind");
         assert_eq!(two.after_detection_far.signal, 2);
         assert_eq!(two.group_means(), b.group_means());
     }

@@ -131,7 +131,8 @@ fn a_recorded_patrol_is_readable_complete_golden_renderable_and_replays() {
     let dir = tmpdir("recorded");
     let bag = dir.join("patrol");
     let policy = repo().join("policies/ss-10");
-    let o = launch_recorded(&bag, "2", &["--policy", policy.to_str().unwrap()]);
+    let trace = dir.join("trace.jsonl");
+    let o = launch_recorded(&bag, "2", &["--policy", policy.to_str().unwrap(), "--trace", trace.to_str().unwrap()]);
     let out = ok(&o, "gsg launch --record");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains(&format!("patrol recorded in {}", bag.display())), "{err}");
@@ -172,6 +173,21 @@ fn a_recorded_patrol_is_readable_complete_golden_renderable_and_replays() {
         got.len(),
         want.len()
     );
+
+    // gsg analyze reads the same behaviour from the bag as from the run's trace.
+    let (from_bag, from_trace) = (dir.join("analyze-bag"), dir.join("analyze-trace"));
+    ok(&run(&["analyze", "--bag", bag.to_str().unwrap(), "--out", from_bag.to_str().unwrap()]), "analyze --bag");
+    ok(
+        &run(&["analyze", "--trace", trace.to_str().unwrap(), "--out", from_trace.to_str().unwrap()]),
+        "analyze --trace",
+    );
+    let rows = |d: &Path| -> Vec<String> {
+        let csv = std::fs::read_to_string(d.join("behaviour.csv")).unwrap();
+        csv.lines().skip(1).map(|l| l.split_once(',').unwrap().1.to_string()).collect()
+    };
+    let (b, t) = (rows(&from_bag), rows(&from_trace));
+    assert!(b.len() > 20, "{b:?}");
+    assert_eq!(b, t, "analyze --bag vs --trace of the same run");
 
     // gsg bag info.
     let info = ok(&run(&["bag", "info", bag.to_str().unwrap()]), "gsg bag info");

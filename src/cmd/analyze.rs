@@ -34,6 +34,10 @@ pub struct Args {
     /// one column per file.
     #[arg(long, num_args = 1.., conflicts_with_all = ["scenario", "policy"])]
     trace: Vec<PathBuf>,
+    /// Analyse these recorded bags instead (`gsg launch --record`; folders or .mcap files): one
+    /// column per bag, read from its `/gsg/map` and `/gsg/world/state`.
+    #[arg(long, num_args = 1.., conflicts_with_all = ["scenario", "policy", "trace"])]
+    bag: Vec<PathBuf>,
     /// The folder for behaviour.md, behaviour.csv and the pictures.
     #[arg(long)]
     out: PathBuf,
@@ -42,8 +46,21 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let columns: Vec<(String, Behaviour)> = if !a.trace.is_empty() {
         a.trace.iter().map(|f| Ok((f.display().to_string(), from_trace(f)?))).collect::<Result<_>>()?
+    } else if !a.bag.is_empty() {
+        a.bag
+            .iter()
+            .map(|f| {
+                let mut b = Behaviour::default();
+                for lines in bag_episodes(f)? {
+                    b.add_episode(&lines);
+                }
+                Ok((f.display().to_string(), b))
+            })
+            .collect::<Result<_>>()?
     } else {
-        let Some(scenario) = &a.scenario else { bail!("give --scenario (with --policy), or --trace FILE...") };
+        let Some(scenario) = &a.scenario else {
+            bail!("give --scenario (with --policy), or --trace FILE..., or --bag BAG...")
+        };
         let l = super::load_scenario(scenario, a.beta, a.kappa)?;
         let seeds = super::train::parse_seeds(&a.seeds)?;
         let dir = match &a.policy {
@@ -89,6 +106,10 @@ pub fn run(a: Args) -> Result<()> {
             a.episodes,
             a.seeds
         ),
+        _ if !a.bag.is_empty() => format!(
+            "`gsg analyze --bag {}`",
+            a.bag.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ")
+        ),
         _ => format!(
             "`gsg analyze --trace {}`",
             a.trace.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ")
@@ -106,6 +127,114 @@ pub fn run(a: Args) -> Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// A recorded bag as trace lines (contract §4), one episode at a time: an episode record (the
+/// park from `/gsg/map`, the agent counts from the world states; a bag holds no scenario file, so
+/// the record's other scenario fields are zero) and, for every world state after the reset, the
+/// step it shows (state `t` follows step `t - 1`: positions, detections, each drone's comm as its
+/// action with move 0, statuses, the team reward). What `gsg analyze` reads from it is exactly
+/// what it reads from the run's trace (tests/recording.rs).
+fn bag_episodes(bag: &std::path::Path) -> Result<Vec<Vec<TraceLine>>> {
+    use gsg_core::AttackerStatus;
+    use gsg_core::trace::{AgentMap, EpisodeRecord, StepRecord, TraceScenario};
+    let rec = crate::render::load(bag)?;
+    let mut episodes: Vec<u64> = rec.states.iter().map(|s| s.episode).collect();
+    episodes.sort_unstable();
+    episodes.dedup();
+    let density: Vec<Vec<f64>> = rec.density.chunks(rec.n).map(|r| r.to_vec()).collect();
+    let mut out = Vec::new();
+    for e in episodes {
+        let states = rec.episode(e)?;
+        let first = states[0];
+        let (nd, nr, na) = (first.drones.len(), first.rangers.len(), first.attackers.len());
+        let names: Vec<String> = (0..nd)
+            .map(|i| format!("drone_{i}"))
+            .chain((0..nr).map(|i| format!("ranger_{i}")))
+            .chain((0..na).map(|i| format!("attacker_{i}")))
+            .collect();
+        let cells = |ws: &gsg_msgs::WorldState| -> Result<Vec<[usize; 2]>> {
+            let all: Vec<[usize; 2]> = ws
+                .drones
+                .iter()
+                .chain(&ws.rangers)
+                .chain(&ws.attackers)
+                .map(|c| [usize::from(c.row), usize::from(c.col)])
+                .collect();
+            if all.len() != names.len() || ws.drone_comm.len() != nd || ws.attacker_status.len() != na {
+                bail!(
+                    "{}: /gsg/world/state of episode {e} step {} has {} agents, {} comms and {} attacker statuses; \
+                     the episode's first state has {nd} drones, {nr} rangers, {na} attackers",
+                    bag.display(),
+                    ws.t,
+                    all.len(),
+                    ws.drone_comm.len(),
+                    ws.attacker_status.len()
+                );
+            }
+            Ok(all)
+        };
+        fn map<V>(ks: &[String], vs: Vec<V>) -> AgentMap<V> {
+            AgentMap(ks.iter().cloned().zip(vs).collect())
+        }
+        let mut lines = vec![TraceLine::Episode(EpisodeRecord {
+            episode: e,
+            scenario: TraceScenario {
+                grid: rec.n,
+                n_drones: nd,
+                n_rangers: nr,
+                n_attackers: na,
+                horizon: states.last().map(|s| s.t as usize).unwrap_or(0),
+                beta: 0.0,
+                kappa: 0.0,
+                r_capture: 0.0,
+                r_attack: 0.0,
+                r_comm_hit: 0.0,
+                r_comm_miss: 0.0,
+            },
+            density: density.clone(),
+            allocation: map(&names, cells(first)?),
+        })];
+        for ws in states.iter().filter(|s| s.t >= 1) {
+            let pos = cells(ws)?;
+            let actions: Vec<usize> =
+                (0..names.len()).map(|k| if k < nd { usize::from(ws.drone_comm[k]) } else { 0 }).collect();
+            let status = ws
+                .attacker_status
+                .iter()
+                .map(|&s| match s {
+                    gsg_msgs::AgentSensor::STATUS_ACTIVE => Ok(AttackerStatus::Active),
+                    gsg_msgs::AgentSensor::STATUS_FLEEING => Ok(AttackerStatus::Fleeing),
+                    gsg_msgs::AgentSensor::STATUS_CAPTURED => Ok(AttackerStatus::Captured),
+                    gsg_msgs::AgentSensor::STATUS_FLED => Ok(AttackerStatus::Fled),
+                    other => Err(anyhow::anyhow!(
+                        "{}: /gsg/world/state of episode {e} step {}: attacker status {other} is not one of 0-3",
+                        bag.display(),
+                        ws.t
+                    )),
+                })
+                .collect::<Result<Vec<_>>>()?;
+            lines.push(TraceLine::Step(StepRecord {
+                episode: e,
+                t: ws.t as usize - 1,
+                actions: map(&names, actions),
+                positions: map(&names, pos),
+                detected: map(
+                    &names[..nd],
+                    (0..nd).map(|k| ws.drone_detected.get(k).copied().unwrap_or(false)).collect(),
+                ),
+                signal_seen: map(
+                    &names[nd + nr..],
+                    (0..na).map(|k| ws.signal_seen.get(k).copied().unwrap_or(false)).collect(),
+                ),
+                status: map(&names[nd + nr..], status),
+                rewards: AgentMap(vec![("team".to_string(), ws.team_reward)]),
+                done: ws.done,
+            }));
+        }
+        out.push(lines);
+    }
+    Ok(out)
 }
 
 fn from_trace(path: &std::path::Path) -> Result<Behaviour> {

@@ -39,7 +39,9 @@ wait "$launch_pid"; launch_rc=$?
 wait "$peer_pid"; peer_rc=$?
 set -e
 echo "---- gsg launch (no ranger_1), exit $launch_rc"; grep -v ' ready (' "$logs/launch.log" | tail -n 12
-echo "---- graph_peer (Python, Cyclone DDS), exit $peer_rc"; grep -E '^PEER (node|ok|FAILED|service|param)' "$logs/peer.log" || tail -n 20 "$logs/peer.log"
+echo "---- graph_peer (Python, Cyclone DDS), exit $peer_rc"; grep -E '^PEER (node|ok|FAILED|service|param)' "$logs/peer.log" || true
+# A failure shows the end of the peer's log too (an exception or a timeout prints no PEER line).
+[ "$peer_rc" = 0 ] || { echo "---- graph_peer, last lines"; tail -n 25 "$logs/peer.log"; }
 
 # The allocator service with Cyclone DDS's own mapping (rmw_cyclonedds_cpp: a request-id header
 # in front of request and reply), on another domain: world and allocator both run it, and the

@@ -53,10 +53,18 @@ peer_pid=$!
 "$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$episodes" --seed 1 --without ranger_1,drone_0 \
   --step-timeout-ms 60000 >"$logs/launch.log" 2>&1 &
 launch_pid=$!
-set +e
-wait "$launch_pid"; launch_rc=$?
-wait "$peer_pid"; peer_rc=$?
-set -e
+# finish_after PEER LAUNCH: waits for the peer, then gives the launch 30 s to end by itself and
+# stops it after that: a peer that tele-operates agents and gave up would otherwise leave the
+# world waiting out its step timeout for every one of their steps. Sets peer_rc and launch_rc.
+finish_after() {
+  set +e
+  wait "$1"; peer_rc=$?
+  for _ in $(seq 300); do kill -0 "$2" 2>/dev/null || break; sleep 0.1; done
+  kill -TERM "$2" 2>/dev/null && echo "rclpy_graph: the launch outlived its peer by 30 s; stopped"
+  wait "$2"; launch_rc=$?
+  set -e
+}
+finish_after "$peer_pid" "$launch_pid"
 echo "---- gsg launch (no ranger_1, no drone_0), exit $launch_rc"; grep -v ' ready (' "$logs/launch.log" | tail -n 8
 echo "---- rclpy_peer (rclpy on Fast DDS), exit $peer_rc"; grep -E '^RCLPY' "$logs/peer.log" || tail -n 30 "$logs/peer.log"
 
@@ -109,10 +117,9 @@ t3=$(date +%s.%N)
 "$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$eps3" --seed 3 --without ranger_1 \
   --step-timeout-ms 2000 >"$logs/launch3.log" 2>&1 &
 launch3_pid=$!
-set +e
-wait "$launch3_pid"; launch3_rc=$?
-wait "$teleop_pid"; teleop_rc=$?
-set -e
+p1_rc=$peer_rc l1_rc=$launch_rc
+finish_after "$teleop_pid" "$launch3_pid"
+teleop_rc=$peer_rc launch3_rc=$launch_rc peer_rc=$p1_rc launch_rc=$l1_rc
 t3=$(awk -v a="$t3" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
 steps3=$(sed -n 's/^summary .*"steps":\([0-9]*\).*/\1/p' "$logs/launch3.log" | awk '{ s += $1 } END { print s + 0 }')
 late=$(grep -c 'no team state from' "$logs/launch3.log" || true)

@@ -46,6 +46,8 @@ stage "ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated rang
 tests/peers/graph_interop.sh 2
 stage "ROS 2 Jazzy (rclpy on Fast DDS, gsg_msgs built by colcon; cached venv): discovery with type hashes, every topic, parameters, the allocator service, a tele-operated drone and ranger, a visitor, the dashboard, trace = in-process"
 tests/peers/rclpy_graph.sh 2
+stage "golden CDR bytes of the standard types (tests/golden/cdr.jsonl) decode in rosidl to the messages msgs/src/tests.rs compares ours with"
+(source "$(scripts/setup-ros-jazzy.sh)" && "$GSG_ROS_PYTHON" tests/peers/cdr_golden.py --check tests/golden/cdr.jsonl)
 stage "three hosts: the graph over three network namespaces on a bridge (gsg launch --only), trace = in-process"
 tests/peers/multihost.sh 5
 stage "Foxglove Studio (web build 1.48.0 in headless chromium, puppeteer-core; cached npm packages): the main job's bag with docs/foxglove/gsg-patrol-layout.json, every panel shows the bag's data"

@@ -592,3 +592,103 @@ fn typed_endpoints_announce_their_type_hash_in_user_data() {
     check::<std_types::MarkerArray>();
     check::<std_types::Clock>();
 }
+
+/// The standard types' CDR equals what rosidl writes (tests/golden/cdr.jsonl, made by rclpy's
+/// serialize_message over Fast DDS's type support: tests/peers/cdr_golden.py, which builds the
+/// same messages; tests/peers/cdr_golden.sh regenerates the file and diffs it). Every field of
+/// each message has a distinct value, so a field out of order or of the wrong width shows.
+#[test]
+fn standard_types_match_rosidl_golden_bytes() {
+    use crate::std_types::*;
+    let header = |sec: i32, frame: &str| Header {
+        stamp: Time { sec, nanosec: (sec * 1000 + 7) as u32 },
+        frame_id: frame.into(),
+    };
+    let pose = |k: i32| Pose {
+        position: Point { x: 0.5 + f64::from(k), y: -1.25 - f64::from(k), z: 2.0 * f64::from(k) },
+        orientation: Quaternion { x: 0.1 * f64::from(k), y: 0.2, z: -0.3, w: 0.9 },
+    };
+    let marker = |k: i32| Marker {
+        header: header(10 + k, &format!("park{k}")),
+        ns: format!("gsg{k}"),
+        id: -3 + k,
+        r#type: 1 + k,
+        action: k,
+        pose: pose(k),
+        scale: Vector3 { x: 0.6, y: 0.7 + f64::from(k), z: -0.8 },
+        color: ColorRGBA { r: 0.1, g: (0.3 + 0.1 * f64::from(k)) as f32, b: 1.0, a: 0.5 },
+        lifetime: Duration { sec: -2 - k, nanosec: (99 + k) as u32 },
+        frame_locked: k == 0,
+        points: (0..=k).map(|i| Point { x: f64::from(i), y: -2.0 * f64::from(i), z: 0.25 }).collect(),
+        colors: (0..k + 2).map(|i| ColorRGBA { r: (0.25 * f64::from(i)) as f32, g: 0.5, b: 0.75, a: 1.0 }).collect(),
+        texture_resource: format!("file://t{k}.png"),
+        texture: CompressedImage {
+            header: header(20 + k, "cam"),
+            format: "png".into(),
+            data: (0..(k + 3) as u8).collect(),
+        },
+        uv_coordinates: (0..=k).map(|i| UVCoordinate { u: (0.125 * f64::from(i)) as f32, v: -0.5 }).collect(),
+        text: format!("drone_{k} \u{e9}"),
+        mesh_resource: "package://gsg/m.dae".into(),
+        mesh_file: MeshFile { filename: format!("m{k}.stl"), data: vec![255, k as u8, 1] },
+        mesh_use_embedded_materials: k == 1,
+    };
+    // (type, our bytes, "rosidl's bytes decode to exactly our message").
+    type Entry = (&'static str, Vec<u8>, Box<dyn Fn(&[u8]) -> bool>);
+    fn entry<T: RosMessage + PartialEq + 'static>(value: T) -> Entry {
+        let bytes = to_cdr(&value).unwrap();
+        (T::ROS_TYPE_NAME, bytes, Box::new(move |g: &[u8]| from_cdr::<T>(g).ok().as_ref() == Some(&value)))
+    }
+    let grid = OccupancyGrid {
+        header: header(3, "park"),
+        info: MapMetaData {
+            map_load_time: Time { sec: 4, nanosec: 5 },
+            resolution: 0.5,
+            width: 3,
+            height: 2,
+            origin: pose(1),
+        },
+        data: vec![0, 100, -1, 42, 7, 99],
+    };
+    let ours = [
+        entry(Clock { clock: Time { sec: -7, nanosec: 123_456_789 } }),
+        entry(grid),
+        entry(MarkerArray { markers: vec![marker(0), marker(1)] }),
+    ];
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/cdr.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let golden: Vec<(String, String)> = text
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (v["type"].as_str().unwrap().to_string(), v["hex"].as_str().unwrap().to_string())
+        })
+        .collect();
+    assert_eq!(golden.len(), ours.len(), "{}", path.display());
+    for ((name, bytes, decodes_back), (gname, ghex)) in ours.iter().zip(&golden) {
+        assert_eq!(name, gname);
+        let g: Vec<u8> = (0..ghex.len()).step_by(2).map(|i| u8::from_str_radix(&ghex[i..i + 2], 16).unwrap()).collect();
+        assert_eq!(bytes.len(), g.len(), "{name}: {} bytes, rosidl's {}", bytes.len(), g.len());
+        // Fast CDR leaves alignment padding as it finds it in its buffer: bytes may differ only
+        // inside padding, i.e. where ours is zero up to the next 4-aligned offset of the data
+        // (which starts after the 4-byte encapsulation header), fewer than 8 bytes in all.
+        let mut i = 0;
+        while i < g.len() {
+            if bytes[i] == g[i] {
+                i += 1;
+                continue;
+            }
+            let start = i;
+            while i < g.len() && bytes[i] != g[i] {
+                i += 1;
+            }
+            // The padding run extends to the next 4-aligned data offset (8-aligned ones are too).
+            let pad_end = (i..=g.len()).find(|&p| p >= 4 && (p - 4) % 4 == 0).unwrap_or(g.len());
+            assert!(
+                pad_end - start < 8 && bytes[start..pad_end].iter().all(|&b| b == 0),
+                "{name}: ours differs from rosidl's at bytes {start}..{i} (not alignment padding)"
+            );
+        }
+        assert!(decodes_back(&g), "{name}: rosidl's bytes do not decode to our message");
+    }
+}

@@ -266,12 +266,6 @@ pub fn snapshot(m: &gsg_core::behaviour::Moment, caption: &str, out: &Path) -> R
     }
     let density: Vec<f64> = m.density.iter().flatten().copied().collect();
     let cell = |p: &[usize; 2]| Cell { row: p[0] as u16, col: p[1] as u16 };
-    let status = |s: &gsg_core::AttackerStatus| match s {
-        gsg_core::AttackerStatus::Active => AgentSensor::STATUS_ACTIVE,
-        gsg_core::AttackerStatus::Fleeing => AgentSensor::STATUS_FLEEING,
-        gsg_core::AttackerStatus::Captured => AgentSensor::STATUS_CAPTURED,
-        gsg_core::AttackerStatus::Fled => AgentSensor::STATUS_FLED,
-    };
     let ws = WorldState {
         episode: m.episode,
         t: m.t as u32 + 1,
@@ -279,7 +273,7 @@ pub fn snapshot(m: &gsg_core::behaviour::Moment, caption: &str, out: &Path) -> R
         rangers: m.rangers.iter().map(cell).collect(),
         attackers: m.attackers.iter().map(cell).collect(),
         drone_comm: m.comm.iter().map(|&c| c as u8).collect(),
-        attacker_status: m.status.iter().map(status).collect(),
+        attacker_status: m.status.iter().map(|&s| gsg_nodes::world::status_code(s)).collect(),
         ..WorldState::default()
     };
     let (w, h) = frame_size(n);

@@ -73,6 +73,13 @@ pub fn status_code(s: AttackerStatus) -> u8 {
     }
 }
 
+/// The status a `STATUS_*` code names (the inverse of [`status_code`]); `None` for any other byte.
+pub fn status_of(code: u8) -> Option<AttackerStatus> {
+    [AttackerStatus::Active, AttackerStatus::Fleeing, AttackerStatus::Captured, AttackerStatus::Fled]
+        .into_iter()
+        .find(|&s| status_code(s) == code)
+}
+
 /// Whose action topic a message came in on.
 struct PeerId {
     id: AgentId,

@@ -136,7 +136,6 @@ pub fn run(a: Args) -> Result<()> {
 /// action with move 0, statuses, the team reward). What `gsg analyze` reads from it is exactly
 /// what it reads from the run's trace (tests/recording.rs).
 fn bag_episodes(bag: &std::path::Path) -> Result<Vec<Vec<TraceLine>>> {
-    use gsg_core::AttackerStatus;
     use gsg_core::trace::{AgentMap, EpisodeRecord, StepRecord, TraceScenario};
     let rec = crate::render::load(bag)?;
     let mut episodes: Vec<u64> = rec.states.iter().map(|s| s.episode).collect();
@@ -148,10 +147,12 @@ fn bag_episodes(bag: &std::path::Path) -> Result<Vec<Vec<TraceLine>>> {
         let states = rec.episode(e)?;
         let first = states[0];
         let (nd, nr, na) = (first.drones.len(), first.rangers.len(), first.attackers.len());
+        use gsg_core::AgentId;
         let names: Vec<String> = (0..nd)
-            .map(|i| format!("drone_{i}"))
-            .chain((0..nr).map(|i| format!("ranger_{i}")))
-            .chain((0..na).map(|i| format!("attacker_{i}")))
+            .map(AgentId::drone)
+            .chain((0..nr).map(AgentId::ranger))
+            .chain((0..na).map(AgentId::attacker))
+            .map(|id| id.to_string())
             .collect();
         let cells = |ws: &gsg_msgs::WorldState| -> Result<Vec<[usize; 2]>> {
             let all: Vec<[usize; 2]> = ws
@@ -202,16 +203,14 @@ fn bag_episodes(bag: &std::path::Path) -> Result<Vec<Vec<TraceLine>>> {
             let status = ws
                 .attacker_status
                 .iter()
-                .map(|&s| match s {
-                    gsg_msgs::AgentSensor::STATUS_ACTIVE => Ok(AttackerStatus::Active),
-                    gsg_msgs::AgentSensor::STATUS_FLEEING => Ok(AttackerStatus::Fleeing),
-                    gsg_msgs::AgentSensor::STATUS_CAPTURED => Ok(AttackerStatus::Captured),
-                    gsg_msgs::AgentSensor::STATUS_FLED => Ok(AttackerStatus::Fled),
-                    other => Err(anyhow::anyhow!(
-                        "{}: /gsg/world/state of episode {e} step {}: attacker status {other} is not one of 0-3",
-                        bag.display(),
-                        ws.t
-                    )),
+                .map(|&s| {
+                    gsg_nodes::world::status_of(s).ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "{}: /gsg/world/state of episode {e} step {}: attacker status {s} is not one of 0-3",
+                            bag.display(),
+                            ws.t
+                        )
+                    })
                 })
                 .collect::<Result<Vec<_>>>()?;
             lines.push(TraceLine::Step(StepRecord {

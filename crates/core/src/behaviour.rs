@@ -303,16 +303,7 @@ impl Behaviour {
             };
             let after: Vec<AttackerStatus> = s.rec.status.0.iter().map(|(_, x)| *x).collect();
             let attackers: Vec<[usize; 2]> = s.rec.positions.0.iter().skip(nd + nr).map(|(_, p)| *p).collect();
-            // An active attacker that flees (or, on an edge, has fled at once) in this step.
-            let flee_starts = before
-                .iter()
-                .zip(&after)
-                .filter(|(b, a)| {
-                    **b == AttackerStatus::Active && matches!(a, AttackerStatus::Fleeing | AttackerStatus::Fled)
-                })
-                .count();
-            let started_flee = flee_starts > 0;
-            self.flees += flee_starts as u64;
+            // The active attackers that flee (or, on an edge, have fled at once) in this step.
             let fleeing_now: Vec<usize> = before
                 .iter()
                 .zip(&after)
@@ -322,6 +313,8 @@ impl Behaviour {
                 })
                 .map(|(i, _)| i)
                 .collect();
+            let started_flee = !fleeing_now.is_empty();
+            self.flees += fleeing_now.len() as u64;
             let mut signalling_on_target = Vec::new();
             for k in 0..nd {
                 if s.comm[k] == SIGNAL {

@@ -1,7 +1,7 @@
 // Bakes libtorch's folder into the rpath of the gsg binary and its tests, so they run with no
-// LD_LIBRARY_PATH (torch-sys reports the folder as DEP_TCH_LIBTORCH_LIB), and keeps
-// libtorch.so linked so that its CUDA backend loads where the wheel has one (`--as-needed`
-// would drop it; tch-rs issues #907, #980).
+// LD_LIBRARY_PATH (torch-sys reports the folder as DEP_TCH_LIBTORCH_LIB). Not the light
+// `gsg-node` binary: it does not link libtorch. The CUDA backend is not linked either; a command
+// that wants a GPU loads it (gsg_learn::cuda).
 fn main() {
     // The code version recorded in every policy manifest.
     println!("cargo:rerun-if-changed=.git/HEAD");
@@ -16,10 +16,8 @@ fn main() {
     println!("cargo:rustc-env=GSG_GIT_HASH={hash}");
     println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
-        println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
-        if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
-            println!("cargo:rustc-link-arg=-Wl,--no-as-needed");
-            println!("cargo:rustc-link-arg=-ltorch");
+        for target in ["-bin=gsg=", "-tests="] {
+            println!("cargo:rustc-link-arg{target}-Wl,-rpath,{lib}");
         }
     }
 }

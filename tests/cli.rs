@@ -230,10 +230,12 @@ fn the_launch_plan_lists_every_node_with_its_command() {
     );
     for n in nodes {
         let cmd: Vec<&str> = n["cmd"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
-        assert_eq!(cmd[0], env!("CARGO_BIN_EXE_gsg"));
-        assert_eq!(cmd[1], "node");
-        let mapped = cmd.windows(2).any(|w| w == ["--service-mapping", "cyclone"]);
         let name = n["name"].as_str().unwrap();
+        // No network in this graph (random patrol, uniform allocator): every node is light.
+        assert_eq!(cmd[0], env!("CARGO_BIN_EXE_gsg-node"), "{name}: {cmd:?}");
+        let kind = if name.contains('_') { "agent" } else { name };
+        assert_eq!(cmd[1], kind, "{name}: {cmd:?}");
+        let mapped = cmd.windows(2).any(|w| w == ["--service-mapping", "cyclone"]);
         assert_eq!(mapped, name == "world" || name == "allocator", "{name}: {cmd:?}");
         assert_eq!(n["respawn"].as_bool(), Some(name != "world" && name != "recorder"), "{name}");
     }
@@ -248,6 +250,49 @@ fn the_launch_plan_lists_every_node_with_its_command() {
     assert!(!bad.status.success() && stderr(&bad).contains("--without ranger_7: no such node"), "{}", stderr(&bad));
 }
 
+/// The nodes that run a network (defenders with a patrol policy, an allocator with an allocation
+/// policy) start on the full `gsg` binary, every other on the light `gsg-node`; `--full-nodes`
+/// puts all on `gsg`. The light binary refuses a network with the command that runs it.
+#[test]
+fn only_the_nodes_that_run_a_network_load_libtorch() {
+    let bins = |extra: &[&str]| -> Vec<(String, String)> {
+        let mut args =
+            vec!["launch", "--plan", "--scenario", "ss-10", "--policy", "shipped", "--alloc-policy", "shipped"];
+        args.extend_from_slice(extra);
+        let o = gsg(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let plan: serde_json::Value = serde_json::from_slice(&o.stdout).expect("plan JSON");
+        plan["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| {
+                let cmd = n["cmd"].as_array().unwrap();
+                let bin = if cmd[0] == env!("CARGO_BIN_EXE_gsg") {
+                    assert_eq!(cmd[1], "node");
+                    "gsg"
+                } else {
+                    assert_eq!(cmd[0], env!("CARGO_BIN_EXE_gsg-node"));
+                    "gsg-node"
+                };
+                (n["name"].as_str().unwrap().to_string(), bin.to_string())
+            })
+            .collect()
+    };
+    for (name, bin) in bins(&[]) {
+        let network = name.starts_with("drone") || name.starts_with("ranger") || name == "allocator";
+        assert_eq!(bin, if network { "gsg" } else { "gsg-node" }, "{name}");
+    }
+    assert!(bins(&["--full-nodes"]).iter().all(|(_, b)| b == "gsg"));
+    let o = Command::new(env!("CARGO_BIN_EXE_gsg-node"))
+        .args(["agent", "--role", "drone", "--id", "0", "--scenario", "ss-10", "--policy", "policies/ss-10"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert!(!o.status.success() && e.contains("does not load libtorch") && e.contains("gsg node"), "{e}");
+}
+
 /// `--foxglove PORT` adds the bridge node (`gsg node foxglove --port PORT`) to the graph; outside
 /// `--host-network` (and `--plan`) it is refused, naming why, before anything starts.
 #[test]
@@ -257,7 +302,8 @@ fn the_foxglove_bridge_joins_the_graph_only_on_the_host_network() {
     let plan: serde_json::Value = serde_json::from_slice(&o.stdout).expect("plan JSON");
     let fox = plan["nodes"].as_array().unwrap().iter().find(|n| n["name"] == "foxglove").expect("a foxglove node");
     let cmd: Vec<&str> = fox["cmd"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
-    assert_eq!(&cmd[1..], ["node", "foxglove", "--scenario", "ss-10", "--port", "9123"]);
+    assert_eq!(cmd[0], env!("CARGO_BIN_EXE_gsg-node"));
+    assert_eq!(&cmd[1..], ["foxglove", "--scenario", "ss-10", "--port", "9123"]);
     let bad = gsg(&["launch", "--scenario", "ss-10", "--episodes", "1", "--foxglove", "9123"]);
     assert!(!bad.status.success() && stderr(&bad).contains("--foxglove needs --host-network"), "{}", stderr(&bad));
 }

@@ -12,15 +12,13 @@
 //! subscribes `drones/notify`.
 
 use std::collections::{HashMap, VecDeque};
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 use futures::StreamExt as _;
 use gsg_core::attacker::{AttackerBrain, attractiveness};
 use gsg_core::{AgentId, CHANNELS, Comm, DroneAction, Game, Move, PolicyContext, RandomPatrol, Role, TeamView};
-use gsg_learn::policy::{LearnedPatrol, RoleNet};
 use gsg_msgs::ros2_client::{Publisher, Subscription};
 use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
 
@@ -74,12 +72,22 @@ impl TeamWait {
     }
 }
 
+/// A defender's patrol networks, loaded by the caller: this crate does not link libtorch (the
+/// light `gsg-node` binary runs every node that needs none), the `gsg` binary supplies this.
+pub trait PatrolNet {
+    /// The greedy action of `role` for one observation (`CHANNELS * cells` floats); `None`
+    /// when the network gives none (the agent then stays).
+    fn greedy(&self, role: Role, obs: &[f32]) -> Option<usize>;
+    /// The policy in words (its folder).
+    fn describe(&self) -> String;
+}
+
 pub struct AgentConfig {
     pub game: Arc<Game>,
     pub id: AgentId,
-    /// A patrol policy folder (drones and rangers); `None`: uniform random patrol (the
-    /// counter-based `RandomPatrol`, the same draws as `gsg simulate --defender random`).
-    pub policy: Option<PathBuf>,
+    /// The patrol policy (drones and rangers); `None`: uniform random patrol (the counter-based
+    /// `RandomPatrol`, the same draws as `gsg simulate --defender random`).
+    pub policy: Option<Box<dyn PatrolNet>>,
     /// How long a defender waits for its teammates' team states of a step.
     pub team_timeout: Duration,
     /// The node's ROS parameters (read-only).
@@ -108,11 +116,6 @@ pub fn run(cfg: AgentConfig) -> Result<()> {
         Role::Attacker => run_attacker(cfg),
         _ => run_defender(cfg),
     }
-}
-
-enum Brain {
-    Learned(Box<LearnedPatrol>),
-    Random,
 }
 
 struct Known {
@@ -155,17 +158,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     let game = Arc::clone(&cfg.game);
     let grid = game.grid();
     let (nd, nr, cells) = (game.n_drones(), game.n_rangers(), game.cells());
-    let brain = match &cfg.policy {
-        Some(dir) => {
-            let (p, notes) = LearnedPatrol::load(dir, game.scenario())
-                .map_err(|e| anyhow!("loading the patrol policy {}: {e}", dir.display()))?;
-            for n in notes {
-                log(&format!("note: {n}"));
-            }
-            Brain::Learned(Box::new(p))
-        }
-        None => Brain::Random,
-    };
+    let brain = cfg.policy.as_deref();
     let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
     let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
@@ -179,9 +172,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         if id.role == Role::Drone { Some(rn.publisher(topics::DRONES_NOTIFY)?) } else { None };
     log(&format!(
         "ready ({}; team timeout {} ms)",
-        match &brain {
-            Brain::Learned(p) => format!("learned policy {}", p.dir.display()),
-            Brain::Random => "random patrol".into(),
+        match brain {
+            Some(p) => format!("learned policy {}", p.describe()),
+            None => "random patrol".into(),
         },
         cfg.team_timeout.as_millis()
     ));
@@ -422,11 +415,10 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             obs[ch * cells + pos] -= 1.0;
         }
         let ctx = PolicyContext { seed: s.seed, episode: s.episode, t: s.t as usize };
-        let action: usize = match (&brain, id.role) {
-            (Brain::Learned(p), Role::Drone) => greedy(&p.drone, &obs, Role::Drone.stay_action()),
-            (Brain::Learned(p), _) => greedy(&p.ranger, &obs, Role::Ranger.stay_action()),
-            (Brain::Random, Role::Drone) => RandomPatrol::drone_action(&ctx, id.index).index(),
-            (Brain::Random, _) => RandomPatrol::ranger_move(&ctx, id.index).index(),
+        let action: usize = match (brain, id.role) {
+            (Some(p), role) => p.greedy(role, &obs).unwrap_or(role.stay_action()),
+            (None, Role::Drone) => RandomPatrol::drone_action(&ctx, id.index).index(),
+            (None, _) => RandomPatrol::ranger_move(&ctx, id.index).index(),
         };
         step_timing("decided", s.episode, s.t);
         let msg =
@@ -477,10 +469,6 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         log(&format!("stopping ({errors} undecodable samples dropped)"));
     }
     Ok(())
-}
-
-fn greedy(net: &RoleNet, obs: &[f32], stay: usize) -> usize {
-    net.greedy(obs).first().copied().unwrap_or(stay)
 }
 
 fn run_attacker(cfg: AgentConfig) -> Result<()> {

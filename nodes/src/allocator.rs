@@ -1,6 +1,6 @@
 //! The `allocator` node: serves `/gsg/allocator/get_deployment` (`gsg_msgs/srv/GetDeployment`).
 //!
-//! Each side's cells come from its source (`gsg_learn::alloc_policy::Deployments`): a planned
+//! Each side's cells come from its source (`gsg_core::Deployments`): a planned
 //! deployment file's fixed cells, an allocation policy (learned or LP), or, with neither,
 //! `Allocation::uniform(game, seed, episode)` — the allocation `gsg simulate` uses. The
 //! response's `message` says which.
@@ -9,9 +9,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow};
-use gsg_core::{Game, Grid};
-use gsg_learn::alloc_policy::Deployments;
-use gsg_learn::embed::Side;
+use gsg_core::{Deployments, Game, Grid, Side};
 use gsg_msgs::{GetDeployment, GetDeployment_Request as Req, GetDeployment_Response as Resp, RosService, qos, topics};
 
 use crate::common::{RosNode, log, next_before, set_label, stopping, to_msg_cell};
@@ -137,7 +135,7 @@ mod tests {
         let g = l.game.grid();
         let mut d = Deployments::uniform(&l.game);
         let fixed = vec![gsg_core::Cell::new(0, 9), gsg_core::Cell::new(9, 0)];
-        d.attacker = gsg_learn::alloc_policy::SideSource::Fixed(fixed.clone());
+        d.attacker = gsg_core::SideSource::Fixed(fixed.clone());
         for ep in 0..3 {
             let at = answer(&l.game, &d, &Req { side: Req::SIDE_ATTACKER, episode: ep, seed: 1 });
             assert!(at.ok && at.message.contains("planned deployment"), "{at:?}");

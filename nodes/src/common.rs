@@ -151,7 +151,17 @@ where
 /// One log line on stderr, prefixed with the process's node name.
 pub fn log(msg: &str) {
     let who = NODE_LABEL.get().map(String::as_str).unwrap_or("gsg");
-    eprintln!("[{who}] {msg}");
+    say(&format!("[{who}] {msg}"));
+}
+
+/// One line on stderr in a single write: the launcher and its nodes share one stderr, and a
+/// line written piecewise (as `eprintln!` does) can be cut by another process's line.
+pub fn say(line: &str) {
+    use std::io::Write as _;
+    let mut buf = String::with_capacity(line.len() + 1);
+    buf.push_str(line);
+    buf.push('\n');
+    let _ = std::io::stderr().lock().write_all(buf.as_bytes());
 }
 
 static NODE_LABEL: std::sync::OnceLock<String> = std::sync::OnceLock::new();
@@ -304,7 +314,7 @@ pub fn print_published() {
     if let Ok(m) = PUBLISHED.lock()
         && !m.is_empty()
     {
-        println!("published {}", serde_json::to_string(&*m).unwrap_or_default());
+        crate::protocol::emit(crate::protocol::PUBLISHED, &serde_json::to_string(&*m).unwrap_or_default());
     }
 }
 

@@ -108,7 +108,10 @@ pub fn run(cfg: FoxgloveConfig) -> Result<()> {
         .start_blocking()
         .map_err(|e| anyhow!("foxglove websocket server on {}:{}: {e}", cfg.host, cfg.port))?;
     let url = format!("ws://{}:{}", cfg.host, server.port());
-    println!("foxglove {}", serde_json::json!({"url": url, "channels": channels.len()}));
+    crate::protocol::emit(
+        crate::protocol::FOXGLOVE,
+        &serde_json::json!({"url": url, "channels": channels.len()}).to_string(),
+    );
     log(&format!("serving {} topics to Foxglove on {url}", channels.len()));
     while !stopping() {
         let mut got = 0;

@@ -2,6 +2,11 @@
 //! in namespace `/gsg`; the `gsg node ...` subcommands run them, one node per process, and
 //! `gsg launch` starts the whole graph. See `docs/ros2.md`.
 //!
+//! This crate does not link libtorch: a defender's patrol network and a learned allocation policy
+//! come in through [`cli::Networks`] from the `gsg` binary, and the light `gsg-node` binary runs
+//! every node that needs neither (world, clock, attackers, recorder, bridge, a uniform or planned
+//! allocator, random patrol) at a fraction of the memory.
+//!
 //! - [`world`]: the `world` node. It owns the game core's `World`, asks the allocator for each
 //!   episode's cells, runs the lockstep protocol, validates every message, and writes traces.
 //! - [`agent`]: `drone_<i>`, `ranger_<i>` (observation from their own sensor and teammates'
@@ -20,11 +25,13 @@
 
 pub mod agent;
 pub mod allocator;
+pub mod cli;
 pub mod clock;
 pub mod common;
 pub mod foxglove;
 pub mod inject;
 pub mod pace;
+pub mod protocol;
 pub mod recorder;
 pub mod replay;
 pub mod ros_types;

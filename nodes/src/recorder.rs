@@ -112,9 +112,9 @@ pub fn run(cfg: RecorderConfig) -> Result<()> {
     let total: u64 = counts.iter().map(|c| c.1).sum();
     let per_topic: serde_json::Map<String, serde_json::Value> =
         counts.into_iter().map(|(k, v)| (k, serde_json::Value::from(v))).collect();
-    println!(
-        "recorded {}",
-        serde_json::json!({"bag": dir.display().to_string(), "messages": total, "topics": per_topic})
+    crate::protocol::emit(
+        crate::protocol::RECORDED,
+        &serde_json::json!({"bag": dir.display().to_string(), "messages": total, "topics": per_topic}).to_string(),
     );
     log(&format!("bag written: {} ({total} messages, {summaries} episodes)", dir.display()));
     Ok(())

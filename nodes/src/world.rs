@@ -552,7 +552,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             Ok(()) => count_published(topics::EPISODE_SUMMARY),
             Err(e) => log(&format!("publishing the episode summary failed: {e:?}")),
         }
-        println!("summary {}", serde_json::to_string(&r)?);
+        crate::protocol::emit(crate::protocol::SUMMARY, &serde_json::to_string(&r)?);
         crate::timing::udp_totals(episode);
         reports.push(r);
     }

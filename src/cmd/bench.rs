@@ -62,6 +62,22 @@ enum What {
         #[arg(long)]
         json: bool,
     },
+    /// Memory and start-up of the graph's nodes: `gsg launch` with the light node binary (the
+    /// default) and with `--full-nodes` (libtorch in every node), alternating, side by side.
+    /// Per node: peak resident set (RSS) and proportional set (PSS: shared pages divided among
+    /// the processes sharing them), sampled from /proc every 50 ms; per run: launch to the end of
+    /// episode 0 (discovery included).
+    Nodes {
+        #[arg(long, default_value = "ss-15")]
+        scenario: String,
+        #[arg(long, default_value_t = 5)]
+        episodes: u64,
+        /// Runs of each layout (alternating light, full, light, ...).
+        #[arg(long, default_value_t = 2)]
+        rounds: usize,
+        #[arg(long)]
+        json: bool,
+    },
     /// Decision latency of the patrol network: one agent (batch 1), and all agents of 32
     /// parallel episodes (one forward per role). One thread, CPU.
     Infer {
@@ -93,6 +109,7 @@ pub fn run(a: Args) -> Result<()> {
         What::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
         What::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
         What::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
+        What::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
         What::Dds { scenario, episodes, seed, policy, record, phases, json } => {
             super::launch::bench_dds(&scenario, episodes, seed, policy, record, phases, json)
         }
@@ -279,6 +296,135 @@ fn bench_payoff(scenario: &str, episodes: u64, batches: &str, json: bool) -> Res
             "{}",
             serde_json::json!({"scenario": l.scenario.name, "episodes": episodes, "threads": 1, "runs": rows})
         );
+    }
+    Ok(())
+}
+
+/// Peak memory of one node over a run (kB).
+#[derive(Default, Clone, Copy)]
+struct NodeMemory {
+    rss_kb: u64,
+    pss_kb: u64,
+}
+
+/// `Rss:`/`Pss:` of a live process from /proc (kB); `None` once it is gone.
+fn memory_of(pid: u32) -> Option<NodeMemory> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")).ok()?;
+    let field = |name: &str| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(name))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|v| v.parse::<u64>().ok())
+    };
+    Some(NodeMemory { rss_kb: field("Rss:")?, pss_kb: field("Pss:")? })
+}
+
+/// One `gsg launch` of the main job's graph (shipped policies); peak memory per node and the time
+/// from the launch to the first episode summary.
+fn launch_memory(scenario: &str, episodes: u64, full: bool) -> Result<(f64, Vec<(String, NodeMemory)>)> {
+    use std::io::BufRead;
+    use std::sync::{Arc, Mutex};
+    let exe = std::env::current_exe()?;
+    let mut cmd = std::process::Command::new(&exe);
+    cmd.args(["launch", "--scenario", scenario, "--episodes", &episodes.to_string()]);
+    cmd.args(["--policy", "shipped", "--alloc-policy", "shipped"]);
+    if full {
+        cmd.arg("--full-nodes");
+    }
+    let start = Instant::now();
+    let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn()?;
+    let nodes: Arc<Mutex<Vec<(String, u32)>>> = Arc::default();
+    let err = child.stderr.take().ok_or_else(|| anyhow::anyhow!("launch stderr"))?;
+    let pids = Arc::clone(&nodes);
+    let log = std::thread::spawn(move || {
+        let mut kept = Vec::new();
+        for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+            // "launch: started N nodes in process group G: world[123] drone_0[124] ..."
+            if let Some(list) = line.strip_prefix("launch: started ").and_then(|l| l.split_once(": ").map(|x| x.1)) {
+                let parsed = list.split_whitespace().filter_map(|w| {
+                    let (name, pid) = w.strip_suffix(']')?.split_once('[')?;
+                    Some((name.to_string(), pid.parse().ok()?))
+                });
+                pids.lock().map(|mut v| v.extend(parsed)).ok();
+            }
+            kept.push(line);
+        }
+        kept
+    });
+    let out = child.stdout.take().ok_or_else(|| anyhow::anyhow!("launch stdout"))?;
+    let first_summary: Arc<Mutex<Option<f64>>> = Arc::default();
+    let first = Arc::clone(&first_summary);
+    let reader = std::thread::spawn(move || {
+        for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+            if gsg_nodes::protocol::parse(gsg_nodes::protocol::SUMMARY, &line).is_some() {
+                first.lock().map(|mut f| *f = f.or(Some(start.elapsed().as_secs_f64()))).ok();
+            }
+        }
+    });
+    let mut peak: std::collections::BTreeMap<String, NodeMemory> = Default::default();
+    while child.try_wait()?.is_none() {
+        let list = nodes.lock().map(|v| v.clone()).unwrap_or_default();
+        for (name, pid) in list {
+            if let Some(m) = memory_of(pid) {
+                let p = peak.entry(name).or_default();
+                p.rss_kb = p.rss_kb.max(m.rss_kb);
+                p.pss_kb = p.pss_kb.max(m.pss_kb);
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let st = child.wait()?;
+    let _ = reader.join();
+    let kept = log.join().unwrap_or_default();
+    let startup = first_summary.lock().ok().and_then(|f| *f);
+    match (st.success(), startup) {
+        (true, Some(s)) => Ok((s, peak.into_iter().collect())),
+        _ => anyhow::bail!(
+            "gsg launch failed ({st}); its last lines:\n{}",
+            kept[kept.len().saturating_sub(15)..].join("\n")
+        ),
+    }
+}
+
+fn bench_nodes(scenario: &str, episodes: u64, rounds: usize, json: bool) -> Result<()> {
+    let mut runs = Vec::new();
+    for round in 0..rounds.max(1) {
+        for full in [false, true] {
+            let (startup, nodes) = launch_memory(scenario, episodes, full)?;
+            let layout = if full { "full" } else { "light" };
+            if !json {
+                eprintln!("round {round}: {layout}: first summary after {startup:.2} s");
+            }
+            runs.push((layout, startup, nodes));
+        }
+    }
+    let mb = |kb: u64| kb as f64 / 1024.0;
+    let mut v = Vec::new();
+    for (layout, startup, nodes) in &runs {
+        let (rss, pss): (u64, u64) = nodes.iter().fold((0, 0), |(r, p), (_, m)| (r + m.rss_kb, p + m.pss_kb));
+        v.push(serde_json::json!({
+            "layout": layout,
+            "startup_s": startup,
+            "nodes": nodes.iter().map(|(n, m)| serde_json::json!({"node": n, "rss_mb": mb(m.rss_kb), "pss_mb": mb(m.pss_kb)})).collect::<Vec<_>>(),
+            "sum_rss_mb": mb(rss),
+            "sum_pss_mb": mb(pss),
+        }));
+    }
+    if json {
+        println!("{}", serde_json::json!({"scenario": scenario, "episodes": episodes, "runs": v}));
+        return Ok(());
+    }
+    println!(
+        "{scenario}, {episodes} episodes, shipped policies; peak per node (MB), launch to first episode summary (s)"
+    );
+    println!("| layout | start-up (s) | node | RSS | PSS |");
+    println!("|---|---|---|---|---|");
+    for (layout, startup, nodes) in &runs {
+        for (n, m) in nodes {
+            println!("| {layout} | {startup:.2} | {n} | {:.1} | {:.1} |", mb(m.rss_kb), mb(m.pss_kb));
+        }
+        let (rss, pss): (u64, u64) = nodes.iter().fold((0, 0), |(r, p), (_, m)| (r + m.rss_kb, p + m.pss_kb));
+        println!("| {layout} | {startup:.2} | **all {}** | {:.1} | {:.1} |", nodes.len(), mb(rss), mb(pss));
     }
     Ok(())
 }

@@ -1,6 +1,8 @@
 //! `gsg launch`: the whole ROS 2 graph (world, allocator, every drone, ranger and attacker), each
-//! node a child process of this same binary (`gsg node ...`), so only one binary links
-//! libtorch. By default the launcher first re-executes itself inside a private network namespace
+//! node a child process: `gsg node ...` (this binary, which links libtorch) for the nodes that run
+//! a network — defenders with a patrol policy, an allocator with an allocation policy — and the
+//! light `gsg-node ...` beside it for every other node (no libtorch: about 15 MB instead of
+//! 400 MB resident). By default the launcher first re-executes itself inside a private network namespace
 //! (loopback only: DDS traffic never leaves the machine); `--host-network` skips that so ROS 2
 //! tools on the host see the graph.
 //!
@@ -85,10 +87,52 @@ pub struct Args {
     /// namespace's port cannot be reached from this host's apps).
     #[arg(long, value_name = "PORT")]
     foxglove: Option<u16>,
+    /// Run every node on the full `gsg` binary (libtorch loaded in each), none on the light
+    /// `gsg-node`: the layout before the light binary, kept for comparison.
+    #[arg(long)]
+    full_nodes: bool,
     /// Print every node's command line as JSON (`{"nodes": [{"name", "cmd", "respawn"}]}`) and start
     /// nothing: the ROS 2 launch file `launch_scripts/patrol.launch.py` starts what this prints.
     #[arg(long)]
     plan: bool,
+}
+
+/// The binaries that run nodes: the full `gsg` (every node; links libtorch) and the light
+/// `gsg-node` beside it (every node that runs no network), when it is there.
+struct NodeBins {
+    full: PathBuf,
+    light: Option<PathBuf>,
+}
+
+impl NodeBins {
+    fn find(exe: &std::path::Path, full_nodes: bool) -> NodeBins {
+        let light = exe.with_file_name("gsg-node");
+        let light = (!full_nodes && light.is_file()).then_some(light);
+        if !full_nodes && light.is_none() {
+            gsg_nodes::common::say(&format!(
+                "launch: no light node binary beside {} (gsg-node): every node loads libtorch",
+                exe.display()
+            ));
+        }
+        NodeBins { full: exe.to_path_buf(), light }
+    }
+
+    /// The command of node `kind` (`world`, `agent`, ...): on the light binary unless it runs a
+    /// `network`.
+    fn node(&self, kind: &str, network: bool) -> Command {
+        match (&self.light, network) {
+            (Some(light), false) => {
+                let mut c = Command::new(light);
+                c.arg(kind);
+                c
+            }
+            _ => {
+                let mut c = Command::new(&self.full);
+                c.args(["node", kind]);
+                c
+            }
+        }
+    }
 }
 
 fn set_pdeathsig(cmd: &mut Command) {
@@ -146,14 +190,21 @@ pub fn run(mut a: Args) -> Result<()> {
                 gsg_learn::shipped::shipped_name(&l.scenario)
             )
         })?;
-        eprintln!("launch: patrol policy {} (shipped for {})", p.display(), a.scenario);
+        gsg_nodes::common::say(&format!("launch: patrol policy {} (shipped for {})", p.display(), a.scenario));
         a.policy = absolute(&Some(p));
     }
     if is_shipped(&a.alloc_policy) {
         a.alloc_policy = gsg_learn::shipped::shipped_alloc(root, &l.scenario);
         match &a.alloc_policy {
-            Some(p) => eprintln!("launch: allocation policy {} (shipped for {})", p.display(), a.scenario),
-            None => eprintln!("launch: no allocation policy shipped for {}: uniform deployments", a.scenario),
+            Some(p) => gsg_nodes::common::say(&format!(
+                "launch: allocation policy {} (shipped for {})",
+                p.display(),
+                a.scenario
+            )),
+            None => gsg_nodes::common::say(&format!(
+                "launch: no allocation policy shipped for {}: uniform deployments",
+                a.scenario
+            )),
         }
         a.alloc_policy = absolute(&a.alloc_policy);
     }
@@ -166,6 +217,7 @@ pub fn run(mut a: Args) -> Result<()> {
     {
         bail!("--policy {}: not a patrol policy folder (no {})", p.display(), gsg_learn::policy::MANIFEST);
     }
+    let bins = NodeBins::find(&exe, a.full_nodes);
     let common = |cmd: &mut Command| {
         cmd.args(["--scenario", &a.scenario]);
         if let Some(b) = a.beta {
@@ -181,18 +233,17 @@ pub fn run(mut a: Args) -> Result<()> {
         if bag.exists() && std::fs::read_dir(bag).map(|mut d| d.next().is_some()).unwrap_or(true) {
             bail!("--record {}: the bag folder exists and is not empty (choose a new one)", bag.display());
         }
-        let mut rec = Command::new(&exe);
-        rec.args(["node", "recorder", "--scenario", &a.scenario, "--episodes", &a.episodes.to_string()]);
+        let mut rec = bins.node("recorder", false);
+        rec.args(["--scenario", &a.scenario, "--episodes", &a.episodes.to_string()]);
         rec.arg("--out").arg(bag);
         specs.push(("recorder".into(), rec));
     }
     if let Some(port) = a.foxglove {
-        let mut fox = Command::new(&exe);
-        fox.args(["node", "foxglove", "--scenario", &a.scenario, "--port", &port.to_string()]);
+        let mut fox = bins.node("foxglove", false);
+        fox.args(["--scenario", &a.scenario, "--port", &port.to_string()]);
         specs.push(("foxglove".into(), fox));
     }
-    let mut alloc = Command::new(&exe);
-    alloc.args(["node", "allocator"]);
+    let mut alloc = bins.node("allocator", a.alloc_policy.is_some());
     common(&mut alloc);
     if let Some(p) = &a.alloc_policy {
         alloc.arg("--alloc-policy").arg(p);
@@ -204,15 +255,14 @@ pub fn run(mut a: Args) -> Result<()> {
     alloc.args(["--service-mapping", mapping]);
     specs.push(("allocator".into(), alloc));
     if !a.no_clock {
-        let mut clock = Command::new(&exe);
-        clock.args(["node", "clock"]);
+        let clock = bins.node("clock", false);
         specs.push(("clock".into(), clock));
     }
     let team_timeout = (a.step_timeout_ms * 3 / 5).max(1);
     for (role, n) in [("drone", g.n_drones()), ("ranger", g.n_rangers()), ("attacker", g.n_attackers())] {
         for i in 0..n {
-            let mut c = Command::new(&exe);
-            c.args(["node", "agent", "--role", role, "--id", &i.to_string()]);
+            let mut c = bins.node("agent", role != "attacker" && a.policy.is_some());
+            c.args(["--role", role, "--id", &i.to_string()]);
             common(&mut c);
             if role != "attacker" {
                 c.args(["--team-timeout-ms", &team_timeout.to_string()]);
@@ -228,8 +278,8 @@ pub fn run(mut a: Args) -> Result<()> {
             specs.push((format!("{role}_{i}"), c));
         }
     }
-    let mut world = Command::new(&exe);
-    world.args(["node", "world", "--episodes", &a.episodes.to_string(), "--seed", &a.seed.to_string()]);
+    let mut world = bins.node("world", false);
+    world.args(["--episodes", &a.episodes.to_string(), "--seed", &a.seed.to_string()]);
     world.args(["--step-timeout-ms", &a.step_timeout_ms.to_string()]);
     world.args(["--startup-timeout-s", &a.startup_timeout_s.to_string()]);
     world.args(["--service-mapping", mapping]);
@@ -287,13 +337,13 @@ pub fn run(mut a: Args) -> Result<()> {
         }
         children.push((name, child));
     }
-    eprintln!(
+    gsg_nodes::common::say(&format!(
         "launch: started {} nodes in process group {pgid}: {}",
         children.len(),
         children.iter().map(|(n, c)| format!("{n}[{}]", c.id())).collect::<Vec<_>>().join(" ")
-    );
+    ));
     let Some(wi) = world_idx else {
-        eprintln!("launch: no world node (--without world); waiting for Ctrl-C");
+        gsg_nodes::common::say("launch: no world node (--without world); waiting for Ctrl-C");
         while !gsg_nodes::common::STOP.load(Ordering::Relaxed) {
             std::thread::sleep(Duration::from_millis(50));
         }
@@ -305,7 +355,7 @@ pub fn run(mut a: Args) -> Result<()> {
     let mut respawns = vec![0u32; children.len()];
     let status: Option<ExitStatus> = loop {
         if gsg_nodes::common::STOP.load(Ordering::Relaxed) {
-            eprintln!("launch: interrupted; stopping every node");
+            gsg_nodes::common::say("launch: interrupted; stopping every node");
             break None;
         }
         for (k, (name, child)) in children.iter_mut().enumerate() {
@@ -317,7 +367,7 @@ pub fn run(mut a: Args) -> Result<()> {
                 if k == wi {
                     continue;
                 }
-                eprintln!("launch: node {name} exited early ({st})");
+                gsg_nodes::common::say(&format!("launch: node {name} exited early ({st})"));
                 early.push(format!("{name} ({st})"));
                 // A failed node comes back (ROS 2 launch's `respawn`), a few times at most; one
                 // stopped on purpose (SIGINT/SIGTERM: exit status 0) and the recorder (its bag
@@ -326,11 +376,15 @@ pub fn run(mut a: Args) -> Result<()> {
                     respawns[k] += 1;
                     match recipes[k].spawn(pgid) {
                         Ok(c) => {
-                            eprintln!("launch: respawned {name} [{}] ({} of {MAX_RESPAWNS})", c.id(), respawns[k]);
+                            gsg_nodes::common::say(&format!(
+                                "launch: respawned {name} [{}] ({} of {MAX_RESPAWNS})",
+                                c.id(),
+                                respawns[k]
+                            ));
                             *child = c;
                             exited[k] = false;
                         }
-                        Err(e) => eprintln!("launch: respawning {name} failed: {e}"),
+                        Err(e) => gsg_nodes::common::say(&format!("launch: respawning {name} failed: {e}")),
                     }
                 }
             }
@@ -350,15 +404,23 @@ pub fn run(mut a: Args) -> Result<()> {
     }
     shutdown(pgid, &mut children);
     if let Some(bag) = &a.record {
-        eprintln!("launch: patrol recorded in {} (gsg bag info {})", bag.display(), bag.display());
+        gsg_nodes::common::say(&format!(
+            "launch: patrol recorded in {} (gsg bag info {})",
+            bag.display(),
+            bag.display()
+        ));
     }
     if !early.is_empty() {
         // Said again at the end: the episodes ran without these nodes (their actions missing).
-        eprintln!("launch: {} node(s) exited before the world finished: {}", early.len(), early.join(", "));
+        gsg_nodes::common::say(&format!(
+            "launch: {} node(s) exited before the world finished: {}",
+            early.len(),
+            early.join(", ")
+        ));
     }
     match status {
         Some(st) if st.success() => {
-            eprintln!("launch: world finished; all nodes stopped");
+            gsg_nodes::common::say("launch: world finished; all nodes stopped");
             Ok(())
         }
         Some(st) => bail!("the world node failed ({st})"),
@@ -574,18 +636,18 @@ pub fn bench_dds(
     let mut missing_actions = 0u64;
     for line in std::io::BufReader::new(out).lines() {
         let line = line?;
-        if let Some(j) = line.strip_prefix("summary ") {
+        if let Some(j) = gsg_nodes::protocol::parse(gsg_nodes::protocol::SUMMARY, &line) {
             let v: serde_json::Value = serde_json::from_str(j)?;
             stamps.push((Instant::now(), v["steps"].as_u64().unwrap_or(0) as usize));
             missing_actions += v["missing_actions"].as_u64().unwrap_or(0);
         }
-        if let Some(j) = line.strip_prefix("published ") {
+        if let Some(j) = gsg_nodes::protocol::parse(gsg_nodes::protocol::PUBLISHED, &line) {
             let m: std::collections::BTreeMap<String, u64> = serde_json::from_str(j)?;
             for (k, n) in m {
                 *published.entry(k).or_insert(0) += n;
             }
         }
-        if let Some(j) = line.strip_prefix("recorded ") {
+        if let Some(j) = gsg_nodes::protocol::parse(gsg_nodes::protocol::RECORDED, &line) {
             let v: serde_json::Value = serde_json::from_str(j)?;
             for (k, n) in v["topics"].as_object().into_iter().flatten() {
                 recorded.insert(k.clone(), n.as_u64().unwrap_or(0));

@@ -9,6 +9,7 @@ pub mod agent;
 pub mod attacker;
 pub mod behaviour;
 pub mod density;
+pub mod deploy;
 pub mod env;
 pub mod game;
 pub mod grid;
@@ -22,6 +23,7 @@ pub mod world;
 
 pub use agent::{AgentId, Comm, DroneAction, Role};
 pub use density::{DensityError, DensityMap, Terrain};
+pub use deploy::{DeploymentPolicy, Deployments, Side, SideCells, SideSource, side_cells};
 pub use env::{Env, Slot, StepResult, VecEnv};
 pub use game::{Allocation, AllocationError, Game, GameError};
 pub use grid::{Cell, Grid, Move};

@@ -511,72 +511,13 @@ pub(crate) fn load_learned(
     Ok((learned, m, notes))
 }
 
-/// Where one side's deployments come from when a game is played or served.
-pub enum SideSource {
-    /// The same cells every episode (a planned deployment).
-    Fixed(SideCells),
-    /// Drawn from an allocation policy.
-    Policy(std::rc::Rc<AllocationPolicy>),
-    /// `Allocation::uniform(game, seed, episode)`'s cells of that side.
-    Uniform,
-}
+pub use gsg_core::deploy::{DeploymentPolicy, Deployments, SideSource};
 
-/// Both sides' sources: what `gsg simulate`, the allocator node and the evaluations play.
-pub struct Deployments {
-    pub game: Arc<Game>,
-    pub defender: SideSource,
-    pub attacker: SideSource,
-}
-
-impl Deployments {
-    pub fn uniform(game: &Arc<Game>) -> Deployments {
-        Deployments { game: Arc::clone(game), defender: SideSource::Uniform, attacker: SideSource::Uniform }
+impl DeploymentPolicy for AllocationPolicy {
+    fn sample(&self, side: Side, seed: u64, episode: u64) -> SideCells {
+        AllocationPolicy::sample(self, side, seed, episode)
     }
-
-    pub fn source(&self, side: Side) -> &SideSource {
-        match side {
-            Side::Defender => &self.defender,
-            Side::Attacker => &self.attacker,
-        }
-    }
-
-    /// The cells of `side` for `(seed, episode)`: the same in every process.
-    pub fn sample(&self, side: Side, seed: u64, episode: u64) -> SideCells {
-        match self.source(side) {
-            SideSource::Fixed(c) => c.clone(),
-            SideSource::Policy(p) => p.sample(side, seed, episode),
-            SideSource::Uniform => side_cells(Allocation::uniform(&self.game, seed, episode), side),
-        }
-    }
-
-    /// The full allocation of `(seed, episode)`.
-    pub fn allocation(&self, seed: u64, episode: u64) -> Allocation {
-        let d = self.sample(Side::Defender, seed, episode);
-        let nd = self.game.n_drones().min(d.len());
-        Allocation {
-            drones: d[..nd].to_vec(),
-            rangers: d[nd..].to_vec(),
-            attackers: self.sample(Side::Attacker, seed, episode),
-        }
-    }
-
-    /// [`Deployments::allocation`] with the attacker's cells uniform in a share `uniform_attacker`
-    /// of the episodes (a keyed draw per episode): the training starts of a patrol fine-tuned on
-    /// an allocation policy, which must still meet attackers anywhere (a best response).
-    pub fn allocation_mixed(&self, seed: u64, episode: u64, uniform_attacker: f64) -> Allocation {
-        let mut a = self.allocation(seed, episode);
-        if RngKey::new(seed, episode, 0, None, Purpose::Custom(320)).uniform() < uniform_attacker {
-            a.attackers = side_cells(Allocation::uniform(&self.game, seed, episode), Side::Attacker);
-        }
-        a
-    }
-
-    /// Where `side`'s cells come from, in words.
-    pub fn describe(&self, side: Side) -> String {
-        match self.source(side) {
-            SideSource::Fixed(c) => format!("planned deployment {c:?}"),
-            SideSource::Policy(p) => p.describe(),
-            SideSource::Uniform => "uniform: Allocation::uniform(game, seed, episode)".into(),
-        }
+    fn describe(&self) -> String {
+        AllocationPolicy::describe(self)
     }
 }

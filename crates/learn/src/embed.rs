@@ -21,36 +21,7 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Reduction, Tensor};
 
-/// Which side an allocation belongs to.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Side {
-    Defender,
-    Attacker,
-}
-
-impl Side {
-    pub const BOTH: [Side; 2] = [Side::Defender, Side::Attacker];
-    pub const fn name(self) -> &'static str {
-        match self {
-            Side::Defender => "defender",
-            Side::Attacker => "attacker",
-        }
-    }
-    const fn code(self) -> u32 {
-        match self {
-            Side::Defender => 101,
-            Side::Attacker => 102,
-        }
-    }
-    /// Agents of this side in `game`.
-    pub fn agents(self, game: &Game) -> usize {
-        match self {
-            Side::Defender => game.n_defenders(),
-            Side::Attacker => game.n_attackers(),
-        }
-    }
-}
+pub use gsg_core::deploy::{Side, SideCells, side_cells};
 
 /// How a side's allocations are embedded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -140,9 +111,6 @@ impl EmbedConfig {
     }
 }
 
-/// One side's cells of an allocation: drones then rangers, or attackers.
-pub type SideCells = Vec<Cell>;
-
 /// The input vector of a side's allocation: defender `[drone occupancy; ranger occupancy]`
 /// (`2 N^2`), attacker occupancy (`N^2`).
 pub fn input_len(game: &Game, side: Side) -> usize {
@@ -170,14 +138,6 @@ pub fn sample_allocations(game: &Game, side: Side, samples: usize, seed: u64) ->
             side_cells(a, side)
         })
         .collect()
-}
-
-/// The cells of `side` in a full allocation.
-pub fn side_cells(a: Allocation, side: Side) -> SideCells {
-    match side {
-        Side::Defender => a.drones.into_iter().chain(a.rangers).collect(),
-        Side::Attacker => a.attackers,
-    }
 }
 
 /// The centre of row/column `i` of `n` in coordinates.

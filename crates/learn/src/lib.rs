@@ -5,6 +5,7 @@ pub mod alloc_eval;
 pub mod alloc_policy;
 pub mod alloc_train;
 pub mod copo;
+pub mod cuda;
 pub mod ddqn;
 pub mod embed;
 pub mod exploit;

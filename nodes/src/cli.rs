@@ -1,0 +1,395 @@
+//! The node command line, shared by `gsg node ...` and the light `gsg-node ...` binary: one ROS 2
+//! node of the runtime per process (docs/ros2.md). What needs libtorch — a defender's patrol
+//! network, a learned or LP allocation policy — comes through [`Networks`], which only the `gsg`
+//! binary supplies; `gsg-node` runs every other node without loading libtorch.
+
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args as ClapArgs, Subcommand, ValueEnum};
+use gsg_core::{AgentId, DeploymentPolicy, Deployments, Game, SideSource};
+
+use crate::agent::PatrolNet;
+
+/// The pieces of a node that run a network (libtorch), loaded by the binary that links it.
+pub trait Networks {
+    /// A patrol policy folder for `game`'s scenario (notes on differences are logged).
+    fn patrol(&self, dir: &Path, game: &Game) -> Result<Box<dyn PatrolNet>>;
+    /// An allocation policy folder (learned or LP) for `game` (notes are printed).
+    fn allocation(&self, dir: &Path, game: &Arc<Game>) -> Result<Rc<dyn DeploymentPolicy>>;
+}
+
+/// Where the light binary says a network needs the full one.
+fn needs_full(what: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{what} runs a network: this is the light node binary `gsg-node`, which does not load libtorch; run `gsg node ...` instead (the same arguments)"
+    )
+}
+
+/// Loads a scenario (preset or file) with optional beta/kappa overrides.
+pub fn load_scenario(arg: &str, beta: Option<f64>, kappa: Option<f64>) -> Result<gsg_scenario::Loaded> {
+    let mut src = gsg_scenario::read(arg).with_context(|| format!("loading scenario {arg:?}"))?;
+    if let Some(b) = beta {
+        src.scenario.patrol.beta = b;
+    }
+    if let Some(k) = kappa {
+        src.scenario.patrol.kappa = k;
+    }
+    gsg_scenario::build(src).with_context(|| format!("loading scenario {arg:?}"))
+}
+
+/// Where each side's deployments come from: a planned deployment file's sides, else the
+/// allocation policy, else uniform.
+pub fn deployments(
+    game: &Arc<Game>,
+    policy: Option<Rc<dyn DeploymentPolicy>>,
+    plan: Option<&Path>,
+) -> Result<Deployments> {
+    let mut d = Deployments::uniform(game);
+    if let Some(p) = policy {
+        d.defender = SideSource::Policy(p.clone());
+        d.attacker = SideSource::Policy(p);
+    }
+    if let Some(path) = plan {
+        let plan = gsg_scenario::deployment::load(path, game)?;
+        if let Some(c) = plan.defender {
+            d.defender = SideSource::Fixed(c);
+        }
+        if let Some(c) = plan.attacker {
+            d.attacker = SideSource::Fixed(c);
+        }
+    }
+    Ok(d)
+}
+
+#[derive(ClapArgs)]
+pub struct Args {
+    #[command(subcommand)]
+    node: Node,
+}
+
+impl Args {
+    /// Whether this node runs a network (a defender with `--policy`, an allocator with
+    /// `--alloc-policy`): only the `gsg` binary can run it.
+    pub fn needs_networks(&self) -> bool {
+        match &self.node {
+            Node::Agent(g) => g.policy.is_some(),
+            Node::Allocator(a) => a.alloc_policy.is_some(),
+            _ => false,
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum Node {
+    /// The world node `/gsg/world`: owns the game, runs the lockstep protocol, writes traces.
+    World(WorldArgs),
+    /// An agent node `/gsg/<role>_<id>`: a drone or ranger (patrol policy) or an attacker (heuristic).
+    Agent(AgentArgs),
+    /// The allocator node `/gsg/allocator`: serves `/gsg/allocator/get_deployment`.
+    Allocator(AllocatorArgs),
+    /// The clock node `/gsg/clock`: `/clock` (rosgraph_msgs/msg/Clock, sim time) from the world's states.
+    Clock,
+    /// The recorder node `/gsg/recorder`: every `/gsg` topic and `/clock` into a rosbag2 bag (MCAP).
+    Recorder(RecorderArgs),
+    /// The Foxglove bridge `/gsg/foxglove`: every recorded topic live on a Foxglove websocket server
+    /// (`ws://HOST:PORT`; open it in the Foxglove or Lichtblick app, docs/recording.md).
+    Foxglove(FoxgloveArgs),
+    /// A misbehaving peer (tests): one bad action per world step on `/gsg/<target>/action`.
+    #[command(hide = true)]
+    Inject(InjectArgs),
+}
+
+/// `--service-mapping enhanced|cyclone`: how the allocator service maps onto DDS topics, as its
+/// clients' RMW expects (see `gsg_msgs::ServiceMappingName`).
+pub fn parse_service_mapping(s: &str) -> Result<gsg_msgs::ServiceMappingName, String> {
+    gsg_msgs::ServiceMappingName::parse(s).ok_or_else(|| {
+        let names: Vec<&str> = gsg_msgs::ServiceMappingName::ALL.iter().map(|m| m.name()).collect();
+        format!("unknown service mapping {s:?} (one of: {})", names.join(", "))
+    })
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum FaultArg {
+    UnknownAgent,
+    PastStep,
+    BadIndex,
+}
+
+#[derive(ClapArgs)]
+pub struct InjectArgs {
+    /// The agent whose action topic gets the bad messages.
+    #[arg(long, default_value = "drone_0")]
+    target: String,
+    #[arg(long, value_enum)]
+    fault: FaultArg,
+    #[arg(long, default_value_t = 3)]
+    count: u32,
+    #[arg(long, default_value_t = 60)]
+    timeout_s: u64,
+}
+
+#[derive(ClapArgs)]
+pub struct WorldArgs {
+    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    #[arg(long, default_value_t = 10)]
+    episodes: u64,
+    /// Run seed (the same seed gives the same episodes as `gsg simulate`).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// How long the world waits for the actions of one step; a late agent stays, no comm.
+    #[arg(long, default_value_t = 500)]
+    step_timeout_ms: u64,
+    /// How long the world waits at startup for the allocator and the agents.
+    #[arg(long, default_value_t = 60)]
+    startup_timeout_s: u64,
+    /// Override the scenario's detection uncertainty (every node gets the same).
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (every node gets the same).
+    #[arg(long)]
+    kappa: Option<f64>,
+    /// Write the JSON Lines trace (the same as `gsg simulate --trace`) here.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// Also wait at startup for a recorder (a subscriber of /gsg/episode/summary).
+    #[arg(long)]
+    wait_for_recorder: bool,
+    /// The allocator service's mapping onto DDS, the same as the allocator's: enhanced (Fast DDS) or cyclone.
+    #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
+    service_mapping: gsg_msgs::ServiceMappingName,
+    /// Paced mode: at most this many steps per wall-clock second (default: as fast as the lockstep allows).
+    #[arg(long, value_parser = crate::pace::parse_rate)]
+    rate: Option<f64>,
+}
+
+#[derive(ClapArgs)]
+pub struct RecorderArgs {
+    /// The scenario (for the agents' topic names: one sensor and action topic per agent).
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    /// The bag folder to create (it must not exist, or be empty).
+    #[arg(long)]
+    out: PathBuf,
+    /// Stop by itself after this many episode summaries (else at SIGINT/SIGTERM).
+    #[arg(long)]
+    episodes: Option<u64>,
+}
+
+#[derive(ClapArgs)]
+pub struct FoxgloveArgs {
+    /// The scenario (for the agents' topic names).
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    /// The address to listen on (`0.0.0.0`: every interface).
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    /// The port (0: a free one, printed).
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum RoleArg {
+    Drone,
+    Ranger,
+    Attacker,
+}
+
+#[derive(ClapArgs)]
+pub struct AgentArgs {
+    #[arg(long, value_enum)]
+    role: RoleArg,
+    /// The agent's number: `--role drone --id 1` is `drone_1`.
+    #[arg(long)]
+    id: usize,
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    /// Patrol policy folder (drones and rangers; `gsg train patrol --out`).
+    #[arg(long)]
+    policy: Option<PathBuf>,
+    /// Drones and rangers without a policy: play the uniform random patrol instead.
+    #[arg(long)]
+    random_patrol: bool,
+    /// How long a defender waits for its teammates' team states of a step.
+    #[arg(long, default_value_t = 300)]
+    team_timeout_ms: u64,
+    /// Override the scenario's detection uncertainty (every node gets the same).
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (every node gets the same).
+    #[arg(long)]
+    kappa: Option<f64>,
+}
+
+#[derive(ClapArgs)]
+pub struct AllocatorArgs {
+    #[arg(long, default_value = "ss-15")]
+    scenario: String,
+    /// An allocation policy folder (learned or LP); without one: `Allocation::uniform(game, seed, episode)`.
+    #[arg(long)]
+    alloc_policy: Option<PathBuf>,
+    /// A planned deployment (TOML/JSON): fixed cells for the sides it names (docs/allocation.md).
+    #[arg(long)]
+    deployment: Option<PathBuf>,
+    /// How the service maps onto DDS, as the clients' RMW expects: enhanced (Fast DDS) or cyclone (Cyclone DDS).
+    #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
+    service_mapping: gsg_msgs::ServiceMappingName,
+    /// Override the scenario's detection uncertainty (every node gets the same).
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (every node gets the same).
+    #[arg(long)]
+    kappa: Option<f64>,
+}
+
+use gsg_msgs::ros2_client::ParameterValue as PV;
+
+/// A path option as a string parameter ("" when not given).
+fn path_param(p: &Option<PathBuf>) -> String {
+    p.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
+}
+
+extern "C" fn on_signal(_: libc::c_int) {
+    crate::common::STOP.store(true, Ordering::Relaxed);
+}
+
+/// SIGINT and SIGTERM end the node's loop (it then drops its DDS entities and exits).
+pub fn install_stop_handlers() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
+/// A panic on any thread of a node ends the process (exit status 101) after the usual message.
+/// A node whose RustDDS event-loop or discovery thread died would otherwise live on deaf and
+/// mute: never discovered, never acting, holding the graph up. Dead, it is reported by the
+/// launcher, respawned (`gsg launch`), and waited for only briefly by the world.
+pub fn exit_on_any_panic() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        default(info);
+        let thread = std::thread::current();
+        eprintln!("a panic on thread {:?} ends this node", thread.name().unwrap_or("unnamed"));
+        std::process::exit(101);
+    }));
+}
+
+/// Runs the node; `networks` is `None` in the light binary.
+pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
+    install_stop_handlers();
+    exit_on_any_panic();
+    match a.node {
+        Node::World(w) => {
+            let l = load_scenario(&w.scenario, w.beta, w.kappa)?;
+            let mut params = crate::common::scenario_params(&w.scenario, &l.game);
+            params.extend([
+                ("seed".to_string(), PV::Integer(w.seed as i64)),
+                ("episodes".to_string(), PV::Integer(w.episodes as i64)),
+                ("step_timeout_ms".to_string(), PV::Integer(w.step_timeout_ms as i64)),
+                ("startup_timeout_s".to_string(), PV::Integer(w.startup_timeout_s as i64)),
+                ("trace".to_string(), PV::String(path_param(&w.trace))),
+                ("wait_for_recorder".to_string(), PV::Boolean(w.wait_for_recorder)),
+                ("service_mapping".to_string(), PV::String(w.service_mapping.name().to_string())),
+                ("rate_hz".to_string(), PV::Double(w.rate.unwrap_or(0.0))),
+            ]);
+            crate::world::run(crate::world::WorldConfig {
+                params,
+                game: l.game,
+                episodes: w.episodes,
+                seed: w.seed,
+                step_timeout: Duration::from_millis(w.step_timeout_ms),
+                startup_timeout: Duration::from_secs(w.startup_timeout_s),
+                trace: w.trace,
+                wait_for_recorder: w.wait_for_recorder,
+                service_mapping: w.service_mapping,
+                rate: w.rate,
+            })?;
+            crate::common::print_published();
+            Ok(())
+        }
+        Node::Recorder(r) => {
+            let l = load_scenario(&r.scenario, None, None)?;
+            crate::recorder::run(crate::recorder::RecorderConfig { game: l.game, out: r.out, episodes: r.episodes })
+        }
+        Node::Foxglove(f) => {
+            let l = load_scenario(&f.scenario, None, None)?;
+            crate::foxglove::run(crate::foxglove::FoxgloveConfig { game: l.game, host: f.host, port: f.port })
+        }
+        Node::Agent(g) => {
+            let l = load_scenario(&g.scenario, g.beta, g.kappa)?;
+            let id = match g.role {
+                RoleArg::Drone => AgentId::drone(g.id),
+                RoleArg::Ranger => AgentId::ranger(g.id),
+                RoleArg::Attacker => AgentId::attacker(g.id),
+            };
+            if !matches!(g.role, RoleArg::Attacker) && g.policy.is_none() && !g.random_patrol {
+                bail!("{id} needs a patrol policy: --policy DIR (a `gsg train patrol` folder), or --random-patrol");
+            }
+            let mut params = crate::common::scenario_params(&g.scenario, &l.game);
+            params.extend([
+                ("role".to_string(), PV::String(id.role.name().to_string())),
+                ("id".to_string(), PV::Integer(g.id as i64)),
+                ("policy".to_string(), PV::String(path_param(&g.policy))),
+                ("team_timeout_ms".to_string(), PV::Integer(g.team_timeout_ms as i64)),
+            ]);
+            let policy = match (&g.policy, networks) {
+                (None, _) => None,
+                (Some(dir), Some(n)) => Some(n.patrol(dir, &l.game)?),
+                (Some(_), None) => return Err(needs_full(&format!("{id} with --policy"))),
+            };
+            let r = crate::agent::run(crate::agent::AgentConfig {
+                params,
+                game: l.game,
+                id,
+                policy,
+                team_timeout: Duration::from_millis(g.team_timeout_ms),
+            });
+            crate::common::print_published();
+            r
+        }
+        Node::Clock => {
+            let r = crate::clock::run();
+            crate::common::print_published();
+            r
+        }
+        Node::Inject(i) => {
+            use crate::inject::Fault;
+            let fault = match i.fault {
+                FaultArg::UnknownAgent => Fault::UnknownAgent,
+                FaultArg::PastStep => Fault::PastStep,
+                FaultArg::BadIndex => Fault::BadIndex,
+            };
+            let sent = crate::inject::run(&i.target, fault, i.count, Duration::from_secs(i.timeout_s))?;
+            println!("injected {sent}");
+            Ok(())
+        }
+        Node::Allocator(al) => {
+            let l = load_scenario(&al.scenario, al.beta, al.kappa)?;
+            let mut params = crate::common::scenario_params(&al.scenario, &l.game);
+            params.push(("alloc_policy".to_string(), PV::String(path_param(&al.alloc_policy))));
+            params.push(("deployment".to_string(), PV::String(path_param(&al.deployment))));
+            params.push(("service_mapping".to_string(), PV::String(al.service_mapping.name().to_string())));
+            let policy = match (&al.alloc_policy, networks) {
+                (None, _) => None,
+                (Some(dir), Some(n)) => Some(n.allocation(dir, &l.game)?),
+                (Some(_), None) => return Err(needs_full("the allocator with --alloc-policy")),
+            };
+            let deployments = deployments(&l.game, policy, al.deployment.as_deref())?;
+            crate::allocator::run(crate::allocator::AllocatorConfig {
+                params,
+                game: l.game,
+                deployments,
+                service_mapping: al.service_mapping,
+            })
+        }
+    }
+}

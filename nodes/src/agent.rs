@@ -18,11 +18,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Result, bail};
 use futures::StreamExt as _;
 use gsg_core::attacker::{AttackerBrain, attractiveness};
-use gsg_core::{AgentId, CHANNELS, Comm, DroneAction, Game, Move, PolicyContext, RandomPatrol, Role, TeamView};
+use gsg_core::{AgentId, Comm, Game, Move, PolicyContext, RandomPatrol, Role};
 use gsg_msgs::ros2_client::{Publisher, Subscription};
 use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
 
 use crate::common::{RosNode, count_published, from_msg_cell, header, log, merge, next_before, set_label, stopping};
+use crate::observer::{Heard, TeamObserver, Teammate, team_slot};
 use crate::timing::step_timing;
 
 /// Steps in a row a teammate may miss the team timeout before it is no longer waited for.
@@ -118,12 +119,6 @@ pub fn run(cfg: AgentConfig) -> Result<()> {
     }
 }
 
-struct Known {
-    pos: usize,
-    detected: bool,
-    comm: Comm,
-}
-
 fn comm_of(code: u8) -> Option<Comm> {
     Comm::ALL.get(code as usize).copied()
 }
@@ -157,7 +152,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     let name = id.to_string();
     let game = Arc::clone(&cfg.game);
     let grid = game.grid();
-    let (nd, nr, cells) = (game.n_drones(), game.n_rangers(), game.cells());
+    let (nd, nr) = (game.n_drones(), game.n_rangers());
     let brain = cfg.policy.as_deref();
     let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
     let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
@@ -179,26 +174,15 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         cfg.team_timeout.as_millis()
     ));
 
+    let mut observer = TeamObserver::new(Arc::clone(&game), id);
     // Defender k: drones 0..nd, then rangers.
-    let me_k = if id.role == Role::Drone { id.index } else { nd + id.index };
-    let slot = |a: AgentId| -> Option<usize> {
-        match a.role {
-            Role::Drone if a.index < nd => Some(a.index),
-            Role::Ranger if a.index < nr => Some(nd + a.index),
-            _ => None,
-        }
-    };
-    let mut episode: Option<u64> = None;
-    let mut visit_counts = vec![0u32; cells];
-    let mut own_visited = vec![false; cells];
-    let mut known: Vec<Option<Known>> = (0..nd + nr).map(|_| None).collect();
-    let mut my_comm = Comm::None;
+    let me_k = observer.slot();
+    let slot = |a: AgentId| team_slot(&game, a);
     let mut acted: Option<(u64, u32)> = None;
     let mut inbox: HashMap<(u64, u32), Vec<Option<TeamState>>> = HashMap::new();
     // Teammates whose team state was filed since the last look (any step).
     let mut spoke: Vec<usize> = Vec::new();
     let mut errors = 0u32;
-    let mut obs = vec![0.0f32; CHANNELS * cells];
 
     let mut team_wait = TeamWait::new(nd + nr);
     let file_team = |inbox: &mut HashMap<(u64, u32), Vec<Option<TeamState>>>, spoke: &mut Vec<usize>, m: TeamState| {
@@ -284,12 +268,8 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         if acted == Some((s.episode, s.t)) {
             continue;
         }
-        if episode != Some(s.episode) || s.episode_start {
-            episode = Some(s.episode);
-            visit_counts.iter_mut().for_each(|v| *v = 0);
-            own_visited.iter_mut().for_each(|v| *v = false);
-            known.iter_mut().for_each(|k| *k = None);
-            my_comm = Comm::None;
+        if observer.episode() != Some(s.episode) || s.episode_start {
+            observer.begin(s.episode);
             inbox.retain(|(e, _), _| *e >= s.episode);
         }
         step_timing("sensor", s.episode, s.t);
@@ -302,7 +282,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             agent_id: name.clone(),
             position: s.position.clone(),
             detected,
-            last_comm: my_comm as u8,
+            last_comm: observer.my_comm() as u8,
         };
         match team_pub.publish(ts.clone()) {
             Ok(()) => count_published(topics::TEAM_STATE),
@@ -347,76 +327,30 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             }
         }
         inbox.retain(|&(e, t), _| (e, t) > (s.episode, s.t));
-        let mut absent = Vec::new();
-        for (k, slot_k) in known.iter_mut().enumerate() {
-            if k == me_k {
-                *slot_k = Some(Known { pos, detected, comm: my_comm });
-                continue;
-            }
-            match row.get(k).and_then(Option::as_ref) {
+        let team: Vec<Teammate> = (0..nd + nr)
+            .map(|k| match row.get(k).and_then(Option::as_ref) {
                 Some(m) => match from_msg_cell(grid, &m.position) {
-                    Some(p) => {
-                        let is_drone = k < nd;
-                        *slot_k = Some(Known {
-                            pos: p,
-                            detected: is_drone && m.detected,
-                            comm: if is_drone { comm_of(m.last_comm).unwrap_or(Comm::None) } else { Comm::None },
-                        })
+                    Some(p) => Teammate::Heard(Heard {
+                        pos: p,
+                        detected: m.detected,
+                        comm: comm_of(m.last_comm).unwrap_or(Comm::None),
+                    }),
+                    None => {
+                        log(&format!("ignored {}'s off-grid team state {:?}", m.agent_id, m.position));
+                        Teammate::Ignored
                     }
-                    None => log(&format!("ignored {}'s off-grid team state {:?}", m.agent_id, m.position)),
                 },
-                None => {
-                    absent.push(k);
-                    // A silent teammate stays where it was last seen (the world makes it stay),
-                    // with no detection and no comm.
-                    if let Some(kn) = slot_k.as_mut() {
-                        kn.detected = false;
-                        kn.comm = Comm::None;
-                    }
-                }
-            }
-        }
+                None => Teammate::Silent,
+            })
+            .collect();
+        let (obs, absent) = observer.observe(pos, detected, &team);
         let waited_absent = absent.iter().filter(|&&k| was_waited[k]).count();
         if waited_absent > 0 && s.t > 0 {
             log(&format!("episode {} t {}: no team state from {waited_absent} teammate(s) in time", s.episode, s.t));
         }
-        // Team view: positions (a teammate never heard of this episode is put on our own cell,
-        // then taken out of channels 2 and 3 again), detections, comms, visit counts.
-        let mut positions = vec![pos; nd + nr];
-        let mut det = vec![false; nd];
-        let mut comm = vec![Comm::None; nd];
-        let mut unknown = Vec::new();
-        for k in 0..nd + nr {
-            match &known[k] {
-                Some(kn) => {
-                    positions[k] = kn.pos;
-                    visit_counts[kn.pos] += 1;
-                    if k < nd {
-                        det[k] = kn.detected;
-                        comm[k] = kn.comm;
-                    }
-                }
-                None => unknown.push(k),
-            }
-        }
-        own_visited[pos] = true;
-        let view = TeamView {
-            cells,
-            horizon: game.horizon(),
-            drones: &positions[..nd],
-            rangers: &positions[nd..],
-            drone_detected: &det,
-            drone_comm: &comm,
-            visit_counts: &visit_counts,
-        };
-        gsg_core::write_observation(&view, id, &own_visited, game.density_f32(), &mut obs);
-        for k in unknown {
-            let ch = if k < nd { 2 } else { 3 };
-            obs[ch * cells + pos] -= 1.0;
-        }
         let ctx = PolicyContext { seed: s.seed, episode: s.episode, t: s.t as usize };
         let action: usize = match (brain, id.role) {
-            (Some(p), role) => p.greedy(role, &obs).unwrap_or(role.stay_action()),
+            (Some(p), role) => p.greedy(role, obs).unwrap_or(role.stay_action()),
             (None, Role::Drone) => RandomPatrol::drone_action(&ctx, id.index).index(),
             (None, _) => RandomPatrol::ranger_move(&ctx, id.index).index(),
         };
@@ -429,10 +363,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         }
         step_timing("acted", s.episode, s.t);
         acted = Some((s.episode, s.t));
+        observer.acted(action);
         if id.role == Role::Drone {
-            let a = DroneAction::from_index(action).unwrap_or(DroneAction::STAY);
-            my_comm = a.comm;
-            match a.comm {
+            match observer.my_comm() {
                 Comm::Signal => {
                     if let Some(p) = &signal_pub {
                         let m = Signal {

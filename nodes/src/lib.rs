@@ -30,6 +30,7 @@ pub mod clock;
 pub mod common;
 pub mod foxglove;
 pub mod inject;
+pub mod observer;
 pub mod pace;
 pub mod protocol;
 pub mod recorder;

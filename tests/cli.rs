@@ -415,4 +415,11 @@ fn a_closed_pipe_ends_a_command_without_a_panic() {
     assert!(o.status.success(), "{err}");
     assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
     assert!(!err.contains("panicked"), "{err}");
+    // The launcher keeps SIGPIPE ignored (its nodes' sockets); its plan output still ends quietly.
+    let o = Command::new("sh")
+        .args(["-c", &format!("'{}' launch --plan --scenario mr-15 | true", common::GSG)])
+        .output()
+        .expect("sh");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
 }

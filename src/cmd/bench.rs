@@ -1,8 +1,9 @@
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result, bail};
 use clap::{Args as ClapArgs, Subcommand};
 use gsg_core::{DroneAction, Env, Move, PatrolPolicy, PolicyContext, RandomPatrol};
+use std::path::PathBuf;
 
 #[derive(ClapArgs)]
 pub struct Args {
@@ -111,7 +112,7 @@ pub fn run(a: Args) -> Result<()> {
         What::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
         What::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
         What::Dds { scenario, episodes, seed, policy, record, phases, json } => {
-            super::launch::bench_dds(&scenario, episodes, seed, policy, record, phases, json)
+            bench_dds(&scenario, episodes, seed, policy, record, phases, json)
         }
     }
 }
@@ -425,6 +426,201 @@ fn bench_nodes(scenario: &str, episodes: u64, rounds: usize, json: bool) -> Resu
         }
         let (rss, pss): (u64, u64) = nodes.iter().fold((0, 0), |(r, p), (_, m)| (r + m.rss_kb, p + m.pss_kb));
         println!("| {layout} | {startup:.2} | **all {}** | {:.1} | {:.1} |", nodes.len(), mb(rss), mb(pss));
+    }
+    Ok(())
+}
+
+/// `gsg bench dds`: the same episodes in-process and over the DDS graph; steps per second of each.
+/// The graph's rate is timed between the first and the last episode summary the world prints,
+/// so startup (discovery) and episode 0 are left out; the in-process rate (episodes 1.. too)
+/// decides agent by agent (batch 1) on one libtorch thread, as the agents do.
+pub fn bench_dds(
+    scenario: &str,
+    episodes: u64,
+    seed: u64,
+    policy: Option<PathBuf>,
+    record: bool,
+    phases: bool,
+    json: bool,
+) -> Result<()> {
+    use std::io::BufRead;
+    use std::process::Command;
+    use std::time::Instant;
+    let l = super::load_scenario(scenario, None, None)?;
+    let policy = policy.or_else(|| gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario));
+    let episodes = episodes.max(2);
+    // In-process (one libtorch thread, as every agent node). Episode 0 is the warm-up on both sides.
+    let mut env = gsg_core::Env::new(l.game.clone(), seed);
+    let mut p: Box<dyn gsg_core::PatrolPolicy> = match &policy {
+        Some(dir) => {
+            let (mut p, _) = gsg_learn::policy::LearnedPatrol::load(dir, &l.scenario)
+                .with_context(|| format!("loading patrol policy {}", dir.display()))?;
+            p.per_agent = true;
+            Box::new(p)
+        }
+        None => Box::new(gsg_core::RandomPatrol),
+    };
+    let mut start = Instant::now();
+    let mut steps_in = 0usize;
+    for ep in 0..episodes {
+        let alloc = gsg_core::Allocation::uniform(&l.game, seed, ep);
+        let steps = gsg_core::rollout::play_episode(&mut env, p.as_mut(), seed, ep, &alloc, |_| {})?.steps;
+        if ep == 0 {
+            start = Instant::now();
+        } else {
+            steps_in += steps;
+        }
+    }
+    let in_secs = start.elapsed().as_secs_f64();
+    // Over DDS.
+    let exe = std::env::current_exe()?;
+    let mut cmd = Command::new(&exe);
+    cmd.args(["launch", "--scenario", scenario, "--episodes", &episodes.to_string(), "--seed", &seed.to_string()]);
+    if let Some(d) = &policy {
+        cmd.arg("--policy").arg(d);
+    }
+    let bag_dir = std::env::temp_dir().join(format!("gsg-bench-record-{}", std::process::id()));
+    if record {
+        let _ = std::fs::remove_dir_all(&bag_dir);
+        cmd.arg("--record").arg(&bag_dir);
+    }
+    let mut published: std::collections::BTreeMap<String, u64> = Default::default();
+    let mut recorded: std::collections::BTreeMap<String, u64> = Default::default();
+    if record {
+        cmd.env("GSG_REPORT_PUBLISHED", "1");
+    }
+    if phases {
+        cmd.env(gsg_nodes::timing::STEP_TIMING_ENV, "1");
+    }
+    // The graph's log is kept only when a step timed out, so a slow run explains itself.
+    let log_path = std::env::temp_dir().join(format!("gsg-bench-dds-{}.log", std::process::id()));
+    let log_file = std::fs::File::create(&log_path).with_context(|| format!("creating {}", log_path.display()))?;
+    let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(log_file).spawn()?;
+    let out = child.stdout.take().context("launch stdout")?;
+    let mut stamps: Vec<(Instant, usize)> = Vec::new();
+    let mut missing_actions = 0u64;
+    for line in std::io::BufReader::new(out).lines() {
+        let line = line?;
+        if let Some(j) = gsg_nodes::protocol::parse(gsg_nodes::protocol::SUMMARY, &line) {
+            let v: serde_json::Value = serde_json::from_str(j)?;
+            stamps.push((Instant::now(), v["steps"].as_u64().unwrap_or(0) as usize));
+            missing_actions += v["missing_actions"].as_u64().unwrap_or(0);
+        }
+        if let Some(j) = gsg_nodes::protocol::parse(gsg_nodes::protocol::PUBLISHED, &line) {
+            let m: std::collections::BTreeMap<String, u64> = serde_json::from_str(j)?;
+            for (k, n) in m {
+                *published.entry(k).or_insert(0) += n;
+            }
+        }
+        if let Some(j) = gsg_nodes::protocol::parse(gsg_nodes::protocol::RECORDED, &line) {
+            let v: serde_json::Value = serde_json::from_str(j)?;
+            for (k, n) in v["topics"].as_object().into_iter().flatten() {
+                recorded.insert(k.clone(), n.as_u64().unwrap_or(0));
+            }
+        }
+    }
+    let st = child.wait()?;
+    if !st.success() || stamps.len() < 2 {
+        bail!("gsg launch failed ({st}; {} summaries); its log: {}", stamps.len(), log_path.display());
+    }
+    let dds_secs = stamps.last().map(|s| s.0).unwrap_or_else(Instant::now).duration_since(stamps[0].0).as_secs_f64();
+    let dds_steps: usize = stamps[1..].iter().map(|s| s.1).sum();
+    let (rate_in, rate_dds) = (steps_in as f64 / in_secs.max(1e-9), dds_steps as f64 / dds_secs.max(1e-9));
+    let policy_name = policy.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "random".into());
+    let g = &l.game;
+    let recording = record.then(|| {
+        let topics: Vec<serde_json::Value> = published
+            .keys()
+            .chain(recorded.keys())
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .map(|t| {
+                let (p, r) = (published.get(t).copied().unwrap_or(0), recorded.get(t).copied().unwrap_or(0));
+                serde_json::json!({"topic": t, "published": p, "recorded": r, "missing": p.saturating_sub(r)})
+            })
+            .collect();
+        let (p, r): (u64, u64) = (published.values().sum(), recorded.values().sum());
+        serde_json::json!({"published": p, "recorded": r, "missing": p.saturating_sub(r), "topics": topics})
+    });
+    let _ = std::fs::remove_dir_all(&bag_dir);
+    let step_phases = if phases {
+        let log = std::fs::read_to_string(&log_path).with_context(|| format!("reading {}", log_path.display()))?;
+        let agents: Vec<String> = g.agent_ids().iter().map(ToString::to_string).collect();
+        Some(gsg_nodes::timing::phases(&log, &agents, 1))
+    } else {
+        None
+    };
+    let kept_log = if missing_actions > 0 {
+        Some(log_path.display().to_string())
+    } else {
+        let _ = std::fs::remove_file(&log_path);
+        None
+    };
+    let mut v = serde_json::json!({
+        "scenario": l.origin,
+        "policy": policy_name,
+        "episodes": episodes,
+        "graph": {"drones": g.n_drones(), "rangers": g.n_rangers(), "attackers": g.n_attackers(),
+                  "processes": 3 + g.n_drones() + g.n_rangers() + g.n_attackers()},
+        "in_process": {"steps": steps_in, "seconds": in_secs, "steps_per_s": rate_in,
+                       "timed": "episodes 1.., batch-1 decisions, one libtorch thread"},
+        "dds": {"steps": dds_steps, "seconds": dds_secs, "steps_per_s": rate_dds,
+                "timed": "episodes 1.. (between the first and last episode summary)",
+                "missing_actions": missing_actions, "log": kept_log},
+        "slowdown": rate_in / rate_dds.max(1e-9),
+    });
+    if let Some(r) = &recording {
+        v["recording"] = r.clone();
+    }
+    if let Some(p) = &step_phases {
+        let us: serde_json::Map<String, serde_json::Value> =
+            p.us.iter().map(|(k, (m, q))| (k.clone(), serde_json::json!({"median": m, "p90": q}))).collect();
+        v["phases"] = serde_json::json!({
+            "steps": p.steps, "incomplete": p.incomplete, "us_from_step_start": us,
+            "udp_datagrams_per_step": p.datagrams_per_step.map(|(rx, tx)| serde_json::json!({"received": rx, "sent": tx})),
+            "stamps": "GSG_STEP_TIMING=1: world step/actions; agents sensor, team, decided, acted"
+        });
+    }
+    if json {
+        println!("{v}");
+    } else {
+        println!(
+            "{} · policy {policy_name} · in-process {rate_in:.0} steps/s · DDS graph {rate_dds:.1} steps/s ({:.0}x slower)",
+            l.origin,
+            rate_in / rate_dds.max(1e-9)
+        );
+        if let Some(p) = &step_phases {
+            println!("where a step's time goes ({} steps; µs from the world's step start):", p.steps);
+            println!("  {:<13} {:>8} {:>8}", "phase", "median", "p90");
+            for k in gsg_nodes::timing::PHASES {
+                if let Some((m, q)) = p.us.get(k) {
+                    println!("  {k:<13} {m:>8.0} {q:>8.0}");
+                }
+            }
+            if let Some((rx, tx)) = p.datagrams_per_step {
+                println!("UDP datagrams per step in the graph's namespace: {tx:.1} sent, {rx:.1} received");
+            }
+        }
+        if let Some(log) = &kept_log {
+            println!(
+                "warning: {missing_actions} actions timed out (each costs a step timeout): the rate is not the \
+                 protocol's; the graph's log is {log}"
+            );
+        }
+        if let Some(r) = &recording {
+            println!(
+                "recorder: {} messages published, {} recorded, {} missing",
+                r["published"], r["recorded"], r["missing"]
+            );
+            for t in r["topics"].as_array().into_iter().flatten() {
+                println!(
+                    "  {:<28} published {:>6}  recorded {:>6}",
+                    t["topic"].as_str().unwrap_or(""),
+                    t["published"],
+                    t["recorded"]
+                );
+            }
+        }
     }
     Ok(())
 }

@@ -13,31 +13,23 @@ pub const IN_NETNS: &str = "GSG_TEST_IN_NETNS";
 /// inside (and must do the work), false when it ran the test there (and checked it passed).
 pub fn in_netns(name: &str) -> bool {
     if std::env::var(IN_NETNS).as_deref() == Ok("1") {
-        let up = Command::new("sh")
-            .args([
-                "-c",
-                "ip link set lo up && ip link set lo multicast on && { ip route add 224.0.0.0/4 dev lo 2>/dev/null || true; }",
-            ])
-            .status()
-            .expect("run ip");
-        assert!(up.success(), "bringing up the namespace's loopback failed");
         return true;
     }
     // One graph at a time: this machine may have only a couple of cores.
     static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let root = Command::new("id").arg("-u").output().map(|o| o.stdout.starts_with(b"0\n")).unwrap_or(false);
     let exe = std::env::current_exe().expect("test binary");
-    let child = Command::new("unshare")
-        .arg(if root { "-n" } else { "-rn" })
-        .arg(&exe)
-        .args(["--exact", name, "--nocapture", "--test-threads", "1", "--include-ignored"])
-        .env(IN_NETNS, "1")
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .process_group(0)
-        .spawn()
-        .expect("run unshare (util-linux) for a private network namespace");
+    // The launcher's own namespace set-up (loopback up, multicast routed); the test's marker,
+    // not the launcher's, so a `gsg launch` in the test still takes its default path.
+    let child =
+        gsg_nodes::netns::command(&exe, ["--exact", name, "--nocapture", "--test-threads", "1", "--include-ignored"])
+            .env_remove(gsg_nodes::netns::IN_NETNS)
+            .env(IN_NETNS, "1")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .process_group(0)
+            .spawn()
+            .expect("run unshare (util-linux) for a private network namespace");
     let limit = std::env::var("GSG_TEST_NETNS_TIMEOUT_S").ok().and_then(|v| v.parse().ok()).unwrap_or(900);
     let (o, timed_out) = output_within(child, std::time::Duration::from_secs(limit));
     let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));

@@ -1,0 +1,243 @@
+//! The graph as data (contract §3): which nodes a run starts, in which order, with which node
+//! arguments, whether each runs a network (so needs the libtorch binary) and whether a
+//! launcher restarts it when it fails. Pure: `gsg launch` turns it into processes, `--plan`
+//! prints it (what `launch_scripts/patrol.launch.py` starts), `gsg bench dds` runs it through
+//! `gsg launch`.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+use gsg_core::Game;
+
+/// What a run asks for (the launcher's options, policies already resolved to folders).
+#[derive(Clone, Debug, Default)]
+pub struct GraphOptions {
+    /// The scenario argument every node gets (a preset name or a file).
+    pub scenario: String,
+    pub beta: Option<f64>,
+    pub kappa: Option<f64>,
+    pub episodes: u64,
+    pub seed: u64,
+    /// Patrol policy of the drones and rangers; `None`: random patrol.
+    pub policy: Option<PathBuf>,
+    /// Allocation policy of the allocator; `None`: uniform (or the plan's sides).
+    pub alloc_policy: Option<PathBuf>,
+    /// A planned deployment file for the allocator.
+    pub deployment: Option<PathBuf>,
+    pub trace: Option<PathBuf>,
+    pub step_timeout_ms: u64,
+    pub startup_timeout_s: u64,
+    /// Record into this bag (the recorder node, started first).
+    pub record: Option<PathBuf>,
+    /// The Foxglove bridge on this port.
+    pub foxglove: Option<u16>,
+    pub no_clock: bool,
+    /// The allocator service's DDS mapping (`enhanced`, `cyclone`).
+    pub service_mapping: String,
+    pub rate: Option<f64>,
+}
+
+/// One node of the graph.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannedNode {
+    /// The node's name (`world`, `drone_0`, ...), as `--only`/`--without` name it.
+    pub name: String,
+    /// The node kind: the first word after `gsg node` (`world`, `agent`, ...).
+    pub kind: &'static str,
+    /// Its arguments after the kind.
+    pub args: Vec<OsString>,
+    /// It runs a network (a patrol policy, an allocation policy): it needs libtorch.
+    pub network: bool,
+    /// A launcher restarts it when it fails: every node but the world (its exit ends the run)
+    /// and the recorder (its bag is already open).
+    pub respawn: bool,
+}
+
+fn node(name: impl Into<String>, kind: &'static str, network: bool) -> PlannedNode {
+    let name = name.into();
+    let respawn = name != "world" && name != "recorder";
+    PlannedNode { name, kind, args: Vec::new(), network, respawn }
+}
+
+impl PlannedNode {
+    fn arg(&mut self, a: impl Into<OsString>) -> &mut Self {
+        self.args.push(a.into());
+        self
+    }
+    fn opt(&mut self, flag: &str, v: impl Into<OsString>) -> &mut Self {
+        self.arg(flag).arg(v)
+    }
+}
+
+/// The team timeout a defender gets for a world step timeout: 0.6 of it, at least 1 ms.
+pub fn team_timeout_ms(step_timeout_ms: u64) -> u64 {
+    (step_timeout_ms * 3 / 5).max(1)
+}
+
+/// Every node of a run of `game`, in start order: the recorder first (so it hears everything),
+/// then the bridge, the allocator, the clock, the agents, and the world last.
+pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
+    let scenario = |n: &mut PlannedNode| {
+        n.opt("--scenario", &o.scenario);
+        if let Some(b) = o.beta {
+            n.opt("--beta", b.to_string());
+        }
+        if let Some(k) = o.kappa {
+            n.opt("--kappa", k.to_string());
+        }
+    };
+    let mut nodes = Vec::new();
+    if let Some(bag) = &o.record {
+        let mut n = node("recorder", "recorder", false);
+        n.opt("--scenario", &o.scenario).opt("--episodes", o.episodes.to_string()).opt("--out", bag);
+        nodes.push(n);
+    }
+    if let Some(port) = o.foxglove {
+        let mut n = node("foxglove", "foxglove", false);
+        n.opt("--scenario", &o.scenario).opt("--port", port.to_string());
+        nodes.push(n);
+    }
+    let mut alloc = node("allocator", "allocator", o.alloc_policy.is_some());
+    scenario(&mut alloc);
+    if let Some(p) = &o.alloc_policy {
+        alloc.opt("--alloc-policy", p);
+    }
+    if let Some(p) = &o.deployment {
+        alloc.opt("--deployment", p);
+    }
+    alloc.opt("--service-mapping", &o.service_mapping);
+    nodes.push(alloc);
+    if !o.no_clock {
+        nodes.push(node("clock", "clock", false));
+    }
+    for id in game.agent_ids() {
+        let defender = id.role != gsg_core::Role::Attacker;
+        let mut n = node(id.to_string(), "agent", defender && o.policy.is_some());
+        n.opt("--role", id.role.name()).opt("--id", id.index.to_string());
+        scenario(&mut n);
+        if defender {
+            n.opt("--team-timeout-ms", team_timeout_ms(o.step_timeout_ms).to_string());
+            match &o.policy {
+                Some(p) => n.opt("--policy", p),
+                None => n.arg("--random-patrol"),
+            };
+        }
+        nodes.push(n);
+    }
+    let mut world = node("world", "world", false);
+    world.opt("--episodes", o.episodes.to_string()).opt("--seed", o.seed.to_string());
+    world.opt("--step-timeout-ms", o.step_timeout_ms.to_string());
+    world.opt("--startup-timeout-s", o.startup_timeout_s.to_string());
+    world.opt("--service-mapping", &o.service_mapping);
+    scenario(&mut world);
+    if let Some(t) = &o.trace {
+        world.opt("--trace", t);
+    }
+    if o.record.is_some() {
+        world.arg("--wait-for-recorder");
+    }
+    if let Some(hz) = o.rate {
+        world.opt("--rate", hz.to_string());
+    }
+    nodes.push(world);
+    nodes
+}
+
+/// Keeps the nodes `only` names (all when empty) minus those `without` names; a name that is
+/// not a node of the graph is an error naming the flag and the nodes there are. A world
+/// waiting for a recorder that is left out no longer waits.
+pub fn select(mut nodes: Vec<PlannedNode>, only: &[String], without: &[String]) -> Result<Vec<PlannedNode>, String> {
+    for (flag, names) in [("--without", without), ("--only", only)] {
+        for w in names {
+            if !nodes.iter().any(|n| &n.name == w) {
+                let all: Vec<&str> = nodes.iter().map(|n| n.name.as_str()).collect();
+                return Err(format!("{flag} {w}: no such node (nodes: {})", all.join(", ")));
+            }
+        }
+    }
+    let keep = |n: &str| !without.iter().any(|w| w == n) && (only.is_empty() || only.iter().any(|o| o == n));
+    if without.iter().any(|w| w == "recorder")
+        && let Some(w) = nodes.iter_mut().find(|n| n.name == "world")
+    {
+        w.args.retain(|a| a != "--wait-for-recorder");
+    }
+    nodes.retain(|n| keep(&n.name));
+    Ok(nodes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts() -> GraphOptions {
+        GraphOptions {
+            scenario: "ms-10".into(),
+            episodes: 3,
+            seed: 7,
+            step_timeout_ms: 500,
+            startup_timeout_s: 60,
+            service_mapping: "enhanced".into(),
+            ..GraphOptions::default()
+        }
+    }
+
+    fn words(n: &PlannedNode) -> Vec<String> {
+        n.args.iter().map(|a| a.to_string_lossy().into_owned()).collect()
+    }
+
+    #[test]
+    fn the_graph_has_every_node_in_start_order_and_only_defenders_with_a_policy_run_a_network() {
+        let game = gsg_scenario::load("ms-10").unwrap().game;
+        let mut o = opts();
+        o.record = Some("bag".into());
+        let plan = graph(&game, &o);
+        let names: Vec<&str> = plan.iter().map(|n| n.name.as_str()).collect();
+        let want = [
+            "recorder",
+            "allocator",
+            "clock",
+            "drone_0",
+            "drone_1",
+            "drone_2",
+            "ranger_0",
+            "ranger_1",
+            "attacker_0",
+            "attacker_1",
+            "world",
+        ];
+        assert_eq!(names, want);
+        assert!(plan.iter().all(|n| !n.network), "random patrol, uniform allocator: no network");
+        assert!(plan.iter().all(|n| n.respawn == (n.name != "world" && n.name != "recorder")));
+        let world = plan.last().unwrap();
+        assert!(words(world).windows(2).any(|w| w == ["--seed", "7"]));
+        assert!(words(world).contains(&"--wait-for-recorder".to_string()));
+        assert!(words(&plan[3]).windows(2).any(|w| w == ["--team-timeout-ms", "300"]));
+        assert!(words(&plan[3]).contains(&"--random-patrol".to_string()));
+        o.policy = Some("p".into());
+        o.alloc_policy = Some("a".into());
+        o.no_clock = true;
+        let plan = graph(&game, &o);
+        for n in &plan {
+            let network = n.name.starts_with("drone") || n.name.starts_with("ranger") || n.name == "allocator";
+            assert_eq!(n.network, network, "{}", n.name);
+        }
+        assert!(!plan.iter().any(|n| n.name == "clock"));
+        assert!(words(&plan[2]).windows(2).any(|w| w == ["--policy", "p"]));
+        assert!(!words(plan.iter().find(|n| n.name == "attacker_0").unwrap()).contains(&"--policy".to_string()));
+    }
+
+    #[test]
+    fn only_and_without_keep_the_order_and_name_unknown_nodes() {
+        let game = gsg_scenario::load("ms-10").unwrap().game;
+        let mut o = opts();
+        o.record = Some("bag".into());
+        let plan = graph(&game, &o);
+        let only = select(plan.clone(), &["world".into(), "drone_1".into(), "clock".into()], &[]).unwrap();
+        assert_eq!(only.iter().map(|n| n.name.as_str()).collect::<Vec<_>>(), ["clock", "drone_1", "world"]);
+        let e = select(plan.clone(), &["drone_9".into()], &[]).unwrap_err();
+        assert!(e.starts_with("--only drone_9: no such node (nodes: recorder, allocator"), "{e}");
+        let without = select(plan, &[], &["recorder".into()]).unwrap();
+        let world = without.last().unwrap();
+        assert!(!words(world).contains(&"--wait-for-recorder".to_string()), "nobody to wait for");
+    }
+}

@@ -30,6 +30,20 @@ fn needs_full(what: &str) -> anyhow::Error {
     )
 }
 
+/// A command's result as its exit status: an error is printed with its causes, one per line.
+pub fn exit_code(result: Result<()>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 /// Loads a scenario (preset or file) with optional beta/kappa overrides.
 pub fn load_scenario(arg: &str, beta: Option<f64>, kappa: Option<f64>) -> Result<gsg_scenario::Loaded> {
     let mut src = gsg_scenario::read(arg).with_context(|| format!("loading scenario {arg:?}"))?;

@@ -93,7 +93,7 @@ pub struct EmbedCmd {
 
 /// `gsg train embed`: one embedding for a setting, to be shared by every algorithm.
 pub fn run_embed(a: EmbedCmd) -> Result<()> {
-    let l = super::load_scenario(&a.scenario, None, None)?;
+    let l = super::common::load_scenario(&a.scenario, None, None)?;
     let cfg = a.embed.config()?;
     let start = Instant::now();
     let e = Embedding::train(&l.game, &cfg);
@@ -207,7 +207,7 @@ pub struct Args {
 const EVAL_BATCH: usize = 16;
 
 pub fn run(a: Args) -> Result<()> {
-    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let mut config = match &a.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
@@ -218,7 +218,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     config.max_iterations = a.iterations;
     let (patrol, patrol_dir) = load_patrol(&a, &l)?;
-    let seeds = super::train::parse_seeds(&a.eval_seeds)?;
+    let seeds = super::common::parse_seeds(&a.eval_seeds)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if matches!(a.algo, Algo::Lp) {
         return run_lp(&a, &l, patrol, patrol_dir, &seeds);
@@ -282,7 +282,7 @@ pub fn run(a: Args) -> Result<()> {
         embed_losses_defender: t.policy.embedding.losses.0.clone(),
         embed_losses_attacker: t.policy.embedding.losses.1.clone(),
     };
-    let mut m = t.save(&a.out, info, patrol_dir, &super::train::code_version())?;
+    let mut m = t.save(&a.out, info, patrol_dir, &super::common::code_version())?;
     let pts: Vec<(f64, f64)> = t.payoffs.iter().enumerate().map(|(i, &p)| (i as f64, p)).collect();
     crate::plot::learning_curve(
         &a.out.join("learning_curve.png"),
@@ -402,7 +402,7 @@ fn run_lp(a: &Args, l: &gsg_scenario::Loaded, patrol: Patrol, patrol_dir: Option
         wall_time_s: None,
         patrol_policy: patrol_dir,
         evaluation: None,
-        code_version: super::train::code_version(),
+        code_version: super::common::code_version(),
     };
     let wall = start.elapsed().as_secs_f64();
     let pts: Vec<(f64, f64)> = values.iter().enumerate().map(|(i, &v)| (i as f64, v)).collect();

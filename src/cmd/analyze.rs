@@ -61,8 +61,8 @@ pub fn run(a: Args) -> Result<()> {
         let Some(scenario) = &a.scenario else {
             bail!("give --scenario (with --policy), or --trace FILE..., or --bag BAG...")
         };
-        let l = super::load_scenario(scenario, a.beta, a.kappa)?;
-        let seeds = super::train::parse_seeds(&a.seeds)?;
+        let l = super::common::load_scenario(scenario, a.beta, a.kappa)?;
+        let seeds = super::common::parse_seeds(&a.seeds)?;
         let dir = match &a.policy {
             Some(p) => p.clone(),
             None => gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario)

@@ -107,7 +107,7 @@ pub fn run(a: Args) -> Result<()> {
             Ok(())
         }
         Cmd::Replay { bag, rate, wait_s } => {
-            super::node::install_stop_handlers();
+            gsg_nodes::cli::install_stop_handlers();
             if !(wait_s.is_finite() && wait_s >= 0.0) {
                 bail!("--wait-s {wait_s}: give seconds >= 0");
             }

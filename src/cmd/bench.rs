@@ -119,7 +119,7 @@ pub fn run(a: Args) -> Result<()> {
 
 fn bench_train(scenario: &str, seconds: f64, parallel: usize, json: bool) -> Result<()> {
     use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
-    let l = super::load_scenario(scenario, None, None)?;
+    let l = super::common::load_scenario(scenario, None, None)?;
     let cfg = DdqnConfig { parallel_episodes: parallel, learning_starts: 256, ..DdqnConfig::default() };
     let mut t = PatrolTrainer::new(l.game.clone(), cfg, 0)?;
     // Fill past learning_starts so every measured step also updates both networks.
@@ -157,7 +157,7 @@ fn bench_train(scenario: &str, seconds: f64, parallel: usize, json: bool) -> Res
 fn bench_infer(scenario: &str, iterations: usize, json: bool) -> Result<()> {
     use gsg_learn::policy::RoleNet;
     use gsg_learn::qnet::QNetConfig;
-    let l = super::load_scenario(scenario, None, None)?;
+    let l = super::common::load_scenario(scenario, None, None)?;
     let n = l.game.n();
     let drone = RoleNet::new(QNetConfig::drone(n))?;
     let ranger = RoleNet::new(QNetConfig::ranger(n))?;
@@ -205,7 +205,7 @@ fn bench_infer(scenario: &str, iterations: usize, json: bool) -> Result<()> {
 
 fn bench_env(scenario: &str, seconds: f64, seed: u64, json: bool) -> Result<()> {
     anyhow::ensure!(seconds > 0.0 && seconds.is_finite(), "--seconds must be positive");
-    let l = super::load_scenario(scenario, None, None)?;
+    let l = super::common::load_scenario(scenario, None, None)?;
     let game = l.game.clone();
     let mut env = Env::new(game.clone(), seed);
     let mut policy = RandomPatrol;
@@ -267,10 +267,10 @@ fn bench_payoff(scenario: &str, episodes: u64, batches: &str, json: bool) -> Res
     use anyhow::Context as _;
     use gsg_learn::alloc::{Patrol, PayoffSimulator};
     use gsg_learn::embed::{Side, side_cells};
-    let l = super::load_scenario(scenario, None, None)?;
+    let l = super::common::load_scenario(scenario, None, None)?;
     let dir = std::path::PathBuf::from("policies").join(&l.scenario.name);
     let mut rows = Vec::new();
-    for b in super::train::parse_seeds(batches)? {
+    for b in super::common::parse_seeds(batches)? {
         let (p, _) = gsg_learn::policy::LearnedPatrol::load(&dir, &l.scenario)
             .with_context(|| format!("loading the patrol policy {}", dir.display()))?;
         let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(p)), 0, b as usize);
@@ -446,7 +446,7 @@ pub fn bench_dds(
     use std::io::BufRead;
     use std::process::Command;
     use std::time::Instant;
-    let l = super::load_scenario(scenario, None, None)?;
+    let l = super::common::load_scenario(scenario, None, None)?;
     let policy = policy.or_else(|| gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario));
     let episodes = episodes.max(2);
     // In-process (one libtorch thread, as every agent node). Episode 0 is the warm-up on both sides.

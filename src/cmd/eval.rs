@@ -2,8 +2,6 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args as ClapArgs, Subcommand};
-use gsg_core::rollout::{self, Evaluation};
-use gsg_core::{PatrolPolicy, RandomPatrol, SweepPatrol};
 use gsg_learn::policy::{self, LearnedPatrol};
 
 #[derive(ClapArgs)]
@@ -111,56 +109,20 @@ fn curves(a: CurvesArgs) -> Result<()> {
     Ok(())
 }
 
-/// The learned policy, random patrol and the sweep heuristic on the same seeds.
-pub fn compare(
-    l: &gsg_scenario::Loaded,
-    learned: &mut dyn PatrolPolicy,
-    seeds: &[u64],
-    episodes: u64,
-) -> Result<Vec<Evaluation>> {
-    let mut out = vec![rollout::evaluate(&l.game, learned, seeds, episodes)?];
-    out.push(rollout::evaluate(&l.game, &mut RandomPatrol, seeds, episodes)?);
-    out.push(rollout::evaluate(&l.game, &mut SweepPatrol::new(&l.game), seeds, episodes)?);
-    Ok(out)
-}
-
-pub fn print_table(ev: &[Evaluation]) {
-    println!("{:<44} {:>18} {:>9} {:>7} {:>8}", "policy", "utility (sd seeds)", "captures", "fled", "damage");
-    for e in ev {
-        let name =
-            if e.policy.len() > 44 { format!("…{}", &e.policy[e.policy.len() - 43..]) } else { e.policy.clone() };
-        println!(
-            "{:<44} {:>10.3} ({:>5.3}) {:>9.3} {:>7.3} {:>8.3}",
-            name, e.utility.mean, e.utility.sd, e.captures.mean, e.fled.mean, e.damage.mean
-        );
-    }
-}
-
-pub fn evaluation_json(origin: &str, seeds: &[u64], episodes: u64, ev: &[Evaluation]) -> serde_json::Value {
-    serde_json::json!({
-        "scenario": origin,
-        "episodes_per_seed": episodes,
-        "seeds": seeds,
-        "greedy": true,
-        "allocation": "uniform random, both sides",
-        "results": ev,
-    })
-}
-
 fn eval_patrol(a: PatrolArgs) -> Result<()> {
-    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
-    let seeds = super::train::parse_seeds(&a.seeds)?;
+    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let seeds = super::common::parse_seeds(&a.seeds)?;
     let (mut learned, notes) = LearnedPatrol::load(&a.policy, &l.scenario)?;
     for n in notes {
         eprintln!("note: {n}");
     }
-    let ev = compare(&l, &mut learned, &seeds, a.episodes)?;
-    let j = evaluation_json(&l.origin, &seeds, a.episodes, &ev);
+    let ev = super::common::compare(&l, &mut learned, &seeds, a.episodes)?;
+    let j = super::common::evaluation_json(&l.origin, &seeds, a.episodes, &ev);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         println!("scenario {} · {} episodes per seed · seeds {:?}", l.origin, a.episodes, seeds);
-        print_table(&ev);
+        super::common::print_table(&ev);
     }
     if a.write_manifest {
         let mut m = policy::read_manifest(&a.policy)?;

@@ -19,7 +19,7 @@ use gsg_core::rollout::{self, MeanSd};
 use gsg_learn::alloc::{Patrol, PayoffSimulator};
 use gsg_learn::policy::LearnedPatrol;
 
-use super::eval_table::{load_policy, seed_dirs};
+use super::common::{allocation_policy as load_policy, seed_dirs};
 use gsg_learn::embed::Side;
 
 #[derive(ClapArgs)]
@@ -49,7 +49,7 @@ pub struct Args {
     out: PathBuf,
     /// Episodes each allocation strategy plays, unmeasured, before its evaluation (see
     /// `gsg eval table --burn-in`).
-    #[arg(long, default_value_t = gsg_learn::alloc_eval::BURN_IN_PER_SLOT * super::eval_table::EVAL_BATCH as u64)]
+    #[arg(long, default_value_t = gsg_learn::alloc_eval::BURN_IN_PER_SLOT * super::common::EVAL_BATCH as u64)]
     burn_in: u64,
 }
 
@@ -66,7 +66,7 @@ fn algo_label(algo: &str) -> String {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let seeds = super::train::parse_seeds(&a.seeds)?;
+    let seeds = super::common::parse_seeds(&a.seeds)?;
     let levels: Vec<f64> = a
         .levels
         .split(',')
@@ -108,7 +108,7 @@ pub fn run(a: Args) -> Result<()> {
     for s in &settings {
         for &level in &levels {
             let preset = format!("{}-{}", s.to_lowercase(), a.grid);
-            let l = super::load_scenario(&preset, Some(level), Some(level))?;
+            let l = super::common::load_scenario(&preset, Some(level), Some(level))?;
             let name = gsg_learn::shipped::shipped_name(&l.scenario);
             let dir = a.policies.join(&name);
             let random = rollout::evaluate(&l.game, &mut gsg_core::RandomPatrol, &seeds, a.episodes)?;
@@ -136,7 +136,7 @@ pub fn run(a: Args) -> Result<()> {
                         l.game.clone(),
                         Patrol::Learned(Box::new(p)),
                         7,
-                        super::eval_table::EVAL_BATCH,
+                        super::common::EVAL_BATCH,
                     );
                     for (k, al) in algos.iter().enumerate() {
                         if !shipped[k] {

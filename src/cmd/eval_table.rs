@@ -5,18 +5,16 @@
 //! `gsg_learn::alloc_eval`'s (docs/allocation.md).
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args as ClapArgs;
 use gsg_core::rollout::MeanSd;
 use gsg_learn::alloc::{Patrol, PayoffSimulator};
 use gsg_learn::alloc_eval::{self, BURN_IN_PER_SLOT, Draw};
-use gsg_learn::alloc_policy::{ALLOC_MANIFEST, AllocAlgo, AllocationPolicy, read_timing};
+use gsg_learn::alloc_policy::{AllocAlgo, AllocationPolicy, read_timing};
 use gsg_learn::embed::{Side, SideCells};
 use gsg_learn::exploit::{BestResponse, BestResponseConfig};
-use gsg_learn::lp::LP_FILE;
 use gsg_learn::policy::LearnedPatrol;
 
 /// The best-response search's settings (`gsg_learn::exploit`).
@@ -97,38 +95,6 @@ pub struct Args {
     burn_in: Option<u64>,
 }
 
-/// The batch of the evaluation simulator.
-pub const EVAL_BATCH: usize = 16;
-
-/// The training-seed folders of one algorithm: the folder itself when it holds a policy, else
-/// its `seed-*` subfolders in order.
-pub(super) fn seed_dirs(dir: &Path) -> Vec<PathBuf> {
-    if dir.join(ALLOC_MANIFEST).exists() || dir.join(LP_FILE).exists() {
-        return vec![dir.to_path_buf()];
-    }
-    let mut out: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().to_string();
-            let k = name.strip_prefix("seed-")?.parse().ok()?;
-            Some((k, e.path()))
-        })
-        .collect();
-    out.sort();
-    out.into_iter().map(|(_, p)| p).collect()
-}
-
-pub(super) fn load_policy(dir: &Path, game: &Arc<gsg_core::Game>) -> Result<AllocationPolicy> {
-    let (p, notes) = AllocationPolicy::load(dir, game)
-        .with_context(|| format!("loading the allocation policy {}", dir.display()))?;
-    for n in notes {
-        eprintln!("note: {n}");
-    }
-    Ok(p)
-}
-
 fn draw(p: &AllocationPolicy, side: Side) -> impl Fn(u64, u64) -> SideCells + '_ {
     move |s, e| p.sample(side, s, e)
 }
@@ -169,7 +135,7 @@ pub fn run(a: Args) -> Result<()> {
         .collect::<Result<_>>()?;
     let out = a.out.join(format!("{0}x{0}", a.grid));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * EVAL_BATCH as u64);
+    let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * super::common::EVAL_BATCH as u64);
     let seeds: Vec<u64> = (1..=a.seeds).collect();
     let brc = a.br.config();
     let mut md = format!(
@@ -201,22 +167,23 @@ pub fn run(a: Args) -> Result<()> {
     let mut exploit_json = serde_json::Map::new();
     for setting in &settings {
         let name = format!("{setting}-{}", a.grid);
-        let l = super::load_scenario(&name, None, None)?;
+        let l = super::common::load_scenario(&name, None, None)?;
         let patrol_dir = a.patrol_policies.join(&name);
         let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)
             .with_context(|| format!("loading the patrol policy {}", patrol_dir.display()))?;
-        let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, EVAL_BATCH);
+        let mut sim =
+            PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, super::common::EVAL_BATCH);
         let mut table: Vec<(AllocAlgo, Vec<Entry>)> = Vec::new();
         for &algo in &algos {
             let dir = a.policies.join(&name).join(algo.name());
-            let dirs = seed_dirs(&dir);
+            let dirs = super::common::seed_dirs(&dir);
             if dirs.is_empty() {
                 eprintln!("{name}: no {algo} policy at {} — skipped", dir.display());
                 continue;
             }
             let mut entries = Vec::new();
             for d in dirs {
-                let policy = load_policy(&d, &l.game)?;
+                let policy = super::common::allocation_policy(&d, &l.game)?;
                 if policy.algo != algo {
                     bail!("{}: the policy is {}, the folder says {algo}", d.display(), policy.algo);
                 }
@@ -506,13 +473,13 @@ pub struct ExploitArgs {
 
 /// `gsg eval exploit`: a defender strategy's worst case and the attacker's best cells.
 pub fn run_exploit(a: ExploitArgs) -> Result<()> {
-    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let plan = a.deployment.as_ref().map(|p| gsg_scenario::deployment::load(p, &l.game)).transpose()?;
     let fixed = plan.as_ref().and_then(|p| p.defender.clone());
     let policy = match (&a.alloc_policy, &fixed) {
         (Some(_), Some(_)) => bail!("--alloc-policy and a deployment with [defender]: give one defender"),
         (None, None) => bail!("no defender: pass --alloc-policy DIR or a --deployment file with a [defender] section"),
-        (Some(dir), None) => Some(load_policy(dir, &l.game)?),
+        (Some(dir), None) => Some(super::common::allocation_policy(dir, &l.game)?),
         (None, Some(_)) => None,
     };
     let patrol = if a.random_patrol {
@@ -529,8 +496,8 @@ pub fn run_exploit(a: ExploitArgs) -> Result<()> {
         }
         Patrol::Learned(Box::new(p))
     };
-    let mut sim = PayoffSimulator::new(l.game.clone(), patrol, 7, EVAL_BATCH);
-    let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * EVAL_BATCH as u64);
+    let mut sim = PayoffSimulator::new(l.game.clone(), patrol, 7, super::common::EVAL_BATCH);
+    let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * super::common::EVAL_BATCH as u64);
     let cfg = a.br.config();
     if cfg.screen_episodes == 0 {
         bail!("--exploit-episodes must be at least 1");

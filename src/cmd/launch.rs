@@ -73,7 +73,7 @@ pub struct Args {
     record: Option<PathBuf>,
     /// The allocator service's mapping onto DDS, as its clients' RMW expects: `enhanced` (Fast
     /// DDS, ROS 2 Jazzy's default) or `cyclone` (`rmw_cyclonedds_cpp`). World and allocator get it.
-    #[arg(long, value_parser = super::node::parse_service_mapping, default_value = "enhanced")]
+    #[arg(long, value_parser = gsg_nodes::cli::parse_service_mapping, default_value = "enhanced")]
     service_mapping: gsg_msgs::ServiceMappingName,
     /// Paced mode for live viewing and hardware in the loop: at most this many steps per
     /// wall-clock second (/clock follows). Default: as fast as the lockstep allows.
@@ -145,7 +145,7 @@ fn absolute(p: &Option<PathBuf>) -> Option<PathBuf> {
 }
 
 pub fn run(mut a: Args) -> Result<()> {
-    super::node::install_stop_handlers();
+    gsg_nodes::cli::install_stop_handlers();
     a.policy = absolute(&a.policy);
     a.alloc_policy = absolute(&a.alloc_policy);
     a.deployment = absolute(&a.deployment);
@@ -160,7 +160,7 @@ pub fn run(mut a: Args) -> Result<()> {
     if !a.plan && !a.host_network && !netns::inside() {
         return reexec_in_netns(&exe);
     }
-    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let g = &l.game;
     let root = std::path::Path::new("policies");
     if is_shipped(&a.policy) {

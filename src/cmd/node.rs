@@ -10,7 +10,7 @@ use anyhow::{Result, anyhow};
 use gsg_core::{DeploymentPolicy, Game, Role};
 use gsg_learn::policy::LearnedPatrol;
 use gsg_nodes::agent::PatrolNet;
-pub use gsg_nodes::cli::{Args, install_stop_handlers, parse_service_mapping};
+pub use gsg_nodes::cli::Args;
 
 /// The patrol networks and allocation policies of gsg-learn.
 struct Torch;
@@ -37,7 +37,7 @@ impl gsg_nodes::cli::Networks for Torch {
         Ok(Box::new(Patrol(p)))
     }
     fn allocation(&self, dir: &Path, game: &Arc<Game>) -> Result<Rc<dyn DeploymentPolicy>> {
-        Ok(super::allocation_policy(dir, game)?)
+        Ok(Rc::new(super::common::allocation_policy(dir, game)?))
     }
 }
 

@@ -24,7 +24,7 @@ enum Action {
 pub fn run(a: Args) -> Result<()> {
     match a.action {
         Action::Show { scenario } => {
-            let l = super::load_scenario(&scenario, None, None)?;
+            let l = super::common::load_scenario(&scenario, None, None)?;
             let mut s = l.scenario.clone();
             s.patrol.steps = Some(s.horizon());
             println!("# scenario {} (T resolved to {})", l.origin, s.horizon());
@@ -36,7 +36,7 @@ pub fn run(a: Args) -> Result<()> {
             }
         }
         Action::Validate { scenario } => {
-            let l = super::load_scenario(&scenario, None, None)?;
+            let l = super::common::load_scenario(&scenario, None, None)?;
             println!(
                 "ok: {} ({}x{}, {} drones, {} rangers, {} attackers, T = {})",
                 l.origin,

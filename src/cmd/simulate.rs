@@ -68,7 +68,7 @@ struct EpisodeRow {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let mut env = Env::new(l.game.clone(), a.seed);
     let mut policy: Box<dyn PatrolPolicy> = match a.defender {
         Defender::Random => Box::new(RandomPatrol),
@@ -91,7 +91,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
-    let deployments = super::deployments(&l.game, a.alloc_policy.as_deref(), a.deployment.as_deref())?;
+    let deployments = super::common::deployments(&l.game, a.alloc_policy.as_deref(), a.deployment.as_deref())?;
     let mut rows = Vec::new();
     let mut write_err: Option<anyhow::Error> = None;
     for ep in 0..a.episodes {

@@ -81,23 +81,12 @@ pub struct PatrolArgs {
     quiet: bool,
 }
 
-pub fn code_version() -> String {
-    format!("gsg {} ({})", env!("CARGO_PKG_VERSION"), env!("GSG_GIT_HASH"))
-}
-
 pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Patrol(p) => train_patrol(p),
         What::Alloc(a) => super::alloc::run(a),
         What::Embed(e) => super::alloc::run_embed(e),
     }
-}
-
-pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
-    s.split(',')
-        .filter(|t| !t.trim().is_empty())
-        .map(|t| t.trim().parse::<u64>().with_context(|| format!("seed {t:?} is not a non-negative integer")))
-        .collect()
 }
 
 const CSV_HEADER: &str = "episode,env_steps,utility,captures,fled,td_loss,epsilon,env_steps_per_s";
@@ -116,14 +105,14 @@ fn save_policy(dir: &Path, t: &PatrolTrainer, info: TrainingInfo) -> Result<Poli
         config: t.config.clone(),
         training: info,
         evaluation: None,
-        code_version: code_version(),
+        code_version: super::common::code_version(),
     };
     policy::write_manifest(dir, &m)?;
     Ok(m)
 }
 
 fn train_patrol(a: PatrolArgs) -> Result<()> {
-    let l = super::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
     let mut config = match &a.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
@@ -135,7 +124,7 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
         config.parallel_episodes = e;
     }
     config.validate().map_err(anyhow::Error::msg).context("DDQN config")?;
-    let eval_seeds = parse_seeds(&a.eval_seeds)?;
+    let eval_seeds = super::common::parse_seeds(&a.eval_seeds)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let ckpt_dir = a.out.join("checkpoint");
     let csv_path = a.out.join("train_log.csv");
@@ -205,7 +194,7 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
             "seed": a.seed,
             "steps": a.steps,
             "fine_tuned": fine_tuned,
-            "code_version": code_version(),
+            "code_version": super::common::code_version(),
         }))?,
     )?;
     let mut csv =
@@ -295,9 +284,9 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
 
     if a.eval_episodes > 0 {
         let (mut learned, _) = LearnedPatrol::load(&a.out, &l.scenario)?;
-        let ev = super::eval::compare(&l, &mut learned, &eval_seeds, a.eval_episodes)?;
-        super::eval::print_table(&ev);
-        manifest.evaluation = Some(super::eval::evaluation_json(&l.origin, &eval_seeds, a.eval_episodes, &ev));
+        let ev = super::common::compare(&l, &mut learned, &eval_seeds, a.eval_episodes)?;
+        super::common::print_table(&ev);
+        manifest.evaluation = Some(super::common::evaluation_json(&l.origin, &eval_seeds, a.eval_episodes, &ev));
         policy::write_manifest(&a.out, &manifest)?;
     }
     Ok(())

@@ -1,0 +1,111 @@
+//! What several commands share: scenario and policy loading, seed lists, the code version, the
+//! patrol evaluation table. Commands import this, never each other.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use gsg_core::rollout::{self, Evaluation};
+use gsg_core::{PatrolPolicy, RandomPatrol, SweepPatrol};
+use gsg_learn::alloc_policy::{ALLOC_MANIFEST, AllocationPolicy};
+use gsg_learn::lp::LP_FILE;
+
+pub use gsg_nodes::cli::load_scenario;
+
+/// Loads an allocation policy folder (learned or LP) for `game`; prints the loader's notes.
+pub fn allocation_policy(dir: &Path, game: &Arc<gsg_core::Game>) -> Result<AllocationPolicy> {
+    let (p, notes) = AllocationPolicy::load(dir, game)
+        .with_context(|| format!("loading the allocation policy {}", dir.display()))?;
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+    Ok(p)
+}
+
+/// Where each side's deployments come from: a planned deployment file's sides, else the
+/// allocation policy (learned or LP), else uniform. Prints the loader's notes.
+pub fn deployments(
+    game: &std::sync::Arc<gsg_core::Game>,
+    alloc_policy: Option<&std::path::Path>,
+    deployment: Option<&std::path::Path>,
+) -> Result<gsg_core::Deployments> {
+    let policy = match alloc_policy {
+        Some(dir) => {
+            Some(std::rc::Rc::new(allocation_policy(dir, game)?) as std::rc::Rc<dyn gsg_core::DeploymentPolicy>)
+        }
+        None => None,
+    };
+    gsg_nodes::cli::deployments(game, policy, deployment)
+}
+
+/// The code version recorded in every policy manifest.
+pub fn code_version() -> String {
+    format!("gsg {} ({})", env!("CARGO_PKG_VERSION"), env!("GSG_GIT_HASH"))
+}
+
+/// A comma-separated seed list (`101,102,103`).
+pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
+    s.split(',')
+        .filter(|t| !t.trim().is_empty())
+        .map(|t| t.trim().parse::<u64>().with_context(|| format!("seed {t:?} is not a non-negative integer")))
+        .collect()
+}
+
+/// Parallel episodes of one allocation-stage measurement (the payoff simulator's batch).
+pub const EVAL_BATCH: usize = 16;
+
+/// The training-seed folders of an algorithm's folder (`seed-<k>`, in order), or the folder itself
+/// when it is one policy.
+pub fn seed_dirs(dir: &Path) -> Vec<PathBuf> {
+    if dir.join(ALLOC_MANIFEST).exists() || dir.join(LP_FILE).exists() {
+        return vec![dir.to_path_buf()];
+    }
+    let mut out: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let k = name.strip_prefix("seed-")?.parse().ok()?;
+            Some((k, e.path()))
+        })
+        .collect();
+    out.sort();
+    out.into_iter().map(|(_, p)| p).collect()
+}
+
+/// The learned policy, random patrol and the sweep heuristic on the same seeds.
+pub fn compare(
+    l: &gsg_scenario::Loaded,
+    learned: &mut dyn PatrolPolicy,
+    seeds: &[u64],
+    episodes: u64,
+) -> Result<Vec<Evaluation>> {
+    let mut out = vec![rollout::evaluate(&l.game, learned, seeds, episodes)?];
+    out.push(rollout::evaluate(&l.game, &mut RandomPatrol, seeds, episodes)?);
+    out.push(rollout::evaluate(&l.game, &mut SweepPatrol::new(&l.game), seeds, episodes)?);
+    Ok(out)
+}
+
+pub fn print_table(ev: &[Evaluation]) {
+    println!("{:<44} {:>18} {:>9} {:>7} {:>8}", "policy", "utility (sd seeds)", "captures", "fled", "damage");
+    for e in ev {
+        let name =
+            if e.policy.len() > 44 { format!("…{}", &e.policy[e.policy.len() - 43..]) } else { e.policy.clone() };
+        println!(
+            "{:<44} {:>10.3} ({:>5.3}) {:>9.3} {:>7.3} {:>8.3}",
+            name, e.utility.mean, e.utility.sd, e.captures.mean, e.fled.mean, e.damage.mean
+        );
+    }
+}
+
+pub fn evaluation_json(origin: &str, seeds: &[u64], episodes: u64, ev: &[Evaluation]) -> serde_json::Value {
+    serde_json::json!({
+        "scenario": origin,
+        "episodes_per_seed": episodes,
+        "seeds": seeds,
+        "greedy": true,
+        "allocation": "uniform random, both sides",
+        "results": ev,
+    })
+}

@@ -74,3 +74,14 @@ fn main() -> ExitCode {
     };
     gsg_nodes::cli::exit_code(result)
 }
+
+#[cfg(test)]
+mod tests {
+    /// clap's own checks of every command (unique names, valid defaults), which a release build
+    /// skips.
+    #[test]
+    fn the_command_line_is_well_formed() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
+}

@@ -44,6 +44,26 @@ pub fn exit_code(result: Result<()>) -> std::process::ExitCode {
     }
 }
 
+/// The scenario options of every node and of `gsg launch`/`gsg simulate`, declared once.
+#[derive(ClapArgs, Clone, Debug)]
+pub struct ScenarioArgs {
+    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
+    #[arg(long, default_value = "ss-15")]
+    pub scenario: String,
+    /// Override the scenario's detection uncertainty (beta; every node of a graph gets the same).
+    #[arg(long)]
+    pub beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (kappa; every node of a graph gets the same).
+    #[arg(long)]
+    pub kappa: Option<f64>,
+}
+
+impl ScenarioArgs {
+    pub fn load(&self) -> Result<gsg_scenario::Loaded> {
+        load_scenario(&self.scenario, self.beta, self.kappa)
+    }
+}
+
 /// Loads a scenario (preset or file) with optional beta/kappa overrides.
 pub fn load_scenario(arg: &str, beta: Option<f64>, kappa: Option<f64>) -> Result<gsg_scenario::Loaded> {
     let mut src = gsg_scenario::read(arg).with_context(|| format!("loading scenario {arg:?}"))?;
@@ -149,9 +169,8 @@ pub struct InjectArgs {
 
 #[derive(ClapArgs)]
 pub struct WorldArgs {
-    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
-    #[arg(long, default_value = "ss-15")]
-    scenario: String,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     #[arg(long, default_value_t = 10)]
     episodes: u64,
     /// Run seed (the same seed gives the same episodes as `gsg simulate`).
@@ -163,12 +182,6 @@ pub struct WorldArgs {
     /// How long the world waits at startup for the allocator and the agents.
     #[arg(long, default_value_t = 60)]
     startup_timeout_s: u64,
-    /// Override the scenario's detection uncertainty (every node gets the same).
-    #[arg(long)]
-    beta: Option<f64>,
-    /// Override the scenario's signal-observation uncertainty (every node gets the same).
-    #[arg(long)]
-    kappa: Option<f64>,
     /// Write the JSON Lines trace (the same as `gsg simulate --trace`) here.
     #[arg(long)]
     trace: Option<PathBuf>,
@@ -186,8 +199,8 @@ pub struct WorldArgs {
 #[derive(ClapArgs)]
 pub struct RecorderArgs {
     /// The scenario (for the agents' topic names: one sensor and action topic per agent).
-    #[arg(long, default_value = "ss-15")]
-    scenario: String,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// The bag folder to create (it must not exist, or be empty).
     #[arg(long)]
     out: PathBuf,
@@ -198,9 +211,9 @@ pub struct RecorderArgs {
 
 #[derive(ClapArgs)]
 pub struct FoxgloveArgs {
-    /// The scenario (for the agents' topic names).
-    #[arg(long, default_value = "ss-15")]
-    scenario: String,
+    /// The scenario (for the agents' topic names: one sensor and action topic per agent).
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// The address to listen on (`0.0.0.0`: every interface).
     #[arg(long, default_value = "127.0.0.1")]
     host: String,
@@ -218,13 +231,13 @@ enum RoleArg {
 
 #[derive(ClapArgs)]
 pub struct AgentArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     #[arg(long, value_enum)]
     role: RoleArg,
     /// The agent's number: `--role drone --id 1` is `drone_1`.
     #[arg(long)]
     id: usize,
-    #[arg(long, default_value = "ss-15")]
-    scenario: String,
     /// Patrol policy folder (drones and rangers; `gsg train patrol --out`).
     #[arg(long)]
     policy: Option<PathBuf>,
@@ -234,18 +247,12 @@ pub struct AgentArgs {
     /// How long a defender waits for its teammates' team states of a step.
     #[arg(long, default_value_t = 300)]
     team_timeout_ms: u64,
-    /// Override the scenario's detection uncertainty (every node gets the same).
-    #[arg(long)]
-    beta: Option<f64>,
-    /// Override the scenario's signal-observation uncertainty (every node gets the same).
-    #[arg(long)]
-    kappa: Option<f64>,
 }
 
 #[derive(ClapArgs)]
 pub struct AllocatorArgs {
-    #[arg(long, default_value = "ss-15")]
-    scenario: String,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// An allocation policy folder (learned or LP); without one: `Allocation::uniform(game, seed, episode)`.
     #[arg(long)]
     alloc_policy: Option<PathBuf>,
@@ -255,12 +262,6 @@ pub struct AllocatorArgs {
     /// How the service maps onto DDS, as the clients' RMW expects: enhanced (Fast DDS) or cyclone (Cyclone DDS).
     #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
     service_mapping: gsg_msgs::ServiceMappingName,
-    /// Override the scenario's detection uncertainty (every node gets the same).
-    #[arg(long)]
-    beta: Option<f64>,
-    /// Override the scenario's signal-observation uncertainty (every node gets the same).
-    #[arg(long)]
-    kappa: Option<f64>,
 }
 
 use gsg_msgs::ros2_client::ParameterValue as PV;
@@ -303,8 +304,8 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
     exit_on_any_panic();
     match a.node {
         Node::World(w) => {
-            let l = load_scenario(&w.scenario, w.beta, w.kappa)?;
-            let mut params = crate::common::scenario_params(&w.scenario, &l.game);
+            let l = w.scenario.load()?;
+            let mut params = crate::common::scenario_params(&w.scenario.scenario, &l.game);
             params.extend([
                 ("seed".to_string(), PV::Integer(w.seed as i64)),
                 ("episodes".to_string(), PV::Integer(w.episodes as i64)),
@@ -331,15 +332,15 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
             Ok(())
         }
         Node::Recorder(r) => {
-            let l = load_scenario(&r.scenario, None, None)?;
+            let l = r.scenario.load()?;
             crate::recorder::run(crate::recorder::RecorderConfig { game: l.game, out: r.out, episodes: r.episodes })
         }
         Node::Foxglove(f) => {
-            let l = load_scenario(&f.scenario, None, None)?;
+            let l = f.scenario.load()?;
             crate::foxglove::run(crate::foxglove::FoxgloveConfig { game: l.game, host: f.host, port: f.port })
         }
         Node::Agent(g) => {
-            let l = load_scenario(&g.scenario, g.beta, g.kappa)?;
+            let l = g.scenario.load()?;
             let id = match g.role {
                 RoleArg::Drone => AgentId::drone(g.id),
                 RoleArg::Ranger => AgentId::ranger(g.id),
@@ -348,7 +349,7 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
             if !matches!(g.role, RoleArg::Attacker) && g.policy.is_none() && !g.random_patrol {
                 bail!("{id} needs a patrol policy: --policy DIR (a `gsg train patrol` folder), or --random-patrol");
             }
-            let mut params = crate::common::scenario_params(&g.scenario, &l.game);
+            let mut params = crate::common::scenario_params(&g.scenario.scenario, &l.game);
             params.extend([
                 ("role".to_string(), PV::String(id.role.name().to_string())),
                 ("id".to_string(), PV::Integer(g.id as i64)),
@@ -387,8 +388,8 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
             Ok(())
         }
         Node::Allocator(al) => {
-            let l = load_scenario(&al.scenario, al.beta, al.kappa)?;
-            let mut params = crate::common::scenario_params(&al.scenario, &l.game);
+            let l = al.scenario.load()?;
+            let mut params = crate::common::scenario_params(&al.scenario.scenario, &l.game);
             params.push(("alloc_policy".to_string(), PV::String(path_param(&al.alloc_policy))));
             params.push(("deployment".to_string(), PV::String(path_param(&al.deployment))));
             params.push(("service_mapping".to_string(), PV::String(al.service_mapping.name().to_string())));
@@ -405,5 +406,28 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 service_mapping: al.service_mapping,
             })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{CommandFactory, Parser};
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        node: Args,
+    }
+
+    /// clap's own checks of every node subcommand (unique names, valid defaults); in a release
+    /// build clap skips them.
+    #[test]
+    fn the_node_command_line_is_well_formed() {
+        Cli::command().debug_assert();
+        let a = Cli::try_parse_from(["gsg-node", "agent", "--role", "drone", "--id", "1", "--kappa", "0.25"]).unwrap();
+        assert!(!a.node.needs_networks());
+        let a = Cli::try_parse_from(["gsg-node", "allocator", "--alloc-policy", "p", "--scenario", "ms-10"]).unwrap();
+        assert!(a.node.needs_networks());
     }
 }

@@ -20,9 +20,8 @@ use gsg_nodes::{netns, supervisor};
 
 #[derive(ClapArgs)]
 pub struct Args {
-    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
-    #[arg(long, default_value = "ss-15")]
-    scenario: String,
+    #[command(flatten)]
+    scenario: gsg_nodes::cli::ScenarioArgs,
     #[arg(long, default_value_t = 10)]
     episodes: u64,
     #[arg(long, default_value_t = 0)]
@@ -48,12 +47,6 @@ pub struct Args {
     /// The world's startup timeout (allocator and agents discovered).
     #[arg(long, default_value_t = 60)]
     startup_timeout_s: u64,
-    /// Override the scenario's detection uncertainty (every node gets the same).
-    #[arg(long)]
-    beta: Option<f64>,
-    /// Override the scenario's signal-observation uncertainty (every node gets the same).
-    #[arg(long)]
-    kappa: Option<f64>,
     /// Do not start these nodes (e.g. `--without ranger_1`, to run it yourself or tele-operate it).
     #[arg(long, value_delimiter = ',', conflicts_with = "only")]
     without: Vec<String>,
@@ -160,7 +153,7 @@ pub fn run(mut a: Args) -> Result<()> {
     if !a.plan && !a.host_network && !netns::inside() {
         return reexec_in_netns(&exe);
     }
-    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = a.scenario.load()?;
     let g = &l.game;
     let root = std::path::Path::new("policies");
     if is_shipped(&a.policy) {
@@ -169,12 +162,12 @@ pub fn run(mut a: Args) -> Result<()> {
             anyhow::anyhow!(
                 "--policy shipped: no trained patrol policy for the {n}x{n} grid of {} under policies/ (a folder with \
                  manifest.json; train one: gsg train patrol --scenario {} --out policies/{})",
-                a.scenario,
-                a.scenario,
+                a.scenario.scenario,
+                a.scenario.scenario,
                 gsg_learn::shipped::shipped_name(&l.scenario)
             )
         })?;
-        gsg_nodes::common::say(&format!("launch: patrol policy {} (shipped for {})", p.display(), a.scenario));
+        gsg_nodes::common::say(&format!("launch: patrol policy {} (shipped for {})", p.display(), a.scenario.scenario));
         a.policy = absolute(&Some(p));
     }
     if is_shipped(&a.alloc_policy) {
@@ -183,11 +176,11 @@ pub fn run(mut a: Args) -> Result<()> {
             Some(p) => gsg_nodes::common::say(&format!(
                 "launch: allocation policy {} (shipped for {})",
                 p.display(),
-                a.scenario
+                a.scenario.scenario
             )),
             None => gsg_nodes::common::say(&format!(
                 "launch: no allocation policy shipped for {}: uniform deployments",
-                a.scenario
+                a.scenario.scenario
             )),
         }
         a.alloc_policy = absolute(&a.alloc_policy);
@@ -208,9 +201,9 @@ pub fn run(mut a: Args) -> Result<()> {
         bail!("--record {}: the bag folder exists and is not empty (choose a new one)", bag.display());
     }
     let options = GraphOptions {
-        scenario: a.scenario.clone(),
-        beta: a.beta,
-        kappa: a.kappa,
+        scenario: a.scenario.scenario.clone(),
+        beta: a.scenario.beta,
+        kappa: a.scenario.kappa,
         episodes: a.episodes,
         seed: a.seed,
         policy: a.policy.clone(),

@@ -22,9 +22,8 @@ pub enum Defender {
 
 #[derive(ClapArgs)]
 pub struct Args {
-    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
-    #[arg(long, default_value = "ss-15")]
-    scenario: String,
+    #[command(flatten)]
+    scenario: gsg_nodes::cli::ScenarioArgs,
     #[arg(long, default_value_t = 10)]
     episodes: u64,
     /// Run seed: the same seed gives the same episodes.
@@ -35,12 +34,6 @@ pub struct Args {
     /// Patrol policy folder for `--defender learned`.
     #[arg(long)]
     policy: Option<PathBuf>,
-    /// Override the scenario's detection uncertainty.
-    #[arg(long)]
-    beta: Option<f64>,
-    /// Override the scenario's signal-observation uncertainty.
-    #[arg(long)]
-    kappa: Option<f64>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -68,7 +61,7 @@ struct EpisodeRow {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = a.scenario.load()?;
     let mut env = Env::new(l.game.clone(), a.seed);
     let mut policy: Box<dyn PatrolPolicy> = match a.defender {
         Defender::Random => Box::new(RandomPatrol),

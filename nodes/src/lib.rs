@@ -27,6 +27,7 @@ pub mod agent;
 pub mod allocator;
 pub mod cli;
 pub mod clock;
+pub mod collect;
 pub mod common;
 pub mod foxglove;
 pub mod inject;

@@ -366,18 +366,12 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
 
     let mut world = World::new(Arc::clone(&game), cfg.seed);
     let mut reports = Vec::new();
-    let n = peers.len();
     let (nd, nr) = (game.n_drones(), game.n_rangers());
     let mut drones = vec![DroneAction::STAY; nd];
     let mut rangers = vec![Move::Stay; nr];
     let mut attackers = vec![Move::Stay; game.n_attackers()];
     let mut read_errors = 0u32;
-    // Consecutive steps each agent missed. An agent silent for SILENT_AFTER steps (dead, never
-    // discovered) is waited for only a tenth of the step timeout once everyone else has acted,
-    // so one lost node does not slow the whole graph to a step per timeout; any message on its
-    // action topic under its own name makes it a full member again from the next step.
-    const SILENT_AFTER: u32 = 3;
-    let mut silent = vec![0u32; peers.len()];
+    let mut collector = crate::collect::ActionCollector::new(peers.len(), cfg.step_timeout);
     // Every agent's action topic as one stream of (peer index, sample).
     let mut actions = merge(
         peers.iter().enumerate().map(|(k, p)| p.action.async_stream().map(move |r| (k, r)).boxed_local()).collect(),
@@ -415,28 +409,20 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
                     Err(e) => log(&format!("publishing {}'s sensor failed: {e:?}", p.name)),
                 }
             }
-            let mut got: Vec<Option<u8>> = vec![None; n];
-            let deadline = Instant::now() + cfg.step_timeout;
-            let mut grace: Option<Instant> = None;
+            let mut step = collector.begin(Instant::now());
             // Wait on the samples themselves; once every action is in, take what else is already
             // waiting (duplicates, strays) without sleeping, so it counts against this step.
             loop {
-                let until = if got.iter().all(Option::is_some) {
-                    Instant::now()
-                } else if got.iter().zip(&silent).all(|(g, &m)| g.is_some() || m >= SILENT_AFTER) {
-                    *grace.get_or_insert_with(|| (Instant::now() + cfg.step_timeout / 10).min(deadline))
-                } else {
-                    deadline
-                };
+                let until = collector.wait_until(&mut step, Instant::now());
                 let Some((k, sample)) = next_before(&mut actions, until) else { break };
                 let p = &peers[k];
                 match sample {
                     Ok((msg, _)) => {
                         if msg.agent_id == p.name {
-                            silent[k] = 0;
+                            collector.heard(k);
                         }
-                        match check(&PeerId { id: p.id, name: p.name.clone() }, &known, &msg, episode, t, got[k]) {
-                            Ok(true) => got[k] = Some(msg.action),
+                        match check(&PeerId { id: p.id, name: p.name.clone() }, &known, &msg, episode, t, step.got[k]) {
+                            Ok(true) => step.got[k] = Some(msg.action),
                             Ok(false) => {}
                             Err(why) => {
                                 rejected += 1;
@@ -455,7 +441,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
                 rejected += read_errors;
                 read_errors = 0;
             }
-            if got.iter().all(Option::is_none) {
+            if step.got.iter().all(Option::is_none) {
                 // Nobody acted: say what the world sees of its readers, to tell a lost graph
                 // (discovery) from lost samples.
                 let seen: Vec<String> = peers
@@ -470,35 +456,25 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
                     seen.join(", ")
                 ));
             }
+            for m in collector.finish(&step) {
+                let p = &peers[m.agent];
+                missing += 1;
+                if m.now_silent {
+                    log(&format!(
+                        "{}: silent for {} steps; waiting at most {} ms for it until it is heard again",
+                        p.name,
+                        crate::collect::SILENT_AFTER,
+                        collector.grace().as_millis()
+                    ));
+                }
+                log(&format!(
+                    "{}: no action for episode {episode} t {t} within {} ms: it stays, no comm",
+                    p.name,
+                    m.waited.as_millis()
+                ));
+            }
             for (k, p) in peers.iter().enumerate() {
-                let a = match got[k] {
-                    Some(a) => {
-                        silent[k] = 0;
-                        a as usize
-                    }
-                    None => {
-                        missing += 1;
-                        silent[k] += 1;
-                        if silent[k] == SILENT_AFTER {
-                            log(&format!(
-                                "{}: silent for {SILENT_AFTER} steps; waiting at most {} ms for it until it is heard again",
-                                p.name,
-                                (cfg.step_timeout / 10).as_millis()
-                            ));
-                        }
-                        let waited = if grace.is_some() && silent[k] > SILENT_AFTER {
-                            cfg.step_timeout / 10
-                        } else {
-                            cfg.step_timeout
-                        };
-                        log(&format!(
-                            "{}: no action for episode {episode} t {t} within {} ms: it stays, no comm",
-                            p.name,
-                            waited.as_millis()
-                        ));
-                        p.id.role.stay_action()
-                    }
-                };
+                let a = step.got[k].map_or_else(|| p.id.role.stay_action(), usize::from);
                 match p.id.role {
                     Role::Drone => drones[p.id.index] = DroneAction::from_index(a).unwrap_or(DroneAction::STAY),
                     Role::Ranger => rangers[p.id.index] = Move::from_index(a).unwrap_or(Move::Stay),

@@ -42,4 +42,5 @@ pub mod ros_types;
 pub mod supervisor;
 pub mod tap;
 pub mod timing;
+pub mod trace_file;
 pub mod world;

@@ -8,13 +8,11 @@
 //! logged and counted, never a panic. With a trace file the node writes the same JSON Lines
 //! trace as `gsg simulate --trace`.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context as _, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use futures::StreamExt as _;
 use gsg_core::{AgentId, Allocation, AttackerStatus, Comm, DroneAction, Game, JointAction, Move, Role, World, trace};
 use gsg_msgs::ros2_client::{Client, MessageTypeName, Publisher, Subscription};
@@ -147,25 +145,6 @@ fn check(
         None => Ok(true),
         Some(a) if a == msg.action => Ok(false),
         Some(a) => Err(format!("{} sent a second, different action {} for t {t} (kept {a})", peer.name, msg.action)),
-    }
-}
-
-pub struct TraceWriter {
-    w: BufWriter<File>,
-    path: PathBuf,
-}
-
-impl TraceWriter {
-    pub fn create(path: &PathBuf) -> Result<TraceWriter> {
-        let f = File::create(path).with_context(|| format!("creating trace file {}", path.display()))?;
-        Ok(TraceWriter { w: BufWriter::new(f), path: path.clone() })
-    }
-    pub fn line(&mut self, line: &trace::TraceLine) -> Result<()> {
-        serde_json::to_writer(&mut self.w, line)?;
-        self.w.write_all(b"\n").with_context(|| format!("writing trace file {}", self.path.display()))
-    }
-    pub fn flush(&mut self) -> Result<()> {
-        self.w.flush().with_context(|| format!("writing trace file {}", self.path.display()))
     }
 }
 
@@ -330,7 +309,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
             qos::service(),
         )
         .map_err(|e| anyhow!("service client /gsg/{}: {e}", topics::GET_DEPLOYMENT))?;
-    let mut tracer = cfg.trace.as_ref().map(TraceWriter::create).transpose()?;
+    let mut tracer = cfg.trace.as_ref().map(crate::trace_file::TraceWriter::create).transpose()?;
 
     // Startup: every agent (sensor subscribed, action publisher matched); the allocator is
     // awaited by the first request.

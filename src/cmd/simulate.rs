@@ -1,5 +1,3 @@
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -78,25 +76,17 @@ pub fn run(a: Args) -> Result<()> {
             Box::new(p)
         }
     };
-    let mut trace = match &a.trace {
-        Some(p) => {
-            Some((BufWriter::new(File::create(p).with_context(|| format!("creating trace file {}", p.display()))?), p))
-        }
-        None => None,
-    };
+    let mut trace = a.trace.as_ref().map(gsg_nodes::trace_file::TraceWriter::create).transpose()?;
     let deployments = super::common::deployments(&l.game, a.alloc_policy.as_deref(), a.deployment.as_deref())?;
     let mut rows = Vec::new();
     let mut write_err: Option<anyhow::Error> = None;
     for ep in 0..a.episodes {
         let alloc = deployments.allocation(a.seed, ep);
         let totals = rollout::play_episode(&mut env, policy.as_mut(), a.seed, ep, &alloc, |line| {
-            if let (Some((w, p)), None) = (trace.as_mut(), write_err.as_ref()) {
-                let r = serde_json::to_writer(&mut *w, &line)
-                    .map_err(anyhow::Error::from)
-                    .and_then(|_| w.write_all(b"\n").map_err(Into::into));
-                if let Err(e) = r {
-                    write_err = Some(e.context(format!("writing trace file {}", p.display())));
-                }
+            if let (Some(w), None) = (trace.as_mut(), write_err.as_ref())
+                && let Err(e) = w.line(&line)
+            {
+                write_err = Some(e);
             }
         })?;
         if let Some(e) = write_err.take() {
@@ -111,8 +101,8 @@ pub fn run(a: Args) -> Result<()> {
             damage: totals.damage,
         });
     }
-    if let Some((mut w, p)) = trace {
-        w.flush().with_context(|| format!("writing trace file {}", p.display()))?;
+    if let Some(mut w) = trace {
+        w.flush()?;
     }
     let n = rows.len().max(1) as f64;
     let mean = |f: fn(&EpisodeRow) -> f64| rows.iter().map(f).sum::<f64>() / n;

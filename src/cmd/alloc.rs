@@ -159,13 +159,8 @@ fn report_reach(e: &Embedding) {
 pub struct Args {
     #[arg(long, value_enum)]
     algo: Algo,
-    /// A preset or scenario file.
-    #[arg(long)]
-    scenario: String,
-    #[arg(long)]
-    beta: Option<f64>,
-    #[arg(long)]
-    kappa: Option<f64>,
+    #[command(flatten)]
+    scenario: super::common::ScenarioRequired,
     /// The patrol policy folder that plays each pair (default: the scenario's shipped one, policies/<name>[-b<beta>-k<kappa>]).
     #[arg(long)]
     patrol_policy: Option<PathBuf>,
@@ -207,7 +202,7 @@ pub struct Args {
 const EVAL_BATCH: usize = 16;
 
 pub fn run(a: Args) -> Result<()> {
-    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = a.scenario.load()?;
     let mut config = match &a.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;

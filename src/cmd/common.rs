@@ -38,6 +38,27 @@ pub fn deployments(
     gsg_nodes::cli::deployments(game, policy, deployment)
 }
 
+/// The scenario options of the training and evaluation commands, declared once: as
+/// `gsg_nodes::cli::ScenarioArgs`, but the scenario must be named.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ScenarioRequired {
+    /// A preset (`ss-15`, `mr-10`, ...) or a scenario TOML file.
+    #[arg(long)]
+    pub scenario: String,
+    /// Override the scenario's detection uncertainty (beta).
+    #[arg(long)]
+    pub beta: Option<f64>,
+    /// Override the scenario's signal-observation uncertainty (kappa).
+    #[arg(long)]
+    pub kappa: Option<f64>,
+}
+
+impl ScenarioRequired {
+    pub fn load(&self) -> Result<gsg_scenario::Loaded> {
+        load_scenario(&self.scenario, self.beta, self.kappa)
+    }
+}
+
 /// The code version recorded in every policy manifest.
 pub fn code_version() -> String {
     format!("gsg {} ({})", env!("CARGO_PKG_VERSION"), env!("GSG_GIT_HASH"))

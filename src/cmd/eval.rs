@@ -31,12 +31,8 @@ enum What {
 
 #[derive(ClapArgs)]
 pub struct PatrolArgs {
-    #[arg(long)]
-    scenario: String,
-    #[arg(long)]
-    beta: Option<f64>,
-    #[arg(long)]
-    kappa: Option<f64>,
+    #[command(flatten)]
+    scenario: super::common::ScenarioRequired,
     /// A policy folder written by `gsg train patrol`.
     #[arg(long)]
     policy: PathBuf,
@@ -110,7 +106,7 @@ fn curves(a: CurvesArgs) -> Result<()> {
 }
 
 fn eval_patrol(a: PatrolArgs) -> Result<()> {
-    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = a.scenario.load()?;
     let seeds = super::common::parse_seeds(&a.seeds)?;
     let (mut learned, notes) = LearnedPatrol::load(&a.policy, &l.scenario)?;
     for n in notes {

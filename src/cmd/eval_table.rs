@@ -438,13 +438,8 @@ pub fn run(a: Args) -> Result<()> {
 
 #[derive(ClapArgs)]
 pub struct ExploitArgs {
-    /// A preset or scenario file.
-    #[arg(long)]
-    scenario: String,
-    #[arg(long)]
-    beta: Option<f64>,
-    #[arg(long)]
-    kappa: Option<f64>,
+    #[command(flatten)]
+    scenario: super::common::ScenarioRequired,
     /// The defender's allocation policy (`gsg train alloc --out`, LP included).
     #[arg(long)]
     alloc_policy: Option<PathBuf>,
@@ -473,7 +468,7 @@ pub struct ExploitArgs {
 
 /// `gsg eval exploit`: a defender strategy's worst case and the attacker's best cells.
 pub fn run_exploit(a: ExploitArgs) -> Result<()> {
-    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = a.scenario.load()?;
     let plan = a.deployment.as_ref().map(|p| gsg_scenario::deployment::load(p, &l.game)).transpose()?;
     let fixed = plan.as_ref().and_then(|p| p.defender.clone());
     let policy = match (&a.alloc_policy, &fixed) {

@@ -30,13 +30,8 @@ enum What {
 
 #[derive(ClapArgs)]
 pub struct PatrolArgs {
-    /// A preset (`ss-15`, ...) or a scenario TOML file.
-    #[arg(long)]
-    scenario: String,
-    #[arg(long)]
-    beta: Option<f64>,
-    #[arg(long)]
-    kappa: Option<f64>,
+    #[command(flatten)]
+    scenario: super::common::ScenarioRequired,
     /// Environment steps to train for in all (one step of one episode each).
     #[arg(long, default_value_t = 1_000_000)]
     steps: u64,
@@ -112,7 +107,7 @@ fn save_policy(dir: &Path, t: &PatrolTrainer, info: TrainingInfo) -> Result<Poli
 }
 
 fn train_patrol(a: PatrolArgs) -> Result<()> {
-    let l = super::common::load_scenario(&a.scenario, a.beta, a.kappa)?;
+    let l = a.scenario.load()?;
     let mut config = match &a.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;

@@ -388,9 +388,10 @@ fn a_lost_agent_is_waited_for_only_briefly() {
     }
     // drone_2 never comes up: after three full step timeouts the world waits a tenth of one for
     // it, once the others have acted (it would be heard again at once: see the restart test).
+    let timeout_ms = 1000u64;
     let o = Command::new(GSG)
         .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--seed", "4"])
-        .args(["--step-timeout-ms", "1000", "--startup-timeout-s", "5", "--without", "drone_2"])
+        .args(["--step-timeout-ms", &timeout_ms.to_string(), "--startup-timeout-s", "5", "--without", "drone_2"])
         .output()
         .expect("run gsg launch");
     let out = ok(&o, "gsg launch");
@@ -401,8 +402,16 @@ fn a_lost_agent_is_waited_for_only_briefly() {
     assert!(steps > 3, "a short episode ({steps} steps) cannot show it:\n{err}");
     let misses: Vec<&str> = err.lines().filter(|l| l.contains("drone_2: no action")).collect();
     assert_eq!(misses.len(), steps, "drone_2 missed every step:\n{err}");
-    assert!(misses[..3].iter().all(|l| l.contains("within 1000 ms")), "{err}");
-    assert!(misses[3..].iter().all(|l| l.contains("within 100 ms")), "{err}");
+    // How long the world says it waited at each miss: the full timeout three times, then a tenth.
+    let waited: Vec<u64> = misses
+        .iter()
+        .map(|l| {
+            let w = l.split(" within ").nth(1).and_then(|r| r.split(" ms").next()).and_then(|n| n.parse().ok());
+            w.unwrap_or_else(|| panic!("no wait in {l:?}"))
+        })
+        .collect();
+    assert!(waited[..3].iter().all(|&w| w == timeout_ms), "{waited:?}\n{err}");
+    assert!(waited[3..].iter().all(|&w| w == timeout_ms / 10), "{waited:?}\n{err}");
     assert!(err.contains("drone_2: silent for 3 steps"), "{err}");
     assert_eq!(s[0]["missing_actions"].as_u64().unwrap() as usize, steps, "{out}");
 }
@@ -485,11 +494,14 @@ fn the_launcher_leaves_no_orphans() {
         .unwrap();
     let log = collect_stderr(&mut l);
     let st = l.wait().unwrap();
-    std::thread::sleep(Duration::from_millis(200));
     assert!(st.success(), "gsg launch failed: {:?}", log.lock().unwrap());
-    std::thread::sleep(Duration::from_millis(200));
+    // The launcher's stderr is read by a thread: wait for its last line, not a fixed time.
+    wait_until("the launcher's last line", Duration::from_secs(10), &log, || {
+        log.lock().unwrap().iter().any(|l| l.starts_with("launch: world finished"))
+    });
     let pids = node_pids(&log.lock().unwrap());
     assert_eq!(pids.len(), 9, "{:?}", log.lock().unwrap());
+    // The launcher reaps every node before it exits: none may be left.
     assert!(pids.iter().all(|&p| !alive(p)), "orphans after a normal end: {pids:?}");
 
     // SIGINT in the middle of a long run, through the default path (the launcher re-executes
@@ -512,7 +524,6 @@ fn the_launcher_leaves_no_orphans() {
         assert!(Instant::now() < end, "the launcher did not stop on SIGINT");
         std::thread::sleep(Duration::from_millis(50));
     }
-    std::thread::sleep(Duration::from_millis(300));
     let left: Vec<u32> = pids.iter().copied().filter(|&p| alive(p)).collect();
     assert!(left.is_empty(), "orphans after SIGINT: {left:?}\n{:?}", log.lock().unwrap());
 }

@@ -235,7 +235,9 @@ fn deployment_msg(game: &Game, ids: &[AgentId], a: &Allocation, seed: u64, episo
     }
 }
 
-pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
+/// Runs the world until its episodes are played (or a stop); returns how many were. Nothing
+/// per episode is kept (a run may go on for days): each summary is published and printed.
+pub fn run(cfg: WorldConfig) -> Result<u64> {
     set_label("world");
     let game = Arc::clone(&cfg.game);
     let g = game.grid();
@@ -344,7 +346,7 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
     std::thread::sleep(Duration::from_millis(1500));
 
     let mut world = World::new(Arc::clone(&game), cfg.seed);
-    let mut reports = Vec::new();
+    let mut played = 0u64;
     let (nd, nr) = (game.n_drones(), game.n_rangers());
     let mut drones = vec![DroneAction::STAY; nd];
     let mut rangers = vec![Move::Stay; nr];
@@ -509,11 +511,11 @@ pub fn run(cfg: WorldConfig) -> Result<Vec<EpisodeReport>> {
         }
         crate::protocol::emit(crate::protocol::SUMMARY, &serde_json::to_string(&r)?);
         crate::timing::udp_totals(episode);
-        reports.push(r);
+        played += 1;
     }
     // Give the last messages time to leave before the node goes.
     std::thread::sleep(Duration::from_millis(300));
-    Ok(reports)
+    Ok(played)
 }
 
 fn sensor(world: &World, id: AgentId, episode: u64, seed: u64, done: bool, alloc: &[gsg_msgs::Cell]) -> AgentSensor {

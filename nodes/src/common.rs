@@ -59,6 +59,32 @@ pub fn new_context() -> Result<Context> {
 pub struct RosNode {
     pub node: Node,
     spin: Option<JoinHandle<()>>,
+    /// Republishes the participant's `ros_discovery_info` ([`REPUBLISH_AT`]) until dropped.
+    republish: Option<(Arc<AtomicBool>, JoinHandle<()>)>,
+}
+
+/// When (after start) a node publishes its `ros_discovery_info` again, then every 10 s: a ROS 2
+/// peer that missed the first one (rclpy on Fast DDS sometimes did: `rclpy_graph.sh`) still
+/// lists the node. Harmless to every peer: the sample is the same.
+pub const REPUBLISH_AT: [Duration; 4] =
+    [Duration::from_secs(1), Duration::from_secs(3), Duration::from_secs(6), Duration::from_secs(10)];
+
+fn republish_thread(context: gsg_msgs::ros2_client::Context, done: Arc<AtomicBool>) -> JoinHandle<()> {
+    std::thread::spawn(move || {
+        let start = Instant::now();
+        let mut k = 0usize;
+        while !done.load(Ordering::Relaxed) {
+            let due = REPUBLISH_AT
+                .get(k)
+                .copied()
+                .unwrap_or_else(|| REPUBLISH_AT[REPUBLISH_AT.len() - 1] * (k + 2 - REPUBLISH_AT.len()) as u32);
+            if start.elapsed() >= due {
+                context.republish_node_infos();
+                k += 1;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    })
 }
 
 impl RosNode {
@@ -92,7 +118,9 @@ impl RosNode {
         let spin = std::thread::spawn(move || {
             let _ = futures::executor::block_on(spinner.spin());
         });
-        Ok(RosNode { node, spin: Some(spin) })
+        let done = Arc::new(AtomicBool::new(false));
+        let republish = Some((Arc::clone(&done), republish_thread(context, done)));
+        Ok(RosNode { node, spin: Some(spin), republish })
     }
 
     pub fn publisher<M: RosMessage>(&mut self, relative: &str) -> Result<Publisher<M>> {
@@ -120,6 +148,10 @@ impl RosNode {
 
 impl Drop for RosNode {
     fn drop(&mut self) {
+        if let Some((done, h)) = self.republish.take() {
+            done.store(true, Ordering::Relaxed);
+            let _ = h.join();
+        }
         self.node.stop_spinner();
         if let Some(h) = self.spin.take() {
             let _ = h.join();

@@ -11,6 +11,9 @@ use std::time::{Duration, Instant};
 
 use crate::common::{STOP, say};
 
+/// The pause between two nodes' starts.
+pub const START_GAP: Duration = Duration::from_millis(150);
+
 /// How often a node that failed is started again.
 pub const MAX_RESPAWNS: u32 = 3;
 
@@ -83,7 +86,13 @@ pub fn run(processes: Vec<Process>, linger: Option<&str>) -> std::io::Result<End
     let mut pgid: i32 = 0;
     let mut children: Vec<(String, Child)> = Vec::new();
     let mut recipes: Vec<(Recipe, bool)> = Vec::new();
-    for Process { name, mut command, respawn } in processes {
+    for (i, Process { name, mut command, respawn }) in processes.into_iter().enumerate() {
+        if i > 0 {
+            // Nodes that start in milliseconds all announce themselves at once; a ROS 2 peer on
+            // Fast DDS (rclpy) then missed some participants' discovery (tests/peers/rclpy_graph.sh,
+            // docs/ros2.md "Light nodes"): start them a little apart.
+            std::thread::sleep(START_GAP);
+        }
         recipes.push((Recipe::of(&command), respawn));
         command.process_group(pgid);
         set_pdeathsig(&mut command);

@@ -10,7 +10,9 @@
 # running): the 10x10 table 3-7 min, the 15x15 table 21 min, the sweep 7 min. Run end to end with
 # GSG_EPISODES=2 GSG_SEEDS=1 the same day (25 min: at that budget the burn-in and the
 # best-response search dominate). Idempotent.
-# Environment: GSG_RESULTS_OUT (default results), GSG_EPISODES (150), GSG_SEEDS (5).
+# Environment: GSG_RESULTS_OUT (default results), GSG_EPISODES (150), GSG_SEEDS (5), GSG_JOBS
+# (settings evaluated at once by `eval table`, one thread each; default 2, the files do not
+# depend on it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/torch-env.sh
@@ -21,7 +23,7 @@ episodes="${GSG_EPISODES:-150}"
 seeds="${GSG_SEEDS:-5}"
 for grid in 10 15; do
   "$gsg" eval table --grid "$grid" --settings SS,SR,MS,MR --algos random,pg,optgradfp,lp,copo \
-    --episodes "$episodes" --seeds "$seeds" --out "$out"
+    --episodes "$episodes" --seeds "$seeds" --jobs "${GSG_JOBS:-2}" --out "$out"
 done
 "$gsg" eval sweep --grid 15 --settings SS,MS --levels 0,0.25,0.75 --episodes "$episodes" \
   --seeds "$(seq -s, 1 "$seeds")" --out "$out"

@@ -309,3 +309,48 @@ fn planned_deployments_and_lp_policies_are_played_and_judged() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("lp_policy.json") && e.contains("not a valid LP policy"), "{e}");
 }
+
+/// `--jobs` evaluates settings on several threads; every file is the same as one thread's.
+#[test]
+fn a_table_does_not_depend_on_its_jobs() {
+    let root = tmpdir("alloc-jobs");
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (p, pp) = (repo.join("policies/alloc").display().to_string(), repo.join("policies").display().to_string());
+    let files = |jobs: &str| {
+        let results = root.join(format!("jobs-{jobs}"));
+        let r = results.display().to_string();
+        let mut args = vec![
+            "eval",
+            "table",
+            "--grid",
+            "10",
+            "--settings",
+            "SS,MS",
+            "--algos",
+            "random,copo",
+            "--episodes",
+            "2",
+            "--seeds",
+            "1",
+            "--heatmap-episodes",
+            "2",
+            "--burn-in",
+            "4",
+            "--policies",
+            &p,
+            "--patrol-policies",
+            &pp,
+            "--out",
+            &r,
+            "--jobs",
+            jobs,
+        ];
+        args.extend_from_slice(&TINY_BR);
+        ok(&run(&args), "gsg eval table");
+        ["table.md", "table.csv", "crossplay.csv", "exploit.json", "crossplay.png", "heatmap_ms-10.png"]
+            .map(|f| std::fs::read(results.join("10x10").join(f)).unwrap())
+    };
+    let (one, two) = (files("1"), files("2"));
+    assert!(String::from_utf8_lossy(&one[0]).contains("| MS | copo |"));
+    assert!(one == two, "--jobs 2 wrote different files from --jobs 1");
+}

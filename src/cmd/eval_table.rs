@@ -93,6 +93,9 @@ pub struct Args {
     /// 30 per batch slot.
     #[arg(long)]
     burn_in: Option<u64>,
+    /// Settings evaluated at once, one thread each (the files do not depend on it).
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
 }
 
 fn draw(p: &AllocationPolicy, side: Side) -> impl Fn(u64, u64) -> SideCells + '_ {
@@ -162,259 +165,19 @@ pub fn run(a: Args) -> Result<()> {
         a.grid, a.episodes, a.seeds, burn_in
     );
     let mut xcsv = String::from("setting,defender,attacker,utility_mean,utility_sd,training_seeds\n");
+    let sections =
+        run_settings(&settings, a.jobs, |setting| section(&a, &algos, setting, &out, burn_in, &seeds, &brc))?;
     let mut panels = Vec::new();
     let mut notes = String::new();
     let mut exploit_json = serde_json::Map::new();
-    for setting in &settings {
-        let name = format!("{setting}-{}", a.grid);
-        let l = super::common::load_scenario(&name, None, None)?;
-        let patrol_dir = a.patrol_policies.join(&name);
-        let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)
-            .with_context(|| format!("loading the patrol policy {}", patrol_dir.display()))?;
-        let mut sim =
-            PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, super::common::EVAL_BATCH);
-        let mut table: Vec<(AllocAlgo, Vec<Entry>)> = Vec::new();
-        for &algo in &algos {
-            let dir = a.policies.join(&name).join(algo.name());
-            let dirs = super::common::seed_dirs(&dir);
-            if dirs.is_empty() {
-                eprintln!("{name}: no {algo} policy at {} — skipped", dir.display());
-                continue;
-            }
-            let mut entries = Vec::new();
-            for d in dirs {
-                let policy = super::common::allocation_policy(&d, &l.game)?;
-                if policy.algo != algo {
-                    bail!("{}: the policy is {}, the folder says {algo}", d.display(), policy.algo);
-                }
-                let (cotrained, br) = {
-                    let (dd, aa) = (draw(&policy, Side::Defender), draw(&policy, Side::Attacker));
-                    let cotrained = alloc_eval::utility_per_seed(&mut sim, &dd, &aa, &seeds, a.episodes, burn_in);
-                    let br = (brc.screen_episodes > 0).then(|| {
-                        let tag = format!("{name} {algo} {}", d.display());
-                        alloc_eval::worst_case(&mut sim, &dd, &brc, burn_in, &mut |m| eprintln!("{tag}: {m}"))
-                    });
-                    (cotrained, br)
-                };
-                eprintln!(
-                    "{name} {algo} ({}): co-trained {:.3}{}",
-                    d.display(),
-                    alloc_eval::mean(&cotrained),
-                    br.as_ref()
-                        .map(|b| format!(", best response {:?} {:.3} ± {:.3}", b.attackers, b.value, b.value_se))
-                        .unwrap_or_default()
-                );
-                if let Some(b) = &br {
-                    exploit_json.insert(format!("{name}/{algo}/{}", d.display()), serde_json::to_value(b)?);
-                }
-                let converge_s = read_timing(&d).and_then(|t| t.time_to_converge_s);
-                entries.push(Entry { policy, cotrained, br, converge_s });
-            }
-            table.push((algo, entries));
-        }
-        // Cross-play per training seed: every defender against every attacker of that seed.
-        let k_max = table.iter().map(|(_, e)| e.len()).max().unwrap_or(0);
-        let n = table.len();
-        let mut cross: Vec<Vec<Vec<f64>>> = vec![vec![vec![]; n]; n];
-        if !a.no_crossplay {
-            for k in 0..k_max {
-                for i in 0..n {
-                    let Some(di) = table[i].1.get(k) else { continue };
-                    for j in 0..n {
-                        let Some(aj) = table[j].1.get(k) else { continue };
-                        let v = if i == j {
-                            alloc_eval::mean(&di.cotrained)
-                        } else {
-                            let (dd, aa) = (draw(&di.policy, Side::Defender), draw(&aj.policy, Side::Attacker));
-                            alloc_eval::mean(&alloc_eval::utility_per_seed(
-                                &mut sim, &dd, &aa, &seeds, a.episodes, burn_in,
-                            ))
-                        };
-                        cross[i][j].push(v);
-                    }
-                }
-                eprintln!("{name}: cross-play of training seed {k} done");
-            }
-        }
-        // Rows.
-        struct Row {
-            algo: AllocAlgo,
-            k: usize,
-            worst: Option<MeanSd>,
-            br: Option<MeanSd>,
-            xmin: Option<MeanSd>,
-            co: MeanSd,
-            converge: Option<f64>,
-        }
-        let mut rows = Vec::new();
-        for (i, (algo, entries)) in table.iter().enumerate() {
-            let k = entries.len();
-            let co = over(&entries.iter().map(|e| alloc_eval::mean(&e.cotrained)).collect::<Vec<_>>());
-            let brs: Vec<f64> = entries.iter().filter_map(|e| e.br.as_ref().map(|b| b.value)).collect();
-            let xmins: Vec<f64> = (0..k)
-                .filter_map(|s| {
-                    let vals: Vec<f64> = (0..n).filter_map(|j| cross[i][j].get(s).copied()).collect();
-                    (!vals.is_empty()).then(|| vals.iter().copied().fold(f64::INFINITY, f64::min))
-                })
-                .collect();
-            let worsts: Vec<f64> = (0..k)
-                .filter_map(|s| {
-                    let b = entries[s].br.as_ref().map(|b| b.value);
-                    let x = xmins.get(s).copied();
-                    match (b, x) {
-                        (Some(b), Some(x)) => Some(b.min(x)),
-                        (b, x) => b.or(x),
-                    }
-                })
-                .collect();
-            let conv: Vec<f64> = entries.iter().filter_map(|e| e.converge_s).collect();
-            rows.push(Row {
-                algo: *algo,
-                k,
-                worst: (!worsts.is_empty()).then(|| over(&worsts)),
-                br: (!brs.is_empty()).then(|| over(&brs)),
-                xmin: (!xmins.is_empty()).then(|| over(&xmins)),
-                co,
-                converge: (!conv.is_empty()).then(|| alloc_eval::mean(&conv)),
-            });
-        }
-        let random = rows.iter().find(|r| r.algo == AllocAlgo::Random);
-        let (random_co, random_worst) = (random.map(|r| r.co.mean), random.and_then(|r| r.worst.map(|w| w.mean)));
-        let best_worst = rows.iter().filter_map(|r| r.worst.map(|w| w.mean)).fold(f64::NEG_INFINITY, f64::max);
-        for r in &rows {
-            let ratio = random_co.filter(|x| *x != 0.0).map(|x| r.co.mean / x);
-            let wratio = random_worst.zip(r.worst).filter(|(x, _)| *x != 0.0).map(|(x, w)| w.mean / x);
-            let worst = pm(r.worst, r.k);
-            let worst = if r.worst.is_some_and(|w| w.mean == best_worst) { format!("**{worst}**") } else { worst };
-            writeln!(
-                md,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-                setting.to_uppercase(),
-                r.algo,
-                r.k,
-                worst,
-                pm(r.br, r.k),
-                pm(r.xmin, r.k),
-                f3(wratio),
-                pm(Some(r.co), r.k),
-                f3(ratio),
-                f3(r.converge)
-            )?;
-            let ms = |m: Option<MeanSd>| (f3(m.map(|m| m.mean)), f3(m.map(|m| m.sd)));
-            let (wm, ws) = ms(r.worst);
-            let (bm, bs) = ms(r.br);
-            let (xm, xs) = ms(r.xmin);
-            writeln!(
-                csv,
-                "{},{},{},{wm},{ws},{bm},{bs},{xm},{xs},{},{},{},{},{}",
-                setting.to_uppercase(),
-                r.algo,
-                r.k,
-                f3(wratio),
-                f3(Some(r.co.mean)),
-                f3(Some(r.co.sd)),
-                f3(ratio),
-                f3(r.converge)
-            )?;
-        }
-        // Cross-play matrix with the best-response column and each row's minimum.
-        if !a.no_crossplay && n > 0 {
-            let mut cols: Vec<String> = table.iter().map(|(al, _)| al.name().to_string()).collect();
-            cols.push("best response".into());
-            cols.push("row min".into());
-            writeln!(
-                xmd,
-                "## {}\n\n| defender \\ attacker | {} |\n|---|{}",
-                setting.to_uppercase(),
-                cols.join(" | "),
-                "---|".repeat(cols.len())
-            )?;
-            let mut values = Vec::new();
-            for (i, (al, entries)) in table.iter().enumerate() {
-                let mut row: Vec<f64> =
-                    (0..n).map(|j| if cross[i][j].is_empty() { f64::NAN } else { over(&cross[i][j]).mean }).collect();
-                for (j, (aj, _)) in table.iter().enumerate() {
-                    if !cross[i][j].is_empty() {
-                        let m = over(&cross[i][j]);
-                        writeln!(
-                            xcsv,
-                            "{},{al},{aj},{:.3},{:.3},{}",
-                            setting.to_uppercase(),
-                            m.mean,
-                            m.sd,
-                            cross[i][j].len()
-                        )?;
-                    }
-                }
-                let brs: Vec<f64> = entries.iter().filter_map(|e| e.br.as_ref().map(|b| b.value)).collect();
-                let brm = if brs.is_empty() { f64::NAN } else { over(&brs).mean };
-                if brm.is_finite() {
-                    writeln!(
-                        xcsv,
-                        "{},{al},best-response,{brm:.3},{:.3},{}",
-                        setting.to_uppercase(),
-                        over(&brs).sd,
-                        brs.len()
-                    )?;
-                }
-                row.push(brm);
-                let min = row.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-                row.push(min);
-                writeln!(xmd, "| {al} | {} |", row.iter().map(|v| f3(Some(*v))).collect::<Vec<_>>().join(" | "))?;
-                values.push(row);
-            }
-            xmd.push('\n');
-            panels.push(crate::plot::MatrixPanel {
-                title: format!("{}: defender (row) vs attacker (column)", setting.to_uppercase()),
-                rows: table.iter().map(|(al, _)| al.name().to_string()).collect(),
-                cols,
-                values,
-            });
-        }
-        // Heatmaps: where each algorithm's co-trained attackers attack (first training seed).
-        let mut panels_h = vec![("animal density".to_string(), l.density.values().to_vec())];
-        for (algo, entries) in &table {
-            let Some(e) = entries.first() else { continue };
-            sim.attack_counts = Some(vec![0; l.game.cells()]);
-            let pairs: Vec<(SideCells, SideCells)> = (0..a.heatmap_episodes)
-                .map(|ep| (e.policy.sample(Side::Defender, 777, ep), e.policy.sample(Side::Attacker, 777, ep)))
-                .collect();
-            sim.restart();
-            sim.play(&pairs);
-            panels_h.push((
-                algo.name().to_string(),
-                sim.attack_counts.take().unwrap_or_default().into_iter().map(|c| c as f64).collect(),
-            ));
-        }
-        // Which embeddings the learned policies searched: one per setting when they share it.
-        let mut ids: Vec<String> =
-            table.iter().flat_map(|(_, e)| e.iter().filter_map(|e| e.policy.embedding_id.clone())).collect();
-        ids.sort();
-        ids.dedup();
-        match ids.len() {
-            0 => {}
-            1 => {
-                writeln!(notes, "\n{}: every learned policy searched embedding `{}`.", setting.to_uppercase(), ids[0])?
-            }
-            _ => {
-                eprintln!("{name}: the learned policies searched {} different embeddings: {ids:?}", ids.len());
-                writeln!(
-                    notes,
-                    "\n{}: **the learned policies searched {} different embeddings** ({}); their rows compare embeddings as well as algorithms.",
-                    setting.to_uppercase(),
-                    ids.len(),
-                    ids.join(", ")
-                )?;
-            }
-        }
-        let png = out.join(format!("heatmap_{name}.png"));
-        crate::plot::heatmaps(
-            &png,
-            &format!("{name}: attacks in {} sampled episodes", a.heatmap_episodes),
-            l.game.n(),
-            &panels_h,
-        )?;
-        writeln!(notes, "\n![attack heatmaps {name}](heatmap_{name}.png)")?;
+    for sec in sections {
+        md += &sec.md;
+        csv += &sec.csv;
+        xmd += &sec.xmd;
+        xcsv += &sec.xcsv;
+        panels.extend(sec.panel);
+        notes += &sec.notes;
+        exploit_json.extend(sec.exploit);
     }
     md += &notes;
     std::fs::write(out.join("table.md"), &md)?;
@@ -434,6 +197,311 @@ pub fn run(a: Args) -> Result<()> {
     print!("{md}");
     eprintln!("results written to {}", out.display());
     Ok(())
+}
+
+/// One setting's part of every output file.
+#[derive(Default)]
+struct Section {
+    md: String,
+    csv: String,
+    xmd: String,
+    xcsv: String,
+    panel: Option<crate::plot::MatrixPanel>,
+    notes: String,
+    exploit: Vec<(String, serde_json::Value)>,
+}
+
+/// Runs `f` for every setting on up to `jobs` threads (each with its own simulator and
+/// networks); the sections come back in the settings' order, so the files do not depend on
+/// `jobs`.
+fn run_settings<F>(settings: &[String], jobs: usize, f: F) -> Result<Vec<Section>>
+where
+    F: Fn(&str) -> Result<Section> + Sync,
+{
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<Result<Section>>>> =
+        settings.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, settings.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                    let Some(setting) = settings.get(i) else { break };
+                    let r = f(setting);
+                    *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+                }
+            });
+        }
+    });
+    slots
+        .into_iter()
+        .zip(settings)
+        .map(|(slot, s)| {
+            slot.into_inner()
+                .unwrap_or_else(|e| e.into_inner())
+                .unwrap_or_else(|| Err(anyhow::anyhow!("{s}: the evaluation thread stopped")))
+        })
+        .collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn section(
+    a: &Args,
+    algos: &[AllocAlgo],
+    setting: &str,
+    out: &std::path::Path,
+    burn_in: u64,
+    seeds: &[u64],
+    brc: &BestResponseConfig,
+) -> Result<Section> {
+    let mut sec = Section::default();
+    let name = format!("{setting}-{}", a.grid);
+    let l = super::common::load_scenario(&name, None, None)?;
+    let patrol_dir = a.patrol_policies.join(&name);
+    let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)
+        .with_context(|| format!("loading the patrol policy {}", patrol_dir.display()))?;
+    let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, super::common::EVAL_BATCH);
+    let mut table: Vec<(AllocAlgo, Vec<Entry>)> = Vec::new();
+    for &algo in algos {
+        let dir = a.policies.join(&name).join(algo.name());
+        let dirs = super::common::seed_dirs(&dir);
+        if dirs.is_empty() {
+            eprintln!("{name}: no {algo} policy at {} — skipped", dir.display());
+            continue;
+        }
+        let mut entries = Vec::new();
+        for d in dirs {
+            let policy = super::common::allocation_policy(&d, &l.game)?;
+            if policy.algo != algo {
+                bail!("{}: the policy is {}, the folder says {algo}", d.display(), policy.algo);
+            }
+            let (cotrained, br) = {
+                let (dd, aa) = (draw(&policy, Side::Defender), draw(&policy, Side::Attacker));
+                let cotrained = alloc_eval::utility_per_seed(&mut sim, &dd, &aa, seeds, a.episodes, burn_in);
+                let br = (brc.screen_episodes > 0).then(|| {
+                    let tag = format!("{name} {algo} {}", d.display());
+                    alloc_eval::worst_case(&mut sim, &dd, brc, burn_in, &mut |m| eprintln!("{tag}: {m}"))
+                });
+                (cotrained, br)
+            };
+            eprintln!(
+                "{name} {algo} ({}): co-trained {:.3}{}",
+                d.display(),
+                alloc_eval::mean(&cotrained),
+                br.as_ref()
+                    .map(|b| format!(", best response {:?} {:.3} ± {:.3}", b.attackers, b.value, b.value_se))
+                    .unwrap_or_default()
+            );
+            if let Some(b) = &br {
+                sec.exploit.push((format!("{name}/{algo}/{}", d.display()), serde_json::to_value(b)?));
+            }
+            let converge_s = read_timing(&d).and_then(|t| t.time_to_converge_s);
+            entries.push(Entry { policy, cotrained, br, converge_s });
+        }
+        table.push((algo, entries));
+    }
+    // Cross-play per training seed: every defender against every attacker of that seed.
+    let k_max = table.iter().map(|(_, e)| e.len()).max().unwrap_or(0);
+    let n = table.len();
+    let mut cross: Vec<Vec<Vec<f64>>> = vec![vec![vec![]; n]; n];
+    if !a.no_crossplay {
+        for k in 0..k_max {
+            for i in 0..n {
+                let Some(di) = table[i].1.get(k) else { continue };
+                for j in 0..n {
+                    let Some(aj) = table[j].1.get(k) else { continue };
+                    let v = if i == j {
+                        alloc_eval::mean(&di.cotrained)
+                    } else {
+                        let (dd, aa) = (draw(&di.policy, Side::Defender), draw(&aj.policy, Side::Attacker));
+                        alloc_eval::mean(&alloc_eval::utility_per_seed(&mut sim, &dd, &aa, seeds, a.episodes, burn_in))
+                    };
+                    cross[i][j].push(v);
+                }
+            }
+            eprintln!("{name}: cross-play of training seed {k} done");
+        }
+    }
+    // Rows.
+    struct Row {
+        algo: AllocAlgo,
+        k: usize,
+        worst: Option<MeanSd>,
+        br: Option<MeanSd>,
+        xmin: Option<MeanSd>,
+        co: MeanSd,
+        converge: Option<f64>,
+    }
+    let mut rows = Vec::new();
+    for (i, (algo, entries)) in table.iter().enumerate() {
+        let k = entries.len();
+        let co = over(&entries.iter().map(|e| alloc_eval::mean(&e.cotrained)).collect::<Vec<_>>());
+        let brs: Vec<f64> = entries.iter().filter_map(|e| e.br.as_ref().map(|b| b.value)).collect();
+        let xmins: Vec<f64> = (0..k)
+            .filter_map(|s| {
+                let vals: Vec<f64> = (0..n).filter_map(|j| cross[i][j].get(s).copied()).collect();
+                (!vals.is_empty()).then(|| vals.iter().copied().fold(f64::INFINITY, f64::min))
+            })
+            .collect();
+        let worsts: Vec<f64> = (0..k)
+            .filter_map(|s| {
+                let b = entries[s].br.as_ref().map(|b| b.value);
+                let x = xmins.get(s).copied();
+                match (b, x) {
+                    (Some(b), Some(x)) => Some(b.min(x)),
+                    (b, x) => b.or(x),
+                }
+            })
+            .collect();
+        let conv: Vec<f64> = entries.iter().filter_map(|e| e.converge_s).collect();
+        rows.push(Row {
+            algo: *algo,
+            k,
+            worst: (!worsts.is_empty()).then(|| over(&worsts)),
+            br: (!brs.is_empty()).then(|| over(&brs)),
+            xmin: (!xmins.is_empty()).then(|| over(&xmins)),
+            co,
+            converge: (!conv.is_empty()).then(|| alloc_eval::mean(&conv)),
+        });
+    }
+    let random = rows.iter().find(|r| r.algo == AllocAlgo::Random);
+    let (random_co, random_worst) = (random.map(|r| r.co.mean), random.and_then(|r| r.worst.map(|w| w.mean)));
+    let best_worst = rows.iter().filter_map(|r| r.worst.map(|w| w.mean)).fold(f64::NEG_INFINITY, f64::max);
+    for r in &rows {
+        let ratio = random_co.filter(|x| *x != 0.0).map(|x| r.co.mean / x);
+        let wratio = random_worst.zip(r.worst).filter(|(x, _)| *x != 0.0).map(|(x, w)| w.mean / x);
+        let worst = pm(r.worst, r.k);
+        let worst = if r.worst.is_some_and(|w| w.mean == best_worst) { format!("**{worst}**") } else { worst };
+        writeln!(
+            sec.md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            setting.to_uppercase(),
+            r.algo,
+            r.k,
+            worst,
+            pm(r.br, r.k),
+            pm(r.xmin, r.k),
+            f3(wratio),
+            pm(Some(r.co), r.k),
+            f3(ratio),
+            f3(r.converge)
+        )?;
+        let ms = |m: Option<MeanSd>| (f3(m.map(|m| m.mean)), f3(m.map(|m| m.sd)));
+        let (wm, ws) = ms(r.worst);
+        let (bm, bs) = ms(r.br);
+        let (xm, xs) = ms(r.xmin);
+        writeln!(
+            sec.csv,
+            "{},{},{},{wm},{ws},{bm},{bs},{xm},{xs},{},{},{},{},{}",
+            setting.to_uppercase(),
+            r.algo,
+            r.k,
+            f3(wratio),
+            f3(Some(r.co.mean)),
+            f3(Some(r.co.sd)),
+            f3(ratio),
+            f3(r.converge)
+        )?;
+    }
+    // Cross-play matrix with the best-response column and each row's minimum.
+    if !a.no_crossplay && n > 0 {
+        let mut cols: Vec<String> = table.iter().map(|(al, _)| al.name().to_string()).collect();
+        cols.push("best response".into());
+        cols.push("row min".into());
+        writeln!(
+            sec.xmd,
+            "## {}\n\n| defender \\ attacker | {} |\n|---|{}",
+            setting.to_uppercase(),
+            cols.join(" | "),
+            "---|".repeat(cols.len())
+        )?;
+        let mut values = Vec::new();
+        for (i, (al, entries)) in table.iter().enumerate() {
+            let mut row: Vec<f64> =
+                (0..n).map(|j| if cross[i][j].is_empty() { f64::NAN } else { over(&cross[i][j]).mean }).collect();
+            for (j, (aj, _)) in table.iter().enumerate() {
+                if !cross[i][j].is_empty() {
+                    let m = over(&cross[i][j]);
+                    writeln!(
+                        sec.xcsv,
+                        "{},{al},{aj},{:.3},{:.3},{}",
+                        setting.to_uppercase(),
+                        m.mean,
+                        m.sd,
+                        cross[i][j].len()
+                    )?;
+                }
+            }
+            let brs: Vec<f64> = entries.iter().filter_map(|e| e.br.as_ref().map(|b| b.value)).collect();
+            let brm = if brs.is_empty() { f64::NAN } else { over(&brs).mean };
+            if brm.is_finite() {
+                writeln!(
+                    sec.xcsv,
+                    "{},{al},best-response,{brm:.3},{:.3},{}",
+                    setting.to_uppercase(),
+                    over(&brs).sd,
+                    brs.len()
+                )?;
+            }
+            row.push(brm);
+            let min = row.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+            row.push(min);
+            writeln!(sec.xmd, "| {al} | {} |", row.iter().map(|v| f3(Some(*v))).collect::<Vec<_>>().join(" | "))?;
+            values.push(row);
+        }
+        sec.xmd.push('\n');
+        sec.panel = Some(crate::plot::MatrixPanel {
+            title: format!("{}: defender (row) vs attacker (column)", setting.to_uppercase()),
+            rows: table.iter().map(|(al, _)| al.name().to_string()).collect(),
+            cols,
+            values,
+        });
+    }
+    // Heatmaps: where each algorithm's co-trained attackers attack (first training seed).
+    let mut panels_h = vec![("animal density".to_string(), l.density.values().to_vec())];
+    for (algo, entries) in &table {
+        let Some(e) = entries.first() else { continue };
+        sim.attack_counts = Some(vec![0; l.game.cells()]);
+        let pairs: Vec<(SideCells, SideCells)> = (0..a.heatmap_episodes)
+            .map(|ep| (e.policy.sample(Side::Defender, 777, ep), e.policy.sample(Side::Attacker, 777, ep)))
+            .collect();
+        sim.restart();
+        sim.play(&pairs);
+        panels_h.push((
+            algo.name().to_string(),
+            sim.attack_counts.take().unwrap_or_default().into_iter().map(|c| c as f64).collect(),
+        ));
+    }
+    // Which embeddings the learned policies searched: one per setting when they share it.
+    let mut ids: Vec<String> =
+        table.iter().flat_map(|(_, e)| e.iter().filter_map(|e| e.policy.embedding_id.clone())).collect();
+    ids.sort();
+    ids.dedup();
+    match ids.len() {
+        0 => {}
+        1 => {
+            writeln!(sec.notes, "\n{}: every learned policy searched embedding `{}`.", setting.to_uppercase(), ids[0])?
+        }
+        _ => {
+            eprintln!("{name}: the learned policies searched {} different embeddings: {ids:?}", ids.len());
+            writeln!(
+                sec.notes,
+                "\n{}: **the learned policies searched {} different embeddings** ({}); their rows compare embeddings as well as algorithms.",
+                setting.to_uppercase(),
+                ids.len(),
+                ids.join(", ")
+            )?;
+        }
+    }
+    let png = out.join(format!("heatmap_{name}.png"));
+    crate::plot::heatmaps(
+        &png,
+        &format!("{name}: attacks in {} sampled episodes", a.heatmap_episodes),
+        l.game.n(),
+        &panels_h,
+    )?;
+    writeln!(sec.notes, "\n![attack heatmaps {name}](heatmap_{name}.png)")?;
+    Ok(sec)
 }
 
 #[derive(ClapArgs)]

@@ -354,3 +354,31 @@ fn a_table_does_not_depend_on_its_jobs() {
     assert!(String::from_utf8_lossy(&one[0]).contains("| MS | copo |"));
     assert!(one == two, "--jobs 2 wrote different files from --jobs 1");
 }
+
+/// `gsg eval geometry` on the shipped 10x10 policies: a row per algorithm and the uniform
+/// control, whose attacker starts at the median density percentile (uniform starts), maps and
+/// a verdict on the paper's claim for each learned algorithm.
+#[test]
+fn allocation_geometry_of_the_shipped_policies() {
+    let root = tmpdir("alloc-geometry");
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc").display().to_string();
+    let r = root.display().to_string();
+    let args =
+        ["eval", "geometry", "--grid", "10", "--settings", "SS", "--draws", "400", "--policies", &p, "--out", &r];
+    let md = ok(&run(&args), "gsg eval geometry");
+    for algo in ["uniform (both sides)", "random", "pg", "optgradfp", "lp", "copo"] {
+        assert!(md.contains(&format!("| {algo} |")), "{algo} missing:\n{md}");
+    }
+    assert_eq!(md.matches(" training seeds) |").count(), 4, "a verdict per learned algorithm: {md}");
+    let csv = std::fs::read_to_string(root.join("10x10/geometry.csv")).unwrap();
+    let rank = csv
+        .lines()
+        .find(|l| l.starts_with("SS,0,uniform (both sides),1,400,attacker_density_rank,"))
+        .unwrap_or_else(|| panic!("{csv}"));
+    let mean: f64 = rank.split(',').nth(6).unwrap().parse().unwrap();
+    assert!((mean - 0.5).abs() < 0.05, "uniform attackers at percentile {mean}");
+    assert_eq!(csv.lines().count(), 1 + 6 * 8, "{csv}");
+    for png in ["geometry_ss-10_defenders.png", "geometry_ss-10_attackers.png"] {
+        assert!(std::fs::metadata(root.join("10x10").join(png)).unwrap().len() > 1000, "{png}");
+    }
+}

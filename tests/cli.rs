@@ -423,3 +423,40 @@ fn a_closed_pipe_ends_a_command_without_a_panic() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// `gsg analyze --alloc-policy`: episodes start where the allocation policy deploys, the same
+/// episodes `gsg simulate --alloc-policy` plays (its trace analysed gives the same figures).
+#[test]
+fn analyze_plays_the_allocation_policy_simulate_plays() {
+    let d = tmpdir("analyze-alloc");
+    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc/ss-10/lp/seed-0");
+    let p = policy.to_str().unwrap();
+    let trace = d.join("random.jsonl");
+    simulate_trace("ss-10", 5, 10, &["--defender", "random", "--alloc-policy", p], &trace);
+    let (live, from_trace, uniform) = (d.join("live"), d.join("trace"), d.join("uniform"));
+    let analyze = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["analyze", "--scenario", "ss-10", "--episodes", "10", "--seeds", "5"];
+        args.extend_from_slice(extra);
+        args.extend(["--out", out.to_str().unwrap()]);
+        let o = gsg(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    analyze(&live, &["--alloc-policy", p]);
+    analyze(&uniform, &[]);
+    let o = gsg(&["analyze", "--trace", trace.to_str().unwrap(), "--out", from_trace.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = |dir: &Path, column: &str| -> Vec<String> {
+        std::fs::read_to_string(dir.join("behaviour.csv"))
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with(&format!("\"{column}")))
+            .map(|l| l.split_once(',').unwrap().1.to_string())
+            .collect()
+    };
+    let a = rows(&live, "random patrol");
+    assert!(a.len() > 20, "{a:?}");
+    assert_eq!(a, rows(&from_trace, trace.to_str().unwrap()), "analyze vs simulate's trace");
+    assert_ne!(a, rows(&uniform, "random patrol"), "the allocation policy changed nothing");
+    let md = std::fs::read_to_string(live.join("behaviour.md")).unwrap();
+    assert!(md.contains("from the allocation policy"), "{md}");
+}

@@ -10,7 +10,7 @@ use clap::Args as ClapArgs;
 use gsg_core::behaviour::{Behaviour, CommCounts, DISTANCE_BINS, NEAR, SINCE_BINS, Share};
 use gsg_core::rollout::play_episode;
 use gsg_core::trace::TraceLine;
-use gsg_core::{Allocation, Env, PatrolPolicy, RandomPatrol, SweepPatrol};
+use gsg_core::{Env, PatrolPolicy, RandomPatrol, SweepPatrol};
 use gsg_learn::policy::LearnedPatrol;
 
 #[derive(ClapArgs)]
@@ -25,6 +25,10 @@ pub struct Args {
     /// The learned patrol policy (default: the scenario's shipped one).
     #[arg(long)]
     policy: Option<PathBuf>,
+    /// Allocations of both sides from this allocation policy (`gsg train alloc --out`, LP
+    /// included) instead of uniform random ones.
+    #[arg(long, conflicts_with_all = ["trace", "bag"])]
+    alloc_policy: Option<PathBuf>,
     /// Episodes per seed.
     #[arg(long, default_value_t = 200)]
     episodes: u64,
@@ -78,13 +82,24 @@ pub fn run(a: Args) -> Result<()> {
             ("random patrol".into(), Box::new(RandomPatrol)),
             ("sweep heuristic".into(), Box::new(SweepPatrol::new(&l.game))),
         ];
+        let deploy = match &a.alloc_policy {
+            Some(d) => {
+                let p = std::rc::Rc::new(super::common::allocation_policy(d, &l.game)?);
+                gsg_core::Deployments {
+                    game: l.game.clone(),
+                    defender: gsg_core::SideSource::Policy(p.clone()),
+                    attacker: gsg_core::SideSource::Policy(p),
+                }
+            }
+            None => gsg_core::Deployments::uniform(&l.game),
+        };
         let mut out = Vec::new();
         for (name, p) in policies.iter_mut() {
             let mut b = Behaviour::default();
             for &seed in &seeds {
                 let mut env = Env::new(l.game.clone(), seed);
                 for ep in 0..a.episodes {
-                    let alloc = Allocation::uniform(&l.game, seed, ep);
+                    let alloc = deploy.allocation(seed, ep);
                     let mut lines = Vec::new();
                     play_episode(&mut env, p.as_mut(), seed, ep, &alloc, |x| lines.push(x))?;
                     b.add_episode(&lines);
@@ -99,12 +114,16 @@ pub fn run(a: Args) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let what = match (&a.scenario, a.trace.is_empty()) {
         (Some(s), true) => format!(
-            "`gsg analyze --scenario {s}{}{} --episodes {} --seeds {}`: uniform random allocations of both sides, the same \
-             episodes for every column",
+            "`gsg analyze --scenario {s}{}{}{} --episodes {} --seeds {}`: {}, the same episodes for every column",
             a.beta.map(|b| format!(" --beta {b}")).unwrap_or_default(),
             a.kappa.map(|k| format!(" --kappa {k}")).unwrap_or_default(),
+            a.alloc_policy.as_ref().map(|d| format!(" --alloc-policy {}", d.display())).unwrap_or_default(),
             a.episodes,
-            a.seeds
+            a.seeds,
+            match &a.alloc_policy {
+                Some(d) => format!("allocations of both sides from the allocation policy {}", d.display()),
+                None => "uniform random allocations of both sides".to_string(),
+            }
         ),
         _ if !a.bag.is_empty() => format!(
             "`gsg analyze --bag {}`",

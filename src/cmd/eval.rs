@@ -27,6 +27,9 @@ enum What {
     /// The uncertainty sweep (the paper's Fig. 5): utility at beta = kappa in {0, 0.25, 0.75},
     /// as a bar chart, Markdown and CSV.
     Sweep(super::eval_sweep::Args),
+    /// Where each allocation algorithm deploys: the attacker's start density and distance to
+    /// the defenders, the defenders' grouping and coverage, beside uniform deployments.
+    Geometry(super::eval_geometry::Args),
 }
 
 #[derive(ClapArgs)]
@@ -55,6 +58,7 @@ pub fn run(a: Args) -> Result<()> {
         What::Exploit(x) => super::eval_table::run_exploit(x),
         What::Curves(c) => curves(c),
         What::Sweep(s) => super::eval_sweep::run(s),
+        What::Geometry(g) => super::eval_geometry::run(g),
     }
 }
 

@@ -4,6 +4,7 @@ pub mod bag;
 pub mod bench;
 pub mod common;
 pub mod eval;
+pub mod eval_geometry;
 pub mod eval_sweep;
 pub mod eval_table;
 pub mod launch;

@@ -12,6 +12,7 @@ pub mod density;
 pub mod deploy;
 pub mod env;
 pub mod game;
+pub mod geometry;
 pub mod grid;
 pub mod obs;
 pub mod policy;

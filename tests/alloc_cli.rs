@@ -37,6 +37,24 @@ fn train(algo: &str, scenario: &str, out: &Path, extra: &[&str]) -> String {
 }
 
 /// Small settings of the best-response search, for smoke runs.
+/// `gsg eval table` on 10x10 with these settings, algorithms, episodes and evaluation seeds.
+fn table_args<'a>(settings: &'a str, algos: &'a str, episodes: &'a str, seeds: &'a str) -> Vec<&'a str> {
+    vec![
+        "eval",
+        "table",
+        "--grid",
+        "10",
+        "--settings",
+        settings,
+        "--algos",
+        algos,
+        "--episodes",
+        episodes,
+        "--seeds",
+        seeds,
+    ]
+}
+
 const TINY_BR: [&str; 8] =
     ["--exploit-episodes", "1", "--exploit-finalists", "2", "--exploit-remeasure", "2", "--exploit-final", "3"];
 
@@ -62,28 +80,8 @@ fn every_allocation_trainer_and_the_table() {
     let results = root.join("results");
     let p = policies.display().to_string();
     let r = results.display().to_string();
-    let mut args = vec![
-        "eval",
-        "table",
-        "--grid",
-        "10",
-        "--settings",
-        "SS",
-        "--algos",
-        "random,pg,optgradfp,lp,copo",
-        "--episodes",
-        "2",
-        "--seeds",
-        "2",
-        "--heatmap-episodes",
-        "4",
-        "--burn-in",
-        "16",
-        "--policies",
-        &p,
-        "--out",
-        &r,
-    ];
+    let mut args = table_args("SS", "random,pg,optgradfp,lp,copo", "2", "2");
+    args.extend(["--heatmap-episodes", "4", "--burn-in", "16", "--policies", &p, "--out", &r]);
     args.extend_from_slice(&TINY_BR);
     let md = ok(&run(&args), "gsg eval table");
     for algo in ["random", "pg", "optgradfp", "lp", "copo"] {
@@ -319,32 +317,9 @@ fn a_table_does_not_depend_on_its_jobs() {
     let files = |jobs: &str| {
         let results = root.join(format!("jobs-{jobs}"));
         let r = results.display().to_string();
-        let mut args = vec![
-            "eval",
-            "table",
-            "--grid",
-            "10",
-            "--settings",
-            "SS,MS",
-            "--algos",
-            "random,copo",
-            "--episodes",
-            "2",
-            "--seeds",
-            "1",
-            "--heatmap-episodes",
-            "2",
-            "--burn-in",
-            "4",
-            "--policies",
-            &p,
-            "--patrol-policies",
-            &pp,
-            "--out",
-            &r,
-            "--jobs",
-            jobs,
-        ];
+        let mut args = table_args("SS,MS", "random,copo", "2", "1");
+        let rest = ["--heatmap-episodes", "2", "--burn-in", "4", "--policies", &p, "--patrol-policies", &pp];
+        args.extend(rest.iter().copied().chain(["--out", &r, "--jobs", jobs]));
         args.extend_from_slice(&TINY_BR);
         ok(&run(&args), "gsg eval table");
         ["table.md", "table.csv", "crossplay.csv", "exploit.json", "crossplay.png", "heatmap_ms-10.png"]

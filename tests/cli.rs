@@ -353,6 +353,17 @@ fn the_shipped_policies_are_resolved_by_one_rule() {
     assert!(stderr(&o).contains("uniform deployments"), "{}", stderr(&o));
 }
 
+/// The rows of one column of `gsg analyze`'s behaviour.csv, the column name left out.
+fn behaviour_rows(dir: &Path, column: &str) -> Vec<String> {
+    std::fs::read_to_string(dir.join("behaviour.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with(&format!("\"{column}")))
+        .map(|l| l.split_once(',').unwrap().1.to_string())
+        .collect()
+}
+
 /// `gsg analyze`: the behaviour of random patrol measured in-process equals the same measure
 /// read back from `gsg simulate`'s trace of the same episodes (the report is a function of
 /// the trace), and the report has its sections and pictures.
@@ -367,16 +378,7 @@ fn analyze_reads_the_same_behaviour_from_a_trace_as_in_process() {
     assert!(o.status.success(), "{}", stderr(&o));
     let o = gsg(&["analyze", "--trace", trace.to_str().unwrap(), "--out", from_trace.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let rows = |dir: &Path, column: &str| -> Vec<String> {
-        std::fs::read_to_string(dir.join("behaviour.csv"))
-            .unwrap()
-            .lines()
-            .skip(1)
-            .filter(|l| l.starts_with(&format!("\"{column}")))
-            .map(|l| l.split_once(',').unwrap().1.to_string())
-            .collect()
-    };
-    let (a, b) = (rows(&live, "random patrol"), rows(&from_trace, trace.to_str().unwrap()));
+    let (a, b) = (behaviour_rows(&live, "random patrol"), behaviour_rows(&from_trace, trace.to_str().unwrap()));
     assert!(a.len() > 20, "{a:?}");
     assert_eq!(a, b, "random patrol in-process vs its trace");
     let md = std::fs::read_to_string(live.join("behaviour.md")).unwrap();
@@ -445,18 +447,10 @@ fn analyze_plays_the_allocation_policy_simulate_plays() {
     analyze(&uniform, &[]);
     let o = gsg(&["analyze", "--trace", trace.to_str().unwrap(), "--out", from_trace.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let rows = |dir: &Path, column: &str| -> Vec<String> {
-        std::fs::read_to_string(dir.join("behaviour.csv"))
-            .unwrap()
-            .lines()
-            .filter(|l| l.starts_with(&format!("\"{column}")))
-            .map(|l| l.split_once(',').unwrap().1.to_string())
-            .collect()
-    };
-    let a = rows(&live, "random patrol");
+    let a = behaviour_rows(&live, "random patrol");
     assert!(a.len() > 20, "{a:?}");
-    assert_eq!(a, rows(&from_trace, trace.to_str().unwrap()), "analyze vs simulate's trace");
-    assert_ne!(a, rows(&uniform, "random patrol"), "the allocation policy changed nothing");
+    assert_eq!(a, behaviour_rows(&from_trace, trace.to_str().unwrap()), "analyze vs simulate's trace");
+    assert_ne!(a, behaviour_rows(&uniform, "random patrol"), "the allocation policy changed nothing");
     let md = std::fs::read_to_string(live.join("behaviour.md")).unwrap();
     assert!(md.contains("from the allocation policy"), "{md}");
 }

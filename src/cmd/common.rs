@@ -72,6 +72,33 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
         .collect()
 }
 
+/// The allocation settings and algorithms a results command covers (`<setting>-<grid>`).
+#[derive(clap::Args)]
+pub struct SettingsArgs {
+    #[arg(long, default_value_t = 15)]
+    pub grid: usize,
+    #[arg(long, default_value = "SS,SR,MS,MR")]
+    pub settings: String,
+    #[arg(long, default_value = "random,pg,optgradfp,lp,copo")]
+    pub algos: String,
+}
+
+/// A comma-separated list of allocation algorithms (`random,pg,copo`), as `flag` names it.
+pub fn parse_algos(flag: &str, s: &str) -> Result<Vec<gsg_learn::alloc_policy::AllocAlgo>> {
+    s.split(',')
+        .map(|t| t.trim().to_lowercase())
+        .filter(|t| !t.is_empty())
+        .map(|t| {
+            gsg_learn::alloc_policy::AllocAlgo::parse(&t).with_context(|| format!("{flag}: unknown algorithm {t:?}"))
+        })
+        .collect()
+}
+
+/// A comma-separated list of beta = kappa levels (`0,0.25,0.75`).
+pub fn parse_levels(s: &str) -> Result<Vec<f64>> {
+    s.split(',').map(|t| t.trim().parse::<f64>().with_context(|| format!("--levels: {t:?} is not a number"))).collect()
+}
+
 /// Parallel episodes of one allocation-stage measurement (the payoff simulator's batch).
 pub const EVAL_BATCH: usize = 16;
 

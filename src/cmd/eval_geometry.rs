@@ -17,15 +17,11 @@ use gsg_learn::alloc_policy::AllocAlgo;
 
 #[derive(ClapArgs)]
 pub struct Args {
-    #[arg(long, default_value_t = 15)]
-    grid: usize,
-    #[arg(long, default_value = "SS,SR,MS,MR")]
-    settings: String,
+    #[command(flatten)]
+    sel: super::common::SettingsArgs,
     /// beta = kappa levels; a level's policies are `<root>/<setting>-<grid>-b<L>-k<L>/`.
     #[arg(long, default_value = "0")]
     levels: String,
-    #[arg(long, default_value = "random,pg,optgradfp,lp,copo")]
-    algos: String,
     /// Allocations drawn per training seed (and for the uniform row).
     #[arg(long, default_value_t = 2000)]
     draws: u64,
@@ -77,19 +73,9 @@ fn draws(game: &std::sync::Arc<Game>, n: u64, mut f: impl FnMut(u64) -> Allocati
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let levels: Vec<f64> = a
-        .levels
-        .split(',')
-        .map(|s| s.trim().parse::<f64>().with_context(|| format!("--levels: {s:?} is not a number")))
-        .collect::<Result<_>>()?;
-    let algos: Vec<AllocAlgo> = a
-        .algos
-        .split(',')
-        .map(|s| s.trim().to_lowercase())
-        .filter(|s| !s.is_empty())
-        .map(|s| AllocAlgo::parse(&s).with_context(|| format!("--algos: unknown algorithm {s:?}")))
-        .collect::<Result<_>>()?;
-    let out = a.out.join(format!("{0}x{0}", a.grid));
+    let levels = super::common::parse_levels(&a.levels)?;
+    let algos = super::common::parse_algos("--algos", &a.sel.algos)?;
+    let out = a.out.join(format!("{0}x{0}", a.sel.grid));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut md = format!(
         "# Allocation geometry, {g}x{g}\n\n`gsg eval geometry --grid {g} --settings {} --levels {} --algos {} --draws {} --seed {}`: \
@@ -101,21 +87,21 @@ pub fn run(a: Args) -> Result<()> {
          from high density: the algorithm's attacker starts at lower density than the attacker co-trained against the \
          uniform defender (Random), one-sided Welch test at 5% over the pooled draws (the draws of one training seed \
          share its policy, so the p-value overstates the evidence when the seeds disagree).\n\n",
-        a.settings,
+        a.sel.settings,
         a.levels,
-        a.algos,
+        a.sel.algos,
         a.draws,
         a.seed,
         a.draws,
         a.draws,
-        g = a.grid
+        g = a.sel.grid
     );
     let mut csv =
         String::from("setting,beta_kappa,algo,training_seeds,draws,metric,mean,sd_over_training_seeds,pooled_sd\n");
     let mut distinct_csv = String::new();
-    for setting in a.settings.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()) {
+    for setting in a.sel.settings.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()) {
         for &level in &levels {
-            let preset = format!("{setting}-{}", a.grid);
+            let preset = format!("{setting}-{}", a.sel.grid);
             let l = super::common::load_scenario(&preset, Some(level), Some(level))?;
             let name = gsg_learn::shipped::shipped_name(&l.scenario);
             let game = &l.game;

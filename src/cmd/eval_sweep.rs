@@ -67,11 +67,7 @@ fn algo_label(algo: &str) -> String {
 
 pub fn run(a: Args) -> Result<()> {
     let seeds = super::common::parse_seeds(&a.seeds)?;
-    let levels: Vec<f64> = a
-        .levels
-        .split(',')
-        .map(|s| s.trim().parse::<f64>().with_context(|| format!("--levels: {s:?} is not a number")))
-        .collect::<Result<_>>()?;
+    let levels = super::common::parse_levels(&a.levels)?;
     let settings: Vec<String> = a.settings.split(',').map(|s| s.trim().to_uppercase()).collect();
     let algos: Vec<String> =
         a.alloc_algos.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();

@@ -60,12 +60,8 @@ impl BrArgs {
 
 #[derive(ClapArgs)]
 pub struct Args {
-    #[arg(long, default_value_t = 15)]
-    grid: usize,
-    #[arg(long, default_value = "SS,SR,MS,MR")]
-    settings: String,
-    #[arg(long, default_value = "random,pg,optgradfp,lp,copo")]
-    algos: String,
+    #[command(flatten)]
+    sel: super::common::SettingsArgs,
     /// Episodes per evaluation seed (co-trained utility and each cross-play entry).
     #[arg(long, default_value_t = 150)]
     episodes: u64,
@@ -128,15 +124,9 @@ fn pm(m: Option<MeanSd>, n: usize) -> String {
 
 pub fn run(a: Args) -> Result<()> {
     let settings: Vec<String> =
-        a.settings.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();
-    let algos: Vec<AllocAlgo> = a
-        .algos
-        .split(',')
-        .map(|s| s.trim().to_lowercase())
-        .filter(|s| !s.is_empty())
-        .map(|s| AllocAlgo::parse(&s).with_context(|| format!("--algos: unknown algorithm {s:?}")))
-        .collect::<Result<_>>()?;
-    let out = a.out.join(format!("{0}x{0}", a.grid));
+        a.sel.settings.split(',').map(|s| s.trim().to_lowercase()).filter(|s| !s.is_empty()).collect();
+    let algos = super::common::parse_algos("--algos", &a.sel.algos)?;
+    let out = a.out.join(format!("{0}x{0}", a.sel.grid));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * super::common::EVAL_BATCH as u64);
     let seeds: Vec<u64> = (1..=a.seeds).collect();
@@ -145,9 +135,9 @@ pub fn run(a: Args) -> Result<()> {
         "# Allocation strategies, {0}x{0}\n\n`gsg eval table --grid {0} --settings {1} --algos {2} --episodes {3} --seeds {4} --exploit-episodes {5}`.\n\n\
          **worst case**: the defender's utility against the strongest attacker we found — the lower of (a) a best-response attacker allocation (every start cell screened on {5} fresh episodes, the {6} best re-measured on {7} held-out episodes, the winner measured on {8} new ones; docs/allocation.md) and (b) the cross-play minimum over every algorithm's attacker policy. \
          **co-trained** (the paper's Tables 1-2): against its own co-trained attacker policy. Mean ± sd over training seeds (no sd: one training seed). Every measurement restarts the simulator and plays {9} unmeasured burn-in episodes of that defender first. *worst / random*: worst case relative to Random's (below 1 is better than uniform).\n\n",
-        a.grid,
-        a.settings,
-        a.algos,
+        a.sel.grid,
+        a.sel.settings,
+        a.sel.algos,
         a.episodes,
         a.seeds,
         brc.screen_episodes,
@@ -162,7 +152,7 @@ pub fn run(a: Args) -> Result<()> {
     );
     let mut xmd = format!(
         "# Cross-play, {0}x{0}\n\nRow: the defender of an algorithm; column: the attacker policy of an algorithm (same training seed), and the best-response attacker allocation. Mean over training seeds of the defender's utility ({1} episodes x {2} seeds per entry, each after a restart and {3} burn-in episodes).\n\n",
-        a.grid, a.episodes, a.seeds, burn_in
+        a.sel.grid, a.episodes, a.seeds, burn_in
     );
     let mut xcsv = String::from("setting,defender,attacker,utility_mean,utility_sd,training_seeds\n");
     let sections =
@@ -187,7 +177,7 @@ pub fn run(a: Args) -> Result<()> {
         std::fs::write(out.join("crossplay.csv"), &xcsv)?;
         crate::plot::matrices(
             &out.join("crossplay.png"),
-            &format!("Cross-play, {0}x{0}: defender utility", a.grid),
+            &format!("Cross-play, {0}x{0}: defender utility", a.sel.grid),
             &panels,
         )?;
     }
@@ -255,7 +245,7 @@ fn section(
     brc: &BestResponseConfig,
 ) -> Result<Section> {
     let mut sec = Section::default();
-    let name = format!("{setting}-{}", a.grid);
+    let name = format!("{setting}-{}", a.sel.grid);
     let l = super::common::load_scenario(&name, None, None)?;
     let patrol_dir = a.patrol_policies.join(&name);
     let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)

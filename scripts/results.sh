@@ -12,7 +12,8 @@
 # best-response search dominate). Idempotent.
 # Environment: GSG_RESULTS_OUT (default results), GSG_EPISODES (150), GSG_SEEDS (5), GSG_JOBS
 # (settings evaluated at once by `eval table`, one thread each; default 2, the files do not
-# depend on it).
+# depend on it), GSG_EVAL_CACHE (runs/eval-cache: every measurement of `eval table` is kept
+# there, so a stopped run resumes; clear it after changing the evaluation code).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/torch-env.sh
@@ -23,7 +24,8 @@ episodes="${GSG_EPISODES:-150}"
 seeds="${GSG_SEEDS:-5}"
 for grid in 10 15; do
   "$gsg" eval table --grid "$grid" --settings SS,SR,MS,MR --algos random,pg,optgradfp,lp,copo \
-    --episodes "$episodes" --seeds "$seeds" --jobs "${GSG_JOBS:-2}" --out "$out"
+    --episodes "$episodes" --seeds "$seeds" --jobs "${GSG_JOBS:-2}" \
+    --cache "${GSG_EVAL_CACHE:-runs/eval-cache}" --out "$out"
 done
 "$gsg" eval sweep --grid 15 --settings SS,MS --levels 0,0.25,0.75 --episodes "$episodes" \
   --seeds "$(seq -s, 1 "$seeds")" --out "$out"

@@ -308,26 +308,37 @@ fn planned_deployments_and_lp_policies_are_played_and_judged() {
     assert!(!o.status.success() && e.contains("lp_policy.json") && e.contains("not a valid LP policy"), "{e}");
 }
 
-/// `--jobs` evaluates settings on several threads; every file is the same as one thread's.
+/// `--jobs` evaluates settings on several threads, `--cache` keeps every measurement for the
+/// next run: every file is the same as one uncached thread's, and a second cached run measures
+/// nothing new.
 #[test]
-fn a_table_does_not_depend_on_its_jobs() {
+fn a_table_does_not_depend_on_its_jobs_or_its_cache() {
     let root = tmpdir("alloc-jobs");
     let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let (p, pp) = (repo.join("policies/alloc").display().to_string(), repo.join("policies").display().to_string());
-    let files = |jobs: &str| {
-        let results = root.join(format!("jobs-{jobs}"));
+    let cache = root.join("cache");
+    let c = cache.display().to_string();
+    let files = |tag: &str, extra: &[&str]| {
+        let results = root.join(tag);
         let r = results.display().to_string();
         let mut args = table_args("SS,MS", "random,copo", "2", "1");
         let rest = ["--heatmap-episodes", "2", "--burn-in", "4", "--policies", &p, "--patrol-policies", &pp];
-        args.extend(rest.iter().copied().chain(["--out", &r, "--jobs", jobs]));
+        args.extend(rest.iter().copied().chain(["--out", &r]).chain(extra.iter().copied()));
         args.extend_from_slice(&TINY_BR);
         ok(&run(&args), "gsg eval table");
         ["table.md", "table.csv", "crossplay.csv", "exploit.json", "crossplay.png", "heatmap_ms-10.png"]
             .map(|f| std::fs::read(results.join("10x10").join(f)).unwrap())
     };
-    let (one, two) = (files("1"), files("2"));
+    let one = files("one", &["--jobs", "1"]);
     assert!(String::from_utf8_lossy(&one[0]).contains("| MS | copo |"));
-    assert!(one == two, "--jobs 2 wrote different files from --jobs 1");
+    assert!(one == files("two", &["--jobs", "2"]), "--jobs 2 wrote different files from --jobs 1");
+    assert!(one == files("cached", &["--jobs", "2", "--cache", &c]), "a cached run wrote different files");
+    // Per setting: 6 co-trained figures (2 algorithms x 3 training seeds), 4 best responses (one
+    // to Random's uniform defender, 3 to coPO's), 6 cross-play pairs (2 per training seed).
+    let entries = || std::fs::read_dir(&cache).unwrap().count();
+    assert_eq!(entries(), 2 * (6 + 4 + 6));
+    assert!(one == files("again", &["--cache", &c]), "a run from the cache wrote different files");
+    assert_eq!(entries(), 32, "the second run measured again");
 }
 
 /// `gsg eval geometry` on the shipped 10x10 policies: a row per algorithm and the uniform

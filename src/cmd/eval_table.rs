@@ -12,10 +12,12 @@ use clap::Args as ClapArgs;
 use gsg_core::rollout::MeanSd;
 use gsg_learn::alloc::{Patrol, PayoffSimulator};
 use gsg_learn::alloc_eval::{self, BURN_IN_PER_SLOT, Draw};
-use gsg_learn::alloc_policy::{AllocAlgo, AllocationPolicy, read_timing};
+use gsg_learn::alloc_policy::{AllocAlgo, AllocationPolicy, PolicySource, read_timing};
 use gsg_learn::embed::{Side, SideCells};
 use gsg_learn::exploit::{BestResponse, BestResponseConfig};
 use gsg_learn::policy::LearnedPatrol;
+
+use super::measure_cache::MeasureCache;
 
 /// The best-response search's settings (`gsg_learn::exploit`).
 #[derive(ClapArgs, Clone)]
@@ -89,6 +91,11 @@ pub struct Args {
     /// 30 per batch slot.
     #[arg(long)]
     burn_in: Option<u64>,
+    /// Keep every measurement in this folder and reuse it: a stopped table resumes (entries are
+    /// keyed by the settings and the policies' files, not the code: clear it after changing the
+    /// evaluation).
+    #[arg(long)]
+    cache: Option<PathBuf>,
     /// Settings evaluated at once, one thread each (the files do not depend on it).
     #[arg(long, default_value_t = 1)]
     jobs: usize,
@@ -100,6 +107,8 @@ fn draw(p: &AllocationPolicy, side: Side) -> impl Fn(u64, u64) -> SideCells + '_
 
 struct Entry {
     policy: AllocationPolicy,
+    /// The policy files' sha256 (`MeasureCache::digest`).
+    digest: String,
     cotrained: Vec<f64>,
     br: Option<BestResponse>,
     converge_s: Option<f64>,
@@ -251,6 +260,14 @@ fn section(
     let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)
         .with_context(|| format!("loading the patrol policy {}", patrol_dir.display()))?;
     let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, super::common::EVAL_BATCH);
+    let cache = MeasureCache::new(a.cache.as_deref())?;
+    // What every measurement of this setting shares; each key adds the policies' digests.
+    let common = format!(
+        "v1|{name}|patrol {}|episodes {}|seeds {seeds:?}|burn-in {burn_in}|batch {}|sim seed 7",
+        MeasureCache::digest(&patrol_dir)?,
+        a.episodes,
+        super::common::EVAL_BATCH
+    );
     let mut table: Vec<(AllocAlgo, Vec<Entry>)> = Vec::new();
     for &algo in algos {
         let dir = a.policies.join(&name).join(algo.name());
@@ -265,15 +282,26 @@ fn section(
             if policy.algo != algo {
                 bail!("{}: the policy is {}, the folder says {algo}", d.display(), policy.algo);
             }
-            let (cotrained, br) = {
-                let (dd, aa) = (draw(&policy, Side::Defender), draw(&policy, Side::Attacker));
-                let cotrained = alloc_eval::utility_per_seed(&mut sim, &dd, &aa, seeds, a.episodes, burn_in);
-                let br = (brc.screen_episodes > 0).then(|| {
+            let digest = MeasureCache::digest(&d)?;
+            let dd = draw(&policy, Side::Defender);
+            let cotrained = cache.get_or(&format!("{common}|policy {digest}"), || {
+                let aa = draw(&policy, Side::Attacker);
+                alloc_eval::utility_per_seed(&mut sim, &dd, &aa, seeds, a.episodes, burn_in)
+            })?;
+            // The best response depends on the defender only: Random's defender is uniform
+            // whatever its training seed, so its search runs once.
+            let uniform = matches!(&policy.source, PolicySource::Learned(l) if l.uniform_defender);
+            let defender = if uniform { "uniform".to_string() } else { digest.clone() };
+            let br = if brc.screen_episodes > 0 {
+                cache.get_or(&format!("{common}|best response to {defender}|{brc:?}"), || {
                     let tag = format!("{name} {algo} {}", d.display());
                     alloc_eval::worst_case(&mut sim, &dd, brc, burn_in, &mut |m| eprintln!("{tag}: {m}"))
-                });
-                (cotrained, br)
+                })
+                .map(Some)?
+            } else {
+                None
             };
+            drop(dd);
             eprintln!(
                 "{name} {algo} ({}): co-trained {:.3}{}",
                 d.display(),
@@ -286,7 +314,7 @@ fn section(
                 sec.exploit.push((format!("{name}/{algo}/{}", d.display()), serde_json::to_value(b)?));
             }
             let converge_s = read_timing(&d).and_then(|t| t.time_to_converge_s);
-            entries.push(Entry { policy, cotrained, br, converge_s });
+            entries.push(Entry { policy, digest, cotrained, br, converge_s });
         }
         table.push((algo, entries));
     }
@@ -303,8 +331,13 @@ fn section(
                     let v = if i == j {
                         alloc_eval::mean(&di.cotrained)
                     } else {
-                        let (dd, aa) = (draw(&di.policy, Side::Defender), draw(&aj.policy, Side::Attacker));
-                        alloc_eval::mean(&alloc_eval::utility_per_seed(&mut sim, &dd, &aa, seeds, a.episodes, burn_in))
+                        let key = format!("{common}|defender {}|attacker {}", di.digest, aj.digest);
+                        cache.get_or(&key, || {
+                            let (dd, aa) = (draw(&di.policy, Side::Defender), draw(&aj.policy, Side::Attacker));
+                            alloc_eval::mean(&alloc_eval::utility_per_seed(
+                                &mut sim, &dd, &aa, seeds, a.episodes, burn_in,
+                            ))
+                        })?
                     };
                     cross[i][j].push(v);
                 }

@@ -8,6 +8,7 @@ pub mod eval_geometry;
 pub mod eval_sweep;
 pub mod eval_table;
 pub mod launch;
+mod measure_cache;
 pub mod node;
 pub mod scenario;
 pub mod simulate;

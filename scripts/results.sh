@@ -6,6 +6,7 @@
 #   gsg eval table --grid 10 ...   -> results/10x10/table.{md,csv}, heatmap_*.png
 #   gsg eval table --grid 15 ...   -> results/15x15/table.{md,csv}, heatmap_*.png
 #   gsg eval sweep --grid 15 ...   -> results/15x15/uncertainty_sweep.{md,csv,png}
+#   gsg eval geometry --grid 15 ...-> results/15x15/geometry.{md,csv}, geometry_*.png
 # One libtorch thread per job. Timed separately on 2026-12-15 (2 cores, one or two other jobs
 # running): the 10x10 table 3-7 min, the 15x15 table 21 min, the sweep 7 min. Run end to end with
 # GSG_EPISODES=2 GSG_SEEDS=1 the same day (25 min: at that budget the burn-in and the
@@ -29,4 +30,5 @@ for grid in 10 15; do
 done
 "$gsg" eval sweep --grid 15 --settings SS,MS --levels 0,0.25,0.75 --episodes "$episodes" \
   --seeds "$(seq -s, 1 "$seeds")" --out "$out"
+"$gsg" eval geometry --grid 15 --settings SS,SR,MS,MR --levels 0,0.25,0.75 --out "$out"
 echo "results written to $out/10x10 and $out/15x15"

@@ -156,36 +156,42 @@ fn the_allocator_serves_learned_deployments_as_in_process() {
         &a,
     ]);
     ok(&o, "gsg train alloc");
-    let (dds, sim, uni) = (d.join("dds.jsonl"), d.join("sim.jsonl"), d.join("uniform.jsonl"));
     let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("policies/ss-10").display().to_string();
-    let t = dds.display().to_string();
-    let o = run(&[
-        "launch",
-        "--host-network",
-        "--scenario",
-        "ss-10",
-        "--episodes",
-        "3",
-        "--seed",
-        "5",
-        "--policy",
-        &p,
-        "--alloc-policy",
-        &a,
-        "--trace",
-        &t,
-        "--step-timeout-ms",
-        "20000",
-    ]);
-    ok(&o, "gsg launch --alloc-policy");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("allocation source: learned allocation policy"), "{err}");
     let base = ["--scenario", "ss-10", "--episodes", "3", "--seed", "5", "--defender", "learned", "--policy", &p];
-    let mut learned = base.to_vec();
-    learned.extend(["--alloc-policy", &a]);
-    simulate(&learned, &sim);
-    assert_same_trace(&dds, &sim);
+    // The graph serving `policy` plays what `gsg simulate --alloc-policy` plays; its trace.
+    let served = |policy: &str, tag: &str, source: &str| {
+        let (dds, sim) = (d.join(format!("dds-{tag}.jsonl")), d.join(format!("sim-{tag}.jsonl")));
+        let t = dds.display().to_string();
+        let o = run(&[
+            "launch",
+            "--host-network",
+            "--scenario",
+            "ss-10",
+            "--episodes",
+            "3",
+            "--seed",
+            "5",
+            "--policy",
+            &p,
+            "--alloc-policy",
+            policy,
+            "--trace",
+            &t,
+            "--step-timeout-ms",
+            "20000",
+        ]);
+        ok(&o, &format!("gsg launch --alloc-policy ({tag})"));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(&format!("allocation source: {source}")), "{err}");
+        let mut args = base.to_vec();
+        args.extend(["--alloc-policy", policy]);
+        simulate(&args, &sim);
+        assert_same_trace(&dds, &sim);
+        dds
+    };
+    let dds = served(&a, "copo", "learned allocation policy");
     // And the learned deployments are not the uniform ones.
+    let uni = d.join("uniform.jsonl");
     simulate(&base, &uni);
     assert_ne!(lines(&dds), lines(&uni), "the learned policy served the uniform allocations");
     // The LP baseline's policy is served the same way (one serving type for every algorithm).
@@ -207,33 +213,14 @@ fn the_allocator_serves_learned_deployments_as_in_process() {
         &lp,
     ]);
     ok(&o, "gsg train alloc --algo lp");
-    let (dds_lp, sim_lp) = (d.join("dds-lp.jsonl"), d.join("sim-lp.jsonl"));
-    let t = dds_lp.display().to_string();
-    let o = run(&[
-        "launch",
-        "--host-network",
-        "--scenario",
-        "ss-10",
-        "--episodes",
-        "3",
-        "--seed",
-        "5",
-        "--policy",
-        &p,
-        "--alloc-policy",
-        &lp,
-        "--trace",
-        &t,
-        "--step-timeout-ms",
-        "20000",
-    ]);
-    ok(&o, "gsg launch --alloc-policy LP");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("allocation source: LP allocation policy"), "{err}");
-    let mut with_lp = base.to_vec();
-    with_lp.extend(["--alloc-policy", &lp]);
-    simulate(&with_lp, &sim_lp);
-    assert_same_trace(&dds_lp, &sim_lp);
+    served(&lp, "lp", "LP allocation policy");
+}
+
+/// `gsg ARGS` with its stdout as given and its stderr collected by [`collect_stderr`].
+fn spawn_logged(args: &[&str], stdout: Stdio) -> (Child, std::sync::Arc<std::sync::Mutex<Vec<String>>>) {
+    let mut child = Command::new(GSG).args(args).stdout(stdout).stderr(Stdio::piped()).spawn().expect("start gsg");
+    let log = collect_stderr(&mut child);
+    (child, log)
 }
 
 /// Reads a child's stderr on a thread, keeping every line.
@@ -294,14 +281,15 @@ fn a_killed_ranger_is_missed_and_acts_again_after_a_restart() {
     let trace = d.join("dds.jsonl");
     let t = trace.display().to_string();
     let r1 = KillOnDrop(ranger_1());
-    let mut launch = Command::new(GSG)
-        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "6", "--seed", "3", "--trace", &t])
-        .args(["--step-timeout-ms", "300", "--without", "ranger_1"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start gsg launch");
-    let log = collect_stderr(&mut launch);
+    let (mut launch, log) = spawn_logged(
+        &[
+            ["launch", "--host-network", "--scenario", "ss-10", "--episodes", "6", "--seed", "3", "--trace", &t]
+                .as_slice(),
+            ["--step-timeout-ms", "300", "--without", "ranger_1"].as_slice(),
+        ]
+        .concat(),
+        Stdio::piped(),
+    );
     wait_until("5 steps", Duration::from_secs(120), &log, || steps_in(&trace) >= 5);
     drop(r1);
     let killed_at = steps_in(&trace);
@@ -424,14 +412,15 @@ fn the_launcher_respawns_a_node_that_was_killed() {
     let d = tmpdir("respawn");
     let trace = d.join("dds.jsonl");
     let t = trace.display().to_string();
-    let mut launch = Command::new(GSG)
-        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "4", "--seed", "5", "--trace", &t])
-        .args(["--step-timeout-ms", "300"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start gsg launch");
-    let log = collect_stderr(&mut launch);
+    let (mut launch, log) = spawn_logged(
+        &[
+            ["launch", "--host-network", "--scenario", "ss-10", "--episodes", "4", "--seed", "5", "--trace", &t]
+                .as_slice(),
+            ["--step-timeout-ms", "300"].as_slice(),
+        ]
+        .concat(),
+        Stdio::piped(),
+    );
     wait_until("5 steps", Duration::from_secs(120), &log, || steps_in(&trace) >= 5);
     let started = started_nodes(&log.lock().unwrap());
     let pid = started
@@ -486,13 +475,10 @@ fn the_launcher_leaves_no_orphans() {
         return;
     }
     // Normal end.
-    let mut l = Command::new(GSG)
-        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--seed", "1"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let log = collect_stderr(&mut l);
+    let (mut l, log) = spawn_logged(
+        &["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--seed", "1"],
+        Stdio::null(),
+    );
     let st = l.wait().unwrap();
     assert!(st.success(), "gsg launch failed: {:?}", log.lock().unwrap());
     // The launcher's stderr is read by a thread: wait for its last line, not a fixed time.
@@ -506,13 +492,8 @@ fn the_launcher_leaves_no_orphans() {
 
     // SIGINT in the middle of a long run, through the default path (the launcher re-executes
     // itself in a nested private network namespace).
-    let mut l = Command::new(GSG)
-        .args(["launch", "--scenario", "ss-10", "--episodes", "1000", "--seed", "1"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let log = collect_stderr(&mut l);
+    let (mut l, log) =
+        spawn_logged(&["launch", "--scenario", "ss-10", "--episodes", "1000", "--seed", "1"], Stdio::null());
     wait_until("the nodes", Duration::from_secs(60), &log, || node_pids(&log.lock().unwrap()).len() == 9);
     std::thread::sleep(Duration::from_secs(3));
     let pids = node_pids(&log.lock().unwrap());
@@ -533,13 +514,10 @@ fn a_killed_launcher_takes_its_nodes_along() {
     if !in_netns("a_killed_launcher_takes_its_nodes_along") {
         return;
     }
-    let mut l = Command::new(GSG)
-        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1000", "--seed", "1"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let log = collect_stderr(&mut l);
+    let (mut l, log) = spawn_logged(
+        &["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1000", "--seed", "1"],
+        Stdio::null(),
+    );
     wait_until("the nodes", Duration::from_secs(60), &log, || node_pids(&log.lock().unwrap()).len() == 9);
     let pids = node_pids(&log.lock().unwrap());
     l.kill().unwrap(); // SIGKILL: no clean-up code runs; PR_SET_PDEATHSIG must do it

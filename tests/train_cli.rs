@@ -119,37 +119,17 @@ fn smoke_train_eval_and_resume() {
 fn bad_training_config_is_named() {
     let dir = tmpdir("badcfg");
     let cfg = dir.join("ddqn.toml");
-    std::fs::write(&cfg, "gamma = 1.5\n").unwrap();
-    let o = gsg(&[
-        "train",
-        "patrol",
-        "--scenario",
-        "ss-10",
-        "--steps",
-        "10",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        dir.join("p").to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
+    let (c, out) = (cfg.to_str().unwrap(), dir.join("p"));
+    let refused = |text: &str| {
+        std::fs::write(&cfg, text).unwrap();
+        let args = ["--scenario", "ss-10", "--steps", "10", "--config", c, "--out", out.to_str().unwrap()];
+        let o = gsg(&[["train", "patrol"].as_slice(), &args].concat());
+        assert!(!o.status.success(), "{text}");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = refused("gamma = 1.5\n");
     assert!(e.contains("gamma"), "{e}");
-    std::fs::write(&cfg, "gama = 0.5\n").unwrap();
-    let o = gsg(&[
-        "train",
-        "patrol",
-        "--scenario",
-        "ss-10",
-        "--steps",
-        "10",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        dir.join("p").to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = refused("gama = 0.5\n");
     assert!(e.contains("ddqn.toml") && e.contains("gama"), "{e}");
 }
 

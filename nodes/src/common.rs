@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result, anyhow};
 use gsg_core::{Game, Grid};
 use gsg_msgs::ros2_client::{
-    Context, ContextOptions, Node, NodeName, NodeOptions, ParameterValue, Publisher, Subscription,
+    Context, ContextOptions, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription,
 };
 use gsg_msgs::{Header, RosMessage, Time, qos, topics};
 
@@ -123,26 +123,27 @@ impl RosNode {
         Ok(RosNode { node, spin: Some(spin), republish })
     }
 
-    pub fn publisher<M: RosMessage>(&mut self, relative: &str) -> Result<Publisher<M>> {
+    /// `/gsg/<relative>` with the reliable QoS, and that QoS for `M`'s endpoints.
+    fn topic<M: RosMessage>(
+        &mut self,
+        relative: &str,
+    ) -> Result<(gsg_msgs::ros2_client::dds::rustdds::Topic, QosProfile)> {
         let qos = qos::reliable();
         let topic = self
             .node
             .create_topic(&topics::name(relative), M::message_type_name(), &qos)
             .map_err(|e| anyhow!("topic /gsg/{relative}: {e}"))?;
-        self.node
-            .create_publisher::<M>(&topic, Some(qos::typed::<M>(qos)?))
-            .map_err(|e| anyhow!("publisher /gsg/{relative}: {e}"))
+        Ok((topic, qos::typed::<M>(qos)?))
+    }
+
+    pub fn publisher<M: RosMessage>(&mut self, relative: &str) -> Result<Publisher<M>> {
+        let (topic, qos) = self.topic::<M>(relative)?;
+        self.node.create_publisher::<M>(&topic, Some(qos)).map_err(|e| anyhow!("publisher /gsg/{relative}: {e}"))
     }
 
     pub fn subscription<M: RosMessage>(&mut self, relative: &str) -> Result<Subscription<M>> {
-        let qos = qos::reliable();
-        let topic = self
-            .node
-            .create_topic(&topics::name(relative), M::message_type_name(), &qos)
-            .map_err(|e| anyhow!("topic /gsg/{relative}: {e}"))?;
-        self.node
-            .create_subscription::<M>(&topic, Some(qos::typed::<M>(qos)?))
-            .map_err(|e| anyhow!("subscription /gsg/{relative}: {e}"))
+        let (topic, qos) = self.topic::<M>(relative)?;
+        self.node.create_subscription::<M>(&topic, Some(qos)).map_err(|e| anyhow!("subscription /gsg/{relative}: {e}"))
     }
 }
 

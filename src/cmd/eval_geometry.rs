@@ -112,7 +112,6 @@ pub fn run(a: Args) -> Result<()> {
             for &algo in &algos {
                 let dirs = super::common::seed_dirs(&a.policies.join(&name).join(algo.name()));
                 if dirs.is_empty() {
-                    eprintln!("{name}: no {algo} policy under {} — skipped", a.policies.join(&name).display());
                     continue;
                 }
                 let mut seeds = Vec::new();
@@ -126,6 +125,10 @@ pub fn run(a: Args) -> Result<()> {
                     seeds.push(draws(game, a.draws, |ep| deploy.allocation(a.seed, ep)));
                 }
                 rows.push(Row { label: algo.name().to_string(), seeds });
+            }
+            if rows.len() == 1 {
+                eprintln!("{name}: no allocation policy under {} — no section", a.policies.join(&name).display());
+                continue;
             }
             let random =
                 rows.iter().find(|r| r.label == AllocAlgo::Random.name()).map(|r| r.pooled("attacker_density"));

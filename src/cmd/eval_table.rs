@@ -293,11 +293,12 @@ fn section(
             let uniform = matches!(&policy.source, PolicySource::Learned(l) if l.uniform_defender);
             let defender = if uniform { "uniform".to_string() } else { digest.clone() };
             let br = if brc.screen_episodes > 0 {
-                cache.get_or(&format!("{common}|best response to {defender}|{brc:?}"), || {
-                    let tag = format!("{name} {algo} {}", d.display());
-                    alloc_eval::worst_case(&mut sim, &dd, brc, burn_in, &mut |m| eprintln!("{tag}: {m}"))
-                })
-                .map(Some)?
+                cache
+                    .get_or(&format!("{common}|best response to {defender}|{brc:?}"), || {
+                        let tag = format!("{name} {algo} {}", d.display());
+                        alloc_eval::worst_case(&mut sim, &dd, brc, burn_in, &mut |m| eprintln!("{tag}: {m}"))
+                    })
+                    .map(Some)?
             } else {
                 None
             };

@@ -216,6 +216,14 @@ fn the_allocator_serves_learned_deployments_as_in_process() {
     served(&lp, "lp", "LP allocation policy");
 }
 
+/// The world's `missing` lines (docs/ros2.md, "Stdout protocol").
+fn missing_lines(out: &str) -> Vec<gsg_nodes::protocol::Missing> {
+    out.lines()
+        .filter_map(|l| gsg_nodes::protocol::parse(gsg_nodes::protocol::MISSING, l))
+        .map(|j| serde_json::from_str(j).unwrap_or_else(|e| panic!("a bad missing line {j:?}: {e}")))
+        .collect()
+}
+
 /// `gsg ARGS` with its stdout as given and its stderr collected by [`collect_stderr`].
 fn spawn_logged(args: &[&str], stdout: Stdio) -> (Child, std::sync::Arc<std::sync::Mutex<Vec<String>>>) {
     let mut child = Command::new(GSG).args(args).stdout(stdout).stderr(Stdio::piped()).spawn().expect("start gsg");
@@ -311,7 +319,7 @@ fn a_killed_ranger_is_missed_and_acts_again_after_a_restart() {
     assert!(missing >= 4, "the world reports the killed ranger's missing actions: {missing}\n{out}");
     // After the restart, ranger_1 acts again: the last missing action is well before the end.
     let total = steps_in(&trace);
-    let misses = log.lines().filter(|l| l.contains("ranger_1: no action")).count();
+    let misses = missing_lines(&out).iter().filter(|m| m.agent == "ranger_1").count();
     assert!(
         misses < total - killed_at,
         "ranger_1 never acted again after its restart at step {restarted_at} ({misses} misses, {total} steps)\n{log}"
@@ -388,19 +396,16 @@ fn a_lost_agent_is_waited_for_only_briefly() {
     assert_eq!(s.len(), 1, "{out}\n{err}");
     let steps = s[0]["steps"].as_u64().unwrap() as usize;
     assert!(steps > 3, "a short episode ({steps} steps) cannot show it:\n{err}");
-    let misses: Vec<&str> = err.lines().filter(|l| l.contains("drone_2: no action")).collect();
-    assert_eq!(misses.len(), steps, "drone_2 missed every step:\n{err}");
-    // How long the world says it waited at each miss: the full timeout three times, then a tenth.
-    let waited: Vec<u64> = misses
-        .iter()
-        .map(|l| {
-            let w = l.split(" within ").nth(1).and_then(|r| r.split(" ms").next()).and_then(|n| n.parse().ok());
-            w.unwrap_or_else(|| panic!("no wait in {l:?}"))
-        })
-        .collect();
+    let misses = missing_lines(&out);
+    assert!(misses.iter().all(|m| m.agent == "drone_2" && m.episode == 0), "{misses:?}");
+    assert_eq!(misses.iter().map(|m| m.t).collect::<Vec<_>>(), (0..steps as u64).collect::<Vec<_>>(), "{out}");
+    // How long the world waited at each miss: the full timeout three times, then a tenth; the
+    // third miss makes it silent.
+    let waited: Vec<u64> = misses.iter().map(|m| m.waited_ms).collect();
     assert!(waited[..3].iter().all(|&w| w == timeout_ms), "{waited:?}\n{err}");
     assert!(waited[3..].iter().all(|&w| w == timeout_ms / 10), "{waited:?}\n{err}");
-    assert!(err.contains("drone_2: silent for 3 steps"), "{err}");
+    let silent: Vec<u64> = misses.iter().filter(|m| m.now_silent).map(|m| m.t).collect();
+    assert_eq!(silent, [2], "{misses:?}");
     assert_eq!(s[0]["missing_actions"].as_u64().unwrap() as usize, steps, "{out}");
 }
 
@@ -443,7 +448,7 @@ fn the_launcher_respawns_a_node_that_was_killed() {
     assert!(log.contains("launch: node drone_1 exited early (signal: 9"), "{log}");
     // The respawned drone acts again: it misses far fewer steps than the run had after the kill.
     let total = steps_in(&trace);
-    let misses = log.lines().filter(|l| l.contains("drone_1: no action")).count();
+    let misses = missing_lines(&out).iter().filter(|m| m.agent == "drone_1").count();
     assert!(total > killed_at + 20, "too few steps after the kill to tell ({total})");
     assert!(misses < (total - killed_at) / 2, "drone_1 did not come back ({misses} misses of {total} steps)\n{log}");
 }

@@ -7,12 +7,26 @@ use std::io::Write as _;
 
 /// The world, once per episode: the episode's totals (`EpisodeReport`).
 pub const SUMMARY: &str = "summary";
+/// The world, for each action it did not get in time (the agent stays, no comm): a
+/// [`Missing`].
+pub const MISSING: &str = "missing";
 /// Any node at exit with `GSG_REPORT_PUBLISHED=1`: messages published per topic.
 pub const PUBLISHED: &str = "published";
 /// The recorder at exit: the bag, its message count, messages per topic.
 pub const RECORDED: &str = "recorded";
 /// The Foxglove bridge once listening: its URL and channel count.
 pub const FOXGLOVE: &str = "foxglove";
+
+/// A `missing` line: which agent's action for which step, how long the world waited for it, and
+/// whether this miss made it silent (later steps wait only the grace for it).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Missing {
+    pub agent: String,
+    pub episode: u64,
+    pub t: u64,
+    pub waited_ms: u64,
+    pub now_silent: bool,
+}
 
 /// Writes `<kind> <json>` as one line in one write to stdout.
 pub fn emit(kind: &str, json: &str) {

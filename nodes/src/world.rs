@@ -453,6 +453,14 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                     p.name,
                     m.waited.as_millis()
                 ));
+                let line = crate::protocol::Missing {
+                    agent: p.name.clone(),
+                    episode,
+                    t: t as u64,
+                    waited_ms: m.waited.as_millis() as u64,
+                    now_silent: m.now_silent,
+                };
+                crate::protocol::emit(crate::protocol::MISSING, &serde_json::to_string(&line)?);
             }
             for (k, p) in peers.iter().enumerate() {
                 let a = step.got[k].map_or_else(|| p.id.role.stay_action(), usize::from);

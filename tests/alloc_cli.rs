@@ -355,7 +355,7 @@ fn allocation_geometry_of_the_shipped_policies() {
     for algo in ["uniform (both sides)", "random", "pg", "optgradfp", "lp", "copo"] {
         assert!(md.contains(&format!("| {algo} |")), "{algo} missing:\n{md}");
     }
-    assert_eq!(md.matches(" training seeds) |").count(), 4, "a verdict per learned algorithm: {md}");
+    assert_eq!(md.matches(" training seeds) |").count(), 8, "two verdicts per learned algorithm: {md}");
     let csv = std::fs::read_to_string(root.join("10x10/geometry.csv")).unwrap();
     let rank = csv
         .lines()

@@ -64,6 +64,21 @@ impl Row {
     }
 }
 
+/// A claim that `metric` is lower under this row than in `base`: it holds when the pooled
+/// one-sided Welch test holds at 5% and most training seeds' means are lower too.
+fn claim(r: &Row, metric: &str, base: &[f64]) -> String {
+    let t = MeanTest::less(&r.pooled(metric), base);
+    let k = r.seeds.len();
+    let below = r.seeds.iter().filter(|g| MeanSd::of(&g.metric(metric)).mean < t.b.mean).count();
+    format!(
+        "{} ({:.3} vs {:.3}, p {:.2}; lower in {below} of {k} training seeds)",
+        if t.holds() && 2 * below > k { "holds" } else { "**does not hold**" },
+        t.a.mean,
+        t.b.mean,
+        t.p_value
+    )
+}
+
 fn draws(game: &std::sync::Arc<Game>, n: u64, mut f: impl FnMut(u64) -> Allocation) -> Geometry {
     let mut g = Geometry::new(game);
     for ep in 0..n {
@@ -85,8 +100,10 @@ pub fn run(a: Args) -> Result<()> {
          *coverage*: the density-weighted mean distance from a cell to its nearest defender (lower: the animals are \
          nearer help). **pushed away** tests the paper's claim that learned deployments push the attacker away \
          from high density: the algorithm's attacker starts at lower density than the attacker co-trained against the \
-         uniform defender (Random), one-sided Welch test at 5% over the pooled draws (the draws of one training seed \
-         share its policy, so the p-value overstates the evidence when the seeds disagree).\n\n",
+         uniform defender (Random); **drones grouped** its claim that the drones deploy as one group: a lower mean \
+         distance within drones than uniform deployments'. Each holds when a one-sided Welch test over the pooled draws \
+         holds at 5% and most training seeds' means are lower too (the draws of one seed share its policy, so the \
+         p-value alone overstates the evidence).\n\n",
         a.sel.settings,
         a.levels,
         a.sel.algos,
@@ -134,7 +151,7 @@ pub fn run(a: Args) -> Result<()> {
                 rows.iter().find(|r| r.label == AllocAlgo::Random.name()).map(|r| r.pooled("attacker_density"));
             writeln!(
                 md,
-                "## {} (beta = kappa = {level})\n\n| algo | training seeds | {} | distinct defender / attacker deployments per seed | pushed away |\n|---|---|{}---|---|",
+                "## {} (beta = kappa = {level})\n\n| algo | training seeds | {} | distinct defender / attacker deployments per seed | pushed away | drones grouped |\n|---|---|{}---|---|---|",
                 setting.to_uppercase(),
                 SHOWN.iter().map(|(_, h)| *h).collect::<Vec<_>>().join(" | "),
                 "---|".repeat(SHOWN.len())
@@ -156,25 +173,20 @@ pub fn run(a: Args) -> Result<()> {
                         format!("{d}/{at}")
                     })
                     .collect();
-                let test = match (&random, r.label.as_str()) {
-                    (Some(base), l) if l != AllocAlgo::Random.name() && !l.starts_with("uniform") => {
-                        let t = MeanTest::less(&r.pooled("attacker_density"), base);
-                        let below = r
-                            .seeds
-                            .iter()
-                            .filter(|g| MeanSd::of(&g.metric("attacker_density")).mean < t.b.mean)
-                            .count();
-                        format!(
-                            "{} ({:.3} vs {:.3}, p {:.2}; lower in {below} of {k} training seeds)",
-                            if t.holds() { "holds" } else { "**does not hold**" },
-                            t.a.mean,
-                            t.b.mean,
-                            t.p_value
-                        )
-                    }
+                let learned = r.label != AllocAlgo::Random.name() && !r.label.starts_with("uniform");
+                let pushed = match &random {
+                    Some(base) if learned => claim(r, "attacker_density", base),
                     _ => "-".into(),
                 };
-                writeln!(md, "| {} | {k} | {} | {} | {test} |", r.label, cells.join(" | "), distinct.join(", "))?;
+                let grouped =
+                    if learned { claim(r, "within_drones", &rows[0].pooled("within_drones")) } else { "-".into() };
+                writeln!(
+                    md,
+                    "| {} | {k} | {} | {} | {pushed} | {grouped} |",
+                    r.label,
+                    cells.join(" | "),
+                    distinct.join(", ")
+                )?;
                 for m in Geometry::METRICS {
                     let s = r.over_seeds(m);
                     let pooled = MeanSd::of(&r.pooled(m));

@@ -385,8 +385,11 @@ fn a_lost_agent_is_waited_for_only_briefly() {
     // drone_2 never comes up: after three full step timeouts the world waits a tenth of one for
     // it, once the others have acted (it would be heard again at once: see the restart test).
     let timeout_ms = 1000u64;
+    let d = tmpdir("lost-agent");
+    let trace = d.join("dds.jsonl");
     let o = Command::new(GSG)
         .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--seed", "4"])
+        .args(["--trace", trace.to_str().unwrap()])
         .args(["--step-timeout-ms", &timeout_ms.to_string(), "--startup-timeout-s", "5", "--without", "drone_2"])
         .output()
         .expect("run gsg launch");
@@ -406,6 +409,19 @@ fn a_lost_agent_is_waited_for_only_briefly() {
     assert!(waited[3..].iter().all(|&w| w == timeout_ms / 10), "{waited:?}\n{err}");
     let silent: Vec<u64> = misses.iter().filter(|m| m.now_silent).map(|m| m.t).collect();
     assert_eq!(silent, [2], "{misses:?}");
+    // The trace marks every degraded step with the agent that was missing.
+    let marked: Vec<Vec<String>> = lines(&trace)
+        .iter()
+        .filter_map(|l| match serde_json::from_str::<gsg_core::trace::TraceLine>(l).unwrap() {
+            gsg_core::trace::TraceLine::Step(s) => Some(s.missing),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(marked, vec![vec!["drone_2".to_string()]; steps], "{marked:?}");
+    // The independent checker accepts the marks (and that each missing agent stayed).
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let c = Command::new("python3").arg(repo.join("tests/trace_check.py")).arg(&trace).output().expect("python3");
+    assert!(c.status.success(), "{}{}", String::from_utf8_lossy(&c.stdout), String::from_utf8_lossy(&c.stderr));
     assert_eq!(s[0]["missing_actions"].as_u64().unwrap() as usize, steps, "{out}");
 }
 

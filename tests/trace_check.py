@@ -451,10 +451,25 @@ class Checker:
     # -- step
     def _check_step_schema(self, obj, ep: _Episode) -> bool:
         ok = True
-        kd = key_diff(obj, STEP_KEYS)
+        # "missing" is optional: the agents whose action did not arrive on a degraded DDS step.
+        kd = key_diff({k: v for k, v in obj.items() if k != "missing"}, STEP_KEYS)
         if kd:
             self.bad(f"step line keys: {kd}")
             ok = False
+        if "missing" in obj:
+            m = obj["missing"]
+            if not isinstance(m, list) or not m or any(a not in ep.agents for a in m) or len(set(m)) != len(m):
+                self.bad(f"missing must be a non-empty list of distinct agents, got {m!r}")
+                ok = False
+            else:
+                # An agent without an action stays, with no comm (drone action 4*3+2).
+                acts = obj.get("actions") if isinstance(obj.get("actions"), dict) else {}
+                for a in m:
+                    stay = 14 if a.startswith("drone_") else 4
+                    # A fleeing attacker's recorded action is its flee move: not checked here.
+                    if a in acts and acts[a] != stay and not a.startswith("attacker_"):
+                        self.bad(f"{a} is missing but its action is {acts[a]!r}, not stay ({stay})")
+                        ok = False
         if "episode" in obj and obj["episode"] != ep.number:
             self.bad(f"step says episode {obj['episode']!r} inside episode {ep.number}")
             ok = False

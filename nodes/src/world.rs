@@ -437,9 +437,11 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                     seen.join(", ")
                 ));
             }
+            let mut missing_now = Vec::new();
             for m in collector.finish(&step) {
                 let p = &peers[m.agent];
                 missing += 1;
+                missing_now.push(p.name.clone());
                 if m.now_silent {
                     log(&format!(
                         "{}: silent for {} steps; waiting at most {} ms for it until it is heard again",
@@ -475,7 +477,11 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                 .map_err(|e| anyhow!("episode {episode} t {t}: {e}"))?
                 .done();
             if let Some(tr) = tracer.as_mut() {
-                tr.line(&trace::step_record(&world))?;
+                let mut line = trace::step_record(&world);
+                if let trace::TraceLine::Step(s) = &mut line {
+                    s.missing = missing_now;
+                }
+                tr.line(&line)?;
             }
             publish_state(&world, &state_pub, &marker_pub, missing, rejected);
             if done || stopping() {

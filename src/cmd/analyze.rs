@@ -248,6 +248,7 @@ fn bag_episodes(bag: &std::path::Path) -> Result<Vec<Vec<TraceLine>>> {
                 status: map(&names[nd + nr..], status),
                 rewards: AgentMap(vec![("team".to_string(), ws.team_reward)]),
                 done: ws.done,
+                missing: Vec::new(),
             }));
         }
         out.push(lines);

@@ -562,6 +562,7 @@ mod tests {
             status: am(&NAMES[3..], &[st]),
             rewards: am(&NAMES[..3], &[0.0, 0.0, 0.0]),
             done: false,
+            missing: Vec::new(),
         })
     }
 

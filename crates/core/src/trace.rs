@@ -88,6 +88,11 @@ pub struct StepRecord {
     pub status: AgentMap<AttackerStatus>,
     pub rewards: AgentMap<f64>,
     pub done: bool,
+    /// Agents whose action did not arrive in time this step (they stayed, no comm): only a DDS
+    /// run in degraded conditions has any, and the field is left out when empty, so a clean
+    /// run's trace equals the in-process one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub missing: Vec<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -173,6 +178,7 @@ pub fn step_record(world: &World) -> TraceLine {
         status: AgentMap(names(AgentId::attacker, na).zip(world.status().iter().copied()).collect()),
         rewards: AgentMap(rewards),
         done: o.done(),
+        missing: Vec::new(),
     })
 }
 

@@ -418,6 +418,7 @@ fn a_lost_agent_is_waited_for_only_briefly() {
         })
         .collect();
     assert_eq!(marked, vec![vec!["drone_2".to_string()]; steps], "{marked:?}");
+    assert_eq!(s[0]["degraded_steps"].as_u64(), Some(steps as u64), "{out}");
     // The independent checker accepts the marks (and that each missing agent stayed).
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
     let c = Command::new("python3").arg(repo.join("tests/trace_check.py")).arg(&trace).output().expect("python3");

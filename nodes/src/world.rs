@@ -59,6 +59,8 @@ pub struct EpisodeReport {
     pub fled: usize,
     pub damage: f64,
     pub missing_actions: u32,
+    /// Steps with at least one missing action (the trace lists them: `missing`).
+    pub degraded_steps: u32,
     pub rejected_messages: u32,
 }
 
@@ -373,6 +375,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
             t.line(&trace::episode_record(&world))?;
         }
         let mut missing = 0u32;
+        let mut degraded = 0u32;
         let mut rejected = 0u32;
         publish_state(&world, &state_pub, &marker_pub, missing, rejected);
         let defender_allocation: Vec<gsg_msgs::Cell> =
@@ -476,6 +479,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                 .step(JointAction { drones: &drones, rangers: &rangers, attackers: &attackers })
                 .map_err(|e| anyhow!("episode {episode} t {t}: {e}"))?
                 .done();
+            degraded += u32::from(!missing_now.is_empty());
             if let Some(tr) = tracer.as_mut() {
                 let mut line = trace::step_record(&world);
                 if let trace::TraceLine::Step(s) = &mut line {
@@ -506,6 +510,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
             fled: tot.fled,
             damage: tot.damage,
             missing_actions: missing,
+            degraded_steps: degraded,
             rejected_messages: rejected,
         };
         let summary = EpisodeSummary {

@@ -301,11 +301,32 @@ fn planned_deployments_and_lp_policies_are_played_and_judged() {
     let o = run(&["simulate", "--scenario", "ss-15", "--episodes", "1", "--alloc-policy", &l]);
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("lp_policy.json") && e.contains("trained on ss-10"), "{e}");
+    // The light binary's allocator reads LP files with the same checks.
+    let light = |scenario: &str| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gsg-node"))
+            .args(["allocator", "--scenario", scenario, "--alloc-policy", &l])
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = light("ss-15");
+    assert!(e.contains("lp_policy.json") && e.contains("trained on ss-10"), "{e}");
     let text = std::fs::read_to_string(lp.join("lp_policy.json")).unwrap();
+    // Probabilities that do not sum to 1.
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let row = v["oracle"]["solution"]["row"].as_array_mut().unwrap();
+    row[0] = serde_json::json!(row[0].as_f64().unwrap() + 0.5);
+    std::fs::write(lp.join("lp_policy.json"), v.to_string()).unwrap();
+    let o = run(&["simulate", "--scenario", "ss-10", "--episodes", "1", "--alloc-policy", &l]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("lp_policy.json") && e.contains("not a probability distribution"), "{e}");
+    assert!(light("ss-10").contains("not a probability distribution"));
     std::fs::write(lp.join("lp_policy.json"), &text[..text.len() / 2]).unwrap();
     let o = run(&["simulate", "--scenario", "ss-10", "--episodes", "1", "--alloc-policy", &l]);
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("lp_policy.json") && e.contains("not a valid LP policy"), "{e}");
+    assert!(light("ss-10").contains("not a valid LP policy"));
 }
 
 /// `--jobs` evaluates settings on several threads, `--cache` keeps every measurement for the

@@ -250,14 +250,15 @@ fn the_launch_plan_lists_every_node_with_its_command() {
     assert!(!bad.status.success() && stderr(&bad).contains("--without ranger_7: no such node"), "{}", stderr(&bad));
 }
 
-/// The nodes that run a network (defenders with a patrol policy, an allocator with an allocation
-/// policy) start on the full `gsg` binary, every other on the light `gsg-node`; `--full-nodes`
-/// puts all on `gsg`. The light binary refuses a network with the command that runs it.
+/// The nodes that run a network (defenders with a patrol policy, an allocator with a learned
+/// allocation policy) start on the full `gsg` binary, every other (an LP allocator too) on the
+/// light `gsg-node`; `--full-nodes` puts all on `gsg`. The light binary refuses a network with
+/// the command that runs it.
 #[test]
 fn only_the_nodes_that_run_a_network_load_libtorch() {
     let bins = |extra: &[&str]| -> Vec<(String, String)> {
-        let mut args =
-            vec!["launch", "--plan", "--scenario", "ss-10", "--policy", "shipped", "--alloc-policy", "shipped"];
+        let mut args = vec!["launch", "--plan", "--scenario", "ss-10", "--policy", "shipped"];
+        args.extend_from_slice(if extra.contains(&"--alloc-policy") { &[] } else { &["--alloc-policy", "shipped"] });
         args.extend_from_slice(extra);
         let o = gsg(&args);
         assert!(o.status.success(), "{}", stderr(&o));
@@ -284,6 +285,21 @@ fn only_the_nodes_that_run_a_network_load_libtorch() {
         assert_eq!(bin, if network { "gsg" } else { "gsg-node" }, "{name}");
     }
     assert!(bins(&["--full-nodes"]).iter().all(|(_, b)| b == "gsg"));
+    // An LP allocation policy is two distributions: its allocator is a light node.
+    let lp = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc/ss-10/lp/seed-0");
+    let lp = lp.to_str().unwrap();
+    for (name, bin) in bins(&["--alloc-policy", lp]) {
+        let network = name.starts_with("drone") || name.starts_with("ranger");
+        assert_eq!(bin, if network { "gsg" } else { "gsg-node" }, "{name}");
+    }
+    // A learned one is refused by the light binary, which names the binary that serves it.
+    let copo = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc/ss-10/copo/seed-0");
+    let o = Command::new(env!("CARGO_BIN_EXE_gsg-node"))
+        .args(["allocator", "--scenario", "ss-10", "--alloc-policy", copo.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert!(!o.status.success() && e.contains("learned --alloc-policy") && e.contains("gsg node"), "{e}");
     let o = Command::new(env!("CARGO_BIN_EXE_gsg-node"))
         .args(["agent", "--role", "drone", "--id", "0", "--scenario", "ss-10", "--policy", "policies/ss-10"])
         .current_dir(env!("CARGO_MANIFEST_DIR"))

@@ -1,7 +1,8 @@
 //! The node command line, shared by `gsg node ...` and the light `gsg-node ...` binary: one ROS 2
 //! node of the runtime per process (docs/ros2.md). What needs libtorch — a defender's patrol
-//! network, a learned or LP allocation policy — comes through [`Networks`], which only the `gsg`
-//! binary supplies; `gsg-node` runs every other node without loading libtorch.
+//! network, a learned allocation policy — comes through [`Networks`], which only the `gsg` binary
+//! supplies; `gsg-node` runs every other node without loading libtorch, an allocator serving an
+//! LP policy (two distributions, `gsg_scenario::lp_policy`) included.
 
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -112,7 +113,7 @@ impl Args {
     pub fn needs_networks(&self) -> bool {
         match &self.node {
             Node::Agent(g) => g.policy.is_some(),
-            Node::Allocator(a) => a.alloc_policy.is_some(),
+            Node::Allocator(a) => a.alloc_policy.as_deref().is_some_and(|d| !gsg_scenario::lp_policy::is_lp(d)),
             _ => false,
         }
     }
@@ -393,10 +394,14 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
             params.push(("alloc_policy".to_string(), PV::String(path_param(&al.alloc_policy))));
             params.push(("deployment".to_string(), PV::String(path_param(&al.deployment))));
             params.push(("service_mapping".to_string(), PV::String(al.service_mapping.name().to_string())));
-            let policy = match (&al.alloc_policy, networks) {
+            // An LP policy is two distributions: served without libtorch by either binary.
+            let policy: Option<Rc<dyn DeploymentPolicy>> = match (&al.alloc_policy, networks) {
                 (None, _) => None,
+                (Some(dir), None) if gsg_scenario::lp_policy::is_lp(dir) => {
+                    Some(Rc::new(gsg_scenario::lp_policy::load(dir, &l.game)?))
+                }
                 (Some(dir), Some(n)) => Some(n.allocation(dir, &l.game)?),
-                (Some(_), None) => return Err(needs_full("the allocator with --alloc-policy")),
+                (Some(_), None) => return Err(needs_full("the allocator with a learned --alloc-policy")),
             };
             let deployments = deployments(&l.game, policy, al.deployment.as_deref())?;
             crate::allocator::run(crate::allocator::AllocatorConfig {

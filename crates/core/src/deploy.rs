@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::game::{Allocation, Game};
+use crate::game::{Allocation, AllocationError, Game};
 use crate::grid::Cell;
 use crate::rng::{Purpose, RngKey};
 
@@ -134,9 +134,133 @@ impl Deployments {
     }
 }
 
+/// The deployment of one side drawn from a mixed strategy `probs` over `items`, keyed by
+/// `(seed, episode)` and the side (the LP baseline's draw: `Purpose::Custom(400)` defender,
+/// `401` attacker); `None` without items.
+pub fn draw_mixed(probs: &[f64], items: &[SideCells], side: Side, seed: u64, episode: u64) -> Option<SideCells> {
+    let code = if side == Side::Defender { 400 } else { 401 };
+    let u = RngKey::new(seed, episode, 0, None, Purpose::Custom(code)).stream().next_f64();
+    let mut acc = 0.0;
+    for (p, a) in probs.iter().zip(items) {
+        acc += p;
+        if u < acc {
+            return Some(a.clone());
+        }
+    }
+    items.last().cloned()
+}
+
+/// A mixed strategy of both sides over pure deployments (the LP baseline's matrix-game
+/// solution), checked against a game when made, so serving it cannot fail.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MixedDeployment {
+    pub defenders: Vec<SideCells>,
+    pub defender_probs: Vec<f64>,
+    pub attackers: Vec<SideCells>,
+    pub attacker_probs: Vec<f64>,
+    /// The policy in words.
+    pub name: String,
+}
+
+impl MixedDeployment {
+    /// Checks that each side has a deployment per probability, that the probabilities are a
+    /// distribution, and that every deployment is valid in `game`; the message says which.
+    pub fn new(
+        game: &Game,
+        (defenders, defender_probs): (Vec<SideCells>, Vec<f64>),
+        (attackers, attacker_probs): (Vec<SideCells>, Vec<f64>),
+        name: String,
+    ) -> Result<MixedDeployment, String> {
+        if defenders.is_empty() || defenders.len() != defender_probs.len() || attackers.len() != attacker_probs.len() {
+            return Err("the solution does not match the support allocations".into());
+        }
+        let good =
+            |p: &[f64]| p.iter().all(|x| x.is_finite() && *x >= -1e-9) && (p.iter().sum::<f64>() - 1.0).abs() < 1e-6;
+        if !good(&defender_probs) || !good(&attacker_probs) {
+            return Err("a mixed strategy is not a probability distribution".into());
+        }
+        // Each side is checked beside some deployment of the other; only its own faults count.
+        let fault_of = |e: &AllocationError| match e {
+            AllocationError::Count { role, .. } | AllocationError::OffGrid { role, .. } if *role == "attacker" => {
+                Side::Attacker
+            }
+            AllocationError::AttackerOverlap { .. } => Side::Attacker,
+            _ => Side::Defender,
+        };
+        let any_att = attackers.first().cloned().unwrap_or_default();
+        for (i, d) in defenders.iter().enumerate() {
+            match crate::game::validate_sides(game, d, &any_att) {
+                Err(e) if fault_of(&e) == Side::Defender => {
+                    return Err(format!("defender support allocation {i}: {e}"));
+                }
+                _ => {}
+            }
+        }
+        for (j, a) in attackers.iter().enumerate() {
+            match crate::game::validate_sides(game, &defenders[0], a) {
+                Err(e) if fault_of(&e) == Side::Attacker => {
+                    return Err(format!("attacker support allocation {j}: {e}"));
+                }
+                _ => {}
+            }
+        }
+        Ok(MixedDeployment { defenders, defender_probs, attackers, attacker_probs, name })
+    }
+}
+
+impl DeploymentPolicy for MixedDeployment {
+    fn sample(&self, side: Side, seed: u64, episode: u64) -> SideCells {
+        let (p, items) = match side {
+            Side::Defender => (&self.defender_probs, &self.defenders),
+            Side::Attacker => (&self.attacker_probs, &self.attackers),
+        };
+        draw_mixed(p, items, side, seed, episode).unwrap_or_default()
+    }
+    fn describe(&self) -> String {
+        self.name.clone()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mixed_deployment_draws_by_its_probabilities_and_refuses_bad_ones() {
+        let s = crate::Scenario::preset("ss-10").unwrap();
+        let game = Game::new(s, crate::DensityMap::random(10, 0)).unwrap();
+        let def = |k: usize| (0..5).map(|i| Cell::new(i, k)).collect::<SideCells>();
+        let att = |k: usize| vec![Cell::new(9, k)];
+        let m = MixedDeployment::new(
+            &game,
+            (vec![def(0), def(1)], vec![0.25, 0.75]),
+            (vec![att(0)], vec![1.0]),
+            "lp".into(),
+        )
+        .unwrap();
+        let n = 4000;
+        let second = (0..n).filter(|&e| m.sample(Side::Defender, 1, e) == def(1)).count() as f64 / n as f64;
+        assert!((second - 0.75).abs() < 0.03, "{second}");
+        assert!((0..50).all(|e| m.sample(Side::Attacker, 1, e) == att(0)));
+        assert_eq!(m.sample(Side::Defender, 2, 9), m.sample(Side::Defender, 2, 9));
+        let bad = |d: (Vec<SideCells>, Vec<f64>), a: (Vec<SideCells>, Vec<f64>)| {
+            MixedDeployment::new(&game, d, a, "x".into())
+        };
+        assert!(bad((vec![def(0)], vec![0.5]), (vec![att(0)], vec![1.0])).unwrap_err().contains("probability"));
+        assert!(bad((vec![def(0)], vec![1.0, 0.0]), (vec![att(0)], vec![1.0])).unwrap_err().contains("support"));
+        let off = vec![Cell::new(10, 0)];
+        assert!(
+            bad((vec![def(0)], vec![1.0]), (vec![off], vec![1.0]))
+                .unwrap_err()
+                .contains("attacker support allocation 0")
+        );
+        let overlap = vec![Cell::new(0, 0); 5];
+        assert!(
+            bad((vec![overlap], vec![1.0]), (vec![att(0)], vec![1.0]))
+                .unwrap_err()
+                .contains("defender support allocation 0")
+        );
+    }
 
     struct Corner;
     impl DeploymentPolicy for Corner {

@@ -94,6 +94,14 @@ impl Game {
     }
 }
 
+/// Checks one side's cells of each kind (defender: drones then rangers) as an allocation of
+/// `game`.
+pub fn validate_sides(game: &Game, defender: &[Cell], attackers: &[Cell]) -> Result<(), AllocationError> {
+    let nd = game.n_drones().min(defender.len());
+    Allocation { drones: defender[..nd].to_vec(), rangers: defender[nd..].to_vec(), attackers: attackers.to_vec() }
+        .validate(game)
+}
+
 /// A pure strategy of both sides: a cell for every drone, ranger and attacker.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Allocation {

@@ -24,7 +24,7 @@ pub mod world;
 
 pub use agent::{AgentId, Comm, DroneAction, Role};
 pub use density::{DensityError, DensityMap, Terrain};
-pub use deploy::{DeploymentPolicy, Deployments, Side, SideCells, SideSource, side_cells};
+pub use deploy::{DeploymentPolicy, Deployments, MixedDeployment, Side, SideCells, SideSource, side_cells};
 pub use env::{Env, Slot, StepResult, VecEnv};
 pub use game::{Allocation, AllocationError, Game, GameError};
 pub use grid::{Cell, Grid, Move};

@@ -237,6 +237,26 @@ impl Scenario {
 
     /// The named presets: `{ss,sr,ms,mr}-{10,15}` (S/M: one or two attackers; S/R: spatial or
     /// random density).
+    /// Why a policy trained on `self` cannot play `playing` (another park or other agents), in
+    /// words; `None` when it can (beta, kappa, rewards may differ: the loaders note those).
+    pub fn trained_mismatch(&self, playing: &Scenario) -> Option<String> {
+        (self.park != playing.park || self.agents != playing.agents).then(|| {
+            format!(
+                "trained on {} ({}x{} park {:?}, {:?}), the scenario is {} ({}x{} park {:?}, {:?})",
+                self.name,
+                self.park.grid,
+                self.park.grid,
+                self.park.density,
+                self.agents,
+                playing.name,
+                playing.park.grid,
+                playing.park.grid,
+                playing.park.density,
+                playing.agents
+            )
+        })
+    }
+
     pub fn preset(name: &str) -> Option<Scenario> {
         let (setting, grid) = name.split_once('-')?;
         let grid: usize = match grid {

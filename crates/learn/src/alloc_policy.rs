@@ -371,7 +371,8 @@ impl LearnedAllocation {
 /// Where a served policy's deployments come from.
 pub enum PolicySource {
     Learned(Box<LearnedAllocation>),
-    Lp(Box<LpPolicy>),
+    /// The LP baseline's mixed strategies (`gsg_scenario::lp_policy`, the light binary's reader).
+    Lp(Box<gsg_core::MixedDeployment>),
 }
 
 /// An allocation policy folder loaded for serving (inference only): what `gsg simulate`, the
@@ -391,23 +392,8 @@ pub struct AllocationPolicy {
 /// rewards, the attacker's heuristic) are returned as notes.
 pub fn check_scenario(path: &Path, trained: &Scenario, game: &Game) -> Result<Vec<String>, PolicyError> {
     let s = game.scenario();
-    if trained.park != s.park || trained.agents != s.agents {
-        return Err(PolicyError::Mismatch {
-            path: path.to_path_buf(),
-            message: format!(
-                "trained on {} ({}x{} park {:?}, {:?}), the scenario is {} ({}x{} park {:?}, {:?})",
-                trained.name,
-                trained.park.grid,
-                trained.park.grid,
-                trained.park.density,
-                trained.agents,
-                s.name,
-                s.park.grid,
-                s.park.grid,
-                s.park.density,
-                s.agents
-            ),
-        });
+    if let Some(message) = trained.trained_mismatch(s) {
+        return Err(PolicyError::Mismatch { path: path.to_path_buf(), message });
     }
     let mut notes = Vec::new();
     if trained.patrol != s.patrol {
@@ -433,7 +419,8 @@ impl AllocationPolicy {
         if dir.join(LP_FILE).exists() {
             let p = LpPolicy::load(dir)?;
             let notes = check_scenario(&dir.join(LP_FILE), &p.scenario, game)?;
-            p.check_cells(&dir.join(LP_FILE), game)?;
+            let mixed = gsg_scenario::lp_policy::load(dir, game)
+                .map_err(|e| PolicyError::File { path: e.path, message: e.message })?;
             let policy = AllocationPolicy {
                 dir: dir.to_path_buf(),
                 algo: AllocAlgo::Lp,
@@ -441,7 +428,7 @@ impl AllocationPolicy {
                 patrol_policy: p.patrol_policy.clone(),
                 embedding_id: None,
                 training_seed: p.seed,
-                source: PolicySource::Lp(Box::new(p)),
+                source: PolicySource::Lp(Box::new(mixed)),
             };
             return Ok((policy, notes));
         }
@@ -462,7 +449,7 @@ impl AllocationPolicy {
     pub fn sample(&self, side: Side, seed: u64, episode: u64) -> SideCells {
         match &self.source {
             PolicySource::Learned(l) => l.sample(side, seed, episode),
-            PolicySource::Lp(p) => p.sample(side == Side::Defender, seed, episode).unwrap_or_default(),
+            PolicySource::Lp(p) => gsg_core::DeploymentPolicy::sample(p.as_ref(), side, seed, episode),
         }
     }
 

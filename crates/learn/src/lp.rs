@@ -277,31 +277,16 @@ pub struct LpPolicy {
     pub code_version: String,
 }
 
-pub const LP_FILE: &str = "lp_policy.json";
+pub use gsg_scenario::lp_policy::LP_FILE;
 
 impl LpPolicy {
     /// A deployment of one side drawn from its mixed strategy, keyed by `(seed, episode)`.
     pub fn sample(&self, defender: bool, seed: u64, episode: u64) -> Option<SideCells> {
         let sol = self.oracle.solution.as_ref()?;
+        let side = if defender { gsg_core::Side::Defender } else { gsg_core::Side::Attacker };
         let (probs, items) =
             if defender { (&sol.row, &self.oracle.defenders) } else { (&sol.col, &self.oracle.attackers) };
-        let mut s = gsg_core::rng::RngKey::new(
-            seed,
-            episode,
-            0,
-            None,
-            gsg_core::rng::Purpose::Custom(if defender { 400 } else { 401 }),
-        )
-        .stream();
-        let u = s.next_f64();
-        let mut acc = 0.0;
-        for (p, a) in probs.iter().zip(items) {
-            acc += p;
-            if u < acc {
-                return Some(a.clone());
-            }
-        }
-        items.last().cloned()
+        gsg_core::deploy::draw_mixed(probs, items, side, seed, episode)
     }
 
     pub fn save(&self, dir: &std::path::Path) -> Result<(), crate::policy::PolicyError> {
@@ -310,41 +295,11 @@ impl LpPolicy {
         std::fs::write(&path, text + "\n").map_err(|e| crate::policy::file_err(&path, e.to_string()))
     }
 
+    /// Reads the whole file (training metadata); serving reads and checks it through
+    /// `gsg_scenario::lp_policy::load`, which `AllocationPolicy::load` calls.
     pub fn load(dir: &std::path::Path) -> Result<LpPolicy, crate::policy::PolicyError> {
         let path = dir.join(LP_FILE);
         let text = std::fs::read_to_string(&path).map_err(|e| crate::policy::file_err(&path, e.to_string()))?;
-        let p: LpPolicy = serde_json::from_str(&text)
-            .map_err(|e| crate::policy::file_err(&path, format!("not a valid LP policy: {e}")))?;
-        let ok = p
-            .oracle
-            .solution
-            .as_ref()
-            .is_some_and(|s| s.row.len() == p.oracle.defenders.len() && s.col.len() == p.oracle.attackers.len());
-        if !ok {
-            return Err(crate::policy::file_err(&path, "the solution does not match the support allocations"));
-        }
-        let sol = p.oracle.solution.as_ref().expect("checked above");
-        let good = |probs: &[f64]| {
-            probs.iter().all(|x| x.is_finite() && *x >= -1e-9) && (probs.iter().sum::<f64>() - 1.0).abs() < 1e-6
-        };
-        if !good(&sol.row) || !good(&sol.col) {
-            return Err(crate::policy::file_err(&path, "a mixed strategy is not a probability distribution"));
-        }
-        Ok(p)
-    }
-
-    /// Every support allocation is a valid allocation of `game` (file `path` named on error).
-    pub fn check_cells(&self, path: &std::path::Path, game: &gsg_core::Game) -> Result<(), crate::policy::PolicyError> {
-        let any_att = self.oracle.attackers.first().cloned().unwrap_or_default();
-        let any_def = self.oracle.defenders.first().cloned().unwrap_or_default();
-        for (i, d) in self.oracle.defenders.iter().enumerate() {
-            crate::alloc::validate_pair(game, d, &any_att)
-                .map_err(|e| crate::policy::file_err(path, format!("defender support allocation {i}: {e}")))?;
-        }
-        for (j, a) in self.oracle.attackers.iter().enumerate() {
-            crate::alloc::validate_pair(game, &any_def, a)
-                .map_err(|e| crate::policy::file_err(path, format!("attacker support allocation {j}: {e}")))?;
-        }
-        Ok(())
+        serde_json::from_str(&text).map_err(|e| crate::policy::file_err(&path, format!("not a valid LP policy: {e}")))
     }
 }

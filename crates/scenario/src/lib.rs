@@ -3,6 +3,7 @@
 //! there is one, the field. The game core stays free of I/O; this crate does the reading.
 
 pub mod deployment;
+pub mod lp_policy;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -7,10 +7,10 @@
 #   gsg eval table --grid 15 ...   -> results/15x15/table.{md,csv}, heatmap_*.png
 #   gsg eval sweep --grid 15 ...   -> results/15x15/uncertainty_sweep.{md,csv,png}
 #   gsg eval geometry --grid 15 ...-> results/15x15/geometry.{md,csv}, geometry_*.png
-# One libtorch thread per job. Timed separately on 2026-12-15 (2 cores, one or two other jobs
-# running): the 10x10 table 3-7 min, the 15x15 table 21 min, the sweep 7 min. Run end to end with
-# GSG_EPISODES=2 GSG_SEEDS=1 the same day (25 min: at that budget the burn-in and the
-# best-response search dominate). Idempotent.
+# One libtorch thread per job. The 10x10 table took 3-7 min on 2026-12-15 (2 cores, other load);
+# the 15x15 table with honest best responses (225 cells x 100 episodes per defender, pairs for
+# two attackers) takes hours: on 2026-12-17, two jobs on 2 cores beside other work, SS and SR
+# (30 defenders and their cross-play) took 70 min. It resumes from its cache. Idempotent.
 # Environment: GSG_RESULTS_OUT (default results), GSG_EPISODES (150), GSG_SEEDS (5), GSG_JOBS
 # (settings evaluated at once by `eval table`, one thread each; default 2, the files do not
 # depend on it), GSG_EVAL_CACHE (runs/eval-cache: every measurement of `eval table` is kept

@@ -40,6 +40,15 @@ fn simulate(extra: &[&str], trace: &Path) {
     ok(&run(&args), "gsg simulate");
 }
 
+/// `gsg launch` of 3 ss-10 episodes of `seed` with the patrol `policy`, traced, with a generous
+/// step timeout (on a busy machine nobody may time out, or the run differs from in-process).
+fn launch_three_episodes(seed: &str, policy: &str, trace: &str, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["launch", "--host-network", "--scenario", "ss-10", "--episodes", "3", "--seed", seed];
+    args.extend(["--policy", policy, "--trace", trace, "--step-timeout-ms", "20000"]);
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
 #[test]
 fn launch_equals_in_process_with_a_learned_policy() {
     if !in_netns("launch_equals_in_process_with_a_learned_policy") {
@@ -68,23 +77,7 @@ fn launch_equals_in_process_with_a_learned_policy() {
     );
     let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
     let t = dds.display().to_string();
-    // A generous step timeout: on a busy machine nobody may time out, or the runs differ.
-    let o = run(&[
-        "launch",
-        "--host-network",
-        "--scenario",
-        "ss-10",
-        "--episodes",
-        "3",
-        "--seed",
-        "11",
-        "--policy",
-        &p,
-        "--trace",
-        &t,
-        "--step-timeout-ms",
-        "20000",
-    ]);
+    let o = launch_three_episodes("11", &p, &t, &[]);
     let out = ok(&o, "gsg launch");
     let s = summaries(&out);
     assert_eq!(s.len(), 3, "one summary per episode:\n{out}");
@@ -162,24 +155,7 @@ fn the_allocator_serves_learned_deployments_as_in_process() {
     let served = |policy: &str, tag: &str, source: &str| {
         let (dds, sim) = (d.join(format!("dds-{tag}.jsonl")), d.join(format!("sim-{tag}.jsonl")));
         let t = dds.display().to_string();
-        let o = run(&[
-            "launch",
-            "--host-network",
-            "--scenario",
-            "ss-10",
-            "--episodes",
-            "3",
-            "--seed",
-            "5",
-            "--policy",
-            &p,
-            "--alloc-policy",
-            policy,
-            "--trace",
-            &t,
-            "--step-timeout-ms",
-            "20000",
-        ]);
+        let o = launch_three_episodes("5", &p, &t, &["--alloc-policy", policy]);
         ok(&o, &format!("gsg launch --alloc-policy ({tag})"));
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains(&format!("allocation source: {source}")), "{err}");

@@ -204,3 +204,27 @@ fn fine_tuning_starts_from_a_policy_and_an_allocation_policy() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("--uniform-attacker"), "{e}");
 }
+
+/// The dueling head (`dueling = true` in the training config): trained, saved with its head in
+/// the manifest, loaded and played by `gsg eval patrol`; the default policy's files do not
+/// mention it.
+#[test]
+fn a_dueling_policy_trains_saves_and_plays() {
+    let dir = tmpdir("dueling");
+    let cfg = dir.join("dueling.toml");
+    std::fs::write(&cfg, "dueling = true\n").unwrap();
+    let (duel, plain) = (dir.join("duel"), dir.join("plain"));
+    for (out, extra) in [(&duel, vec!["--config", cfg.to_str().unwrap()]), (&plain, vec![])] {
+        let mut args = vec!["train", "patrol", "--scenario", "ss-10", "--steps", "200", "--parallel", "4"];
+        args.extend(["--eval-episodes", "0", "--quiet", "--out", out.to_str().unwrap()]);
+        args.extend(extra);
+        ok(&gsg(&args));
+    }
+    let manifest = |d: &std::path::Path| std::fs::read_to_string(d.join("manifest.json")).unwrap();
+    let m: serde_json::Value = serde_json::from_str(&manifest(&duel)).unwrap();
+    assert!(m["networks"].as_array().unwrap().iter().all(|n| n["qnet"]["dueling"] == true), "{m:#}");
+    assert!(!manifest(&plain).contains("dueling"), "the default policy's manifest names the option");
+    let o = gsg(&["eval", "patrol", "--scenario", "ss-10", "--policy", duel.to_str().unwrap(), "--episodes", "2"]);
+    let text = ok(&o);
+    assert!(text.lines().any(|l| l.contains("/duel ") && l.contains('(')), "{text}");
+}

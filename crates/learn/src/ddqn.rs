@@ -55,6 +55,9 @@ pub struct DdqnConfig {
     pub grad_clip: f64,
     /// libtorch threads.
     pub threads: usize,
+    /// The dueling head (`qnet.rs`; Wang et al. 2016) instead of the paper's last linear layer.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub dueling: bool,
 }
 
 impl Default for DdqnConfig {
@@ -77,6 +80,7 @@ impl Default for DdqnConfig {
             huber: true,
             grad_clip: 10.0,
             threads: 1,
+            dueling: false,
         }
     }
 }
@@ -291,14 +295,14 @@ impl PatrolTrainer {
         let n = game.n();
         let drones = RoleLearner::new(
             &config,
-            QNetConfig::drone(n),
+            QNetConfig::drone(n).with_dueling(config.dueling),
             config.replay_capacity(gsg_core::Role::Drone, n),
             config.target_update_drone,
             1,
         )?;
         let rangers = RoleLearner::new(
             &config,
-            QNetConfig::ranger(n),
+            QNetConfig::ranger(n).with_dueling(config.dueling),
             config.replay_capacity(gsg_core::Role::Ranger, n),
             config.target_update_ranger,
             2,

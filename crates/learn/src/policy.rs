@@ -302,16 +302,21 @@ impl LearnedPatrol {
             });
         }
         let n = scenario.park.grid;
-        let mut drone = RoleNet::new(QNetConfig::drone(n)).map_err(|e| file_err(&mpath, e.to_string()))?;
-        let mut ranger = RoleNet::new(QNetConfig::ranger(n)).map_err(|e| file_err(&mpath, e.to_string()))?;
-        for (role, net) in [(Role::Drone, &mut drone), (Role::Ranger, &mut ranger)] {
+        let mut nets = Vec::new();
+        for role in [Role::Drone, Role::Ranger] {
             let nf = manifest
                 .networks
                 .iter()
                 .find(|f| f.file == format!("{}.safetensors", role.name()) || f.role == role)
                 .ok_or_else(|| file_err(&mpath, format!("no {} network listed", role.name())))?;
-            load_role(dir, nf, role, net)?;
+            // The shape is the role's on this grid; the head is the one the file was trained with.
+            let shape = if role == Role::Drone { QNetConfig::drone(n) } else { QNetConfig::ranger(n) };
+            let mut net =
+                RoleNet::new(shape.with_dueling(nf.qnet.dueling)).map_err(|e| file_err(&mpath, e.to_string()))?;
+            load_role(dir, nf, role, &mut net)?;
+            nets.push(net);
         }
+        let (ranger, drone) = (nets.pop().expect("two roles"), nets.pop().expect("two roles"));
         let mut notes = Vec::new();
         let (a, b) = (&trained.patrol, &scenario.patrol);
         if a.beta != b.beta || a.kappa != b.kappa {

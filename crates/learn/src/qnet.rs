@@ -4,6 +4,10 @@
 //! to one Q-value per patrol action (15 for a drone, 5 for a ranger): two 3x3 convolutions
 //! without padding (9 -> 10 -> 20 channels), then fully connected layers 128 -> 64 -> actions,
 //! with ReLU between all layers and none after the last.
+//!
+//! Option (`QNetConfig::dueling`, off by default: the paper's network): the dueling head of Wang
+//! et al. 2016, eq. (9): after the 64-unit layer a value stream `V(s)` (64 -> 1) and an
+//! advantage stream `A(s, a)` (64 -> actions), `Q(s, a) = V(s) + A(s, a) - mean_a' A(s, a')`.
 
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
@@ -31,17 +35,25 @@ pub struct QNetConfig {
     pub grid: usize,
     /// Number of Q-values out, one per action.
     pub n_actions: usize,
+    /// The dueling head instead of the last linear layer (left out of files when off).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub dueling: bool,
 }
 
 impl QNetConfig {
     /// A drone's network on an N x N grid (15 actions).
     pub fn drone(grid: usize) -> Self {
-        Self { grid, n_actions: DRONE_ACTIONS }
+        Self { grid, n_actions: DRONE_ACTIONS, dueling: false }
     }
 
     /// A ranger's network on an N x N grid (5 actions).
     pub fn ranger(grid: usize) -> Self {
-        Self { grid, n_actions: RANGER_ACTIONS }
+        Self { grid, n_actions: RANGER_ACTIONS, dueling: false }
+    }
+
+    /// The same network with the dueling head on or off.
+    pub fn with_dueling(self, dueling: bool) -> Self {
+        Self { dueling, ..self }
     }
 
     /// Checks the configuration without building anything.
@@ -87,12 +99,20 @@ pub struct QNetwork {
     conv2: nn::Conv2D,
     fc1: nn::Linear,
     fc2: nn::Linear,
-    fc3: nn::Linear,
+    head: Head,
+}
+
+/// The last layer: one linear layer (the paper), or the dueling value and advantage streams.
+#[derive(Debug)]
+enum Head {
+    Plain(nn::Linear),
+    Dueling { value: nn::Linear, advantage: nn::Linear },
 }
 
 impl QNetwork {
     /// Builds the network's variables under `path` (names `conv1`, `conv2`, `fc1`, `fc2`,
-    /// `fc3`, each with `weight` and `bias`), with tch's default (PyTorch-like) initialisation.
+    /// `fc3` — dueling: `value` and `advantage` instead of `fc3` —, each with `weight` and
+    /// `bias`), with tch's default (PyTorch-like) initialisation.
     pub fn new(path: &nn::Path, config: QNetConfig) -> Result<Self, QNetError> {
         config.validate()?;
         let conv = nn::ConvConfig { stride: 1, padding: 0, ..Default::default() };
@@ -103,7 +123,14 @@ impl QNetwork {
             conv2: nn::conv2d(path / "conv2", CONV1_OUT, CONV2_OUT, KERNEL, conv),
             fc1: nn::linear(path / "fc1", config.flat_features(), FC1_OUT, Default::default()),
             fc2: nn::linear(path / "fc2", FC1_OUT, FC2_OUT, Default::default()),
-            fc3: nn::linear(path / "fc3", FC2_OUT, config.n_actions as i64, Default::default()),
+            head: if config.dueling {
+                Head::Dueling {
+                    value: nn::linear(path / "value", FC2_OUT, 1, Default::default()),
+                    advantage: nn::linear(path / "advantage", FC2_OUT, config.n_actions as i64, Default::default()),
+                }
+            } else {
+                Head::Plain(nn::linear(path / "fc3", FC2_OUT, config.n_actions as i64, Default::default()))
+            },
         })
     }
 
@@ -116,7 +143,8 @@ impl QNetwork {
     ///
     /// Panics, as tch does, if the shape or kind is wrong; see [`QNetwork::try_forward`].
     pub fn forward(&self, obs: &Tensor) -> Tensor {
-        obs.apply(&self.conv1)
+        let h = obs
+            .apply(&self.conv1)
             .relu()
             .apply(&self.conv2)
             .relu()
@@ -124,8 +152,14 @@ impl QNetwork {
             .apply(&self.fc1)
             .relu()
             .apply(&self.fc2)
-            .relu()
-            .apply(&self.fc3)
+            .relu();
+        match &self.head {
+            Head::Plain(fc3) => h.apply(fc3),
+            Head::Dueling { value, advantage } => {
+                let a = h.apply(advantage);
+                h.apply(value) + &a - a.mean_dim([1i64].as_slice(), true, tch::Kind::Float)
+            }
+        }
     }
 
     /// [`QNetwork::forward`] after checking the observation's shape.
@@ -146,10 +180,17 @@ impl QNetwork {
             (&self.conv2.ws, self.conv2.bs.as_ref()),
             (&self.fc1.ws, self.fc1.bs.as_ref()),
             (&self.fc2.ws, self.fc2.bs.as_ref()),
-            (&self.fc3.ws, self.fc3.bs.as_ref()),
         ] {
             out.push(ws);
             out.extend(bs);
+        }
+        let heads: Vec<&nn::Linear> = match &self.head {
+            Head::Plain(fc3) => vec![fc3],
+            Head::Dueling { value, advantage } => vec![value, advantage],
+        };
+        for l in heads {
+            out.push(&l.ws);
+            out.extend(l.bs.as_ref());
         }
         out
     }
@@ -181,6 +222,37 @@ mod tests {
     fn obs(batch: i64, grid: usize) -> Tensor {
         let n = grid as i64;
         Tensor::randn([batch, OBS_CHANNELS as i64, n, n], (Kind::Float, Device::Cpu))
+    }
+
+    #[test]
+    fn the_dueling_head_is_value_plus_centred_advantage() {
+        tch::manual_seed(3);
+        let (vs, net) = build(QNetConfig::drone(10).with_dueling(true));
+        let names: std::collections::BTreeSet<String> = vs.variables().into_keys().collect();
+        assert!(names.contains("value.weight") && names.contains("advantage.bias") && !names.contains("fc3.weight"));
+        let x = obs(6, 10);
+        let q = net.forward(&x);
+        assert_eq!(q.size(), vec![6, 15]);
+        // The mean over actions of Q is V(s): the advantage is centred.
+        let h = x
+            .apply(&net.conv1)
+            .relu()
+            .apply(&net.conv2)
+            .relu()
+            .flatten(1, -1)
+            .apply(&net.fc1)
+            .relu()
+            .apply(&net.fc2)
+            .relu();
+        let Head::Dueling { value, .. } = &net.head else { panic!("no dueling head") };
+        let v = h.apply(value).squeeze_dim(1);
+        let diff = (q.mean_dim([1i64].as_slice(), false, Kind::Float) - v).abs().max().double_value(&[]);
+        assert!(diff < 1e-5, "{diff}");
+        // One more layer's worth of parameters than the plain head: 65 for V.
+        let (_p, plain) = build(QNetConfig::drone(10));
+        assert_eq!(net.parameter_count(), plain.parameter_count() + 65);
+        // Files of the plain network do not mention the option.
+        assert!(!serde_json::to_string(&QNetConfig::drone(10)).unwrap().contains("dueling"));
     }
 
     #[test]
@@ -257,7 +329,7 @@ mod tests {
         let err = QNetwork::new(&vs.root(), QNetConfig::drone(4)).unwrap_err();
         assert_eq!(err, QNetError::GridTooSmall { grid: 4, min: 5 });
         assert!(err.to_string().contains("at least 5"));
-        let err = QNetwork::new(&vs.root(), QNetConfig { grid: 15, n_actions: 0 }).unwrap_err();
+        let err = QNetwork::new(&vs.root(), QNetConfig { grid: 15, n_actions: 0, dueling: false }).unwrap_err();
         assert_eq!(err, QNetError::NoActions);
         let err = QNetwork::new(&vs.root(), QNetConfig::ranger(0)).unwrap_err();
         assert!(matches!(err, QNetError::GridTooSmall { grid: 0, .. }));

@@ -389,3 +389,16 @@ fn allocation_geometry_of_the_shipped_policies() {
         assert!(std::fs::metadata(root.join("10x10").join(png)).unwrap().len() > 1000, "{png}");
     }
 }
+
+/// `gsg bench nearest`: the shipped 15x15 embedding's lookup, timed, agrees with a brute-force
+/// scan and gives the same answer one query at a time as in a batch.
+#[test]
+fn the_nearest_lookup_bench_checks_what_it_times() {
+    let e = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc/ss-15/embedding");
+    let out = ok(&run(&["bench", "nearest", "--embedding", e.to_str().unwrap(), "--queries", "30", "--json"]), "bench");
+    let v: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
+    assert_eq!(v["allocations"], 100_000, "{v}");
+    assert_eq!(v["single_equals_batched"], true, "{v}");
+    // Only a float tie may differ from the scan.
+    assert!(v["brute_agree"].as_u64().unwrap() + 1 >= v["brute_checked"].as_u64().unwrap(), "{v}");
+}

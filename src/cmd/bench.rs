@@ -102,6 +102,20 @@ enum What {
         #[arg(long)]
         json: bool,
     },
+    /// The nearest-allocation lookup of an embedding (the defender's decoding): time per query,
+    /// one query at a time and in batches, with its agreement with a brute-force scan. One
+    /// thread.
+    Nearest {
+        /// An embedding folder (`gsg train embed --out`).
+        #[arg(long, default_value = "policies/alloc/ss-15/embedding")]
+        embedding: std::path::PathBuf,
+        #[arg(long, default_value = "ss-15")]
+        scenario: String,
+        #[arg(long, default_value_t = 2000)]
+        queries: usize,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -111,6 +125,7 @@ pub fn run(a: Args) -> Result<()> {
         What::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
         What::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
         What::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
+        What::Nearest { embedding, scenario, queries, json } => bench_nearest(&embedding, &scenario, queries, json),
         What::Dds { scenario, episodes, seed, policy, record, phases, json } => {
             bench_dds(&scenario, episodes, seed, policy, record, phases, json)
         }
@@ -296,6 +311,48 @@ fn bench_payoff(scenario: &str, episodes: u64, batches: &str, json: bool) -> Res
         println!(
             "{}",
             serde_json::json!({"scenario": l.scenario.name, "episodes": episodes, "threads": 1, "runs": rows})
+        );
+    }
+    Ok(())
+}
+
+fn bench_nearest(dir: &std::path::Path, scenario: &str, queries: usize, json: bool) -> Result<()> {
+    use gsg_learn::tch::{Device, Kind, Tensor};
+    let l = super::common::load_scenario(scenario, None, None)?;
+    let (emb, _) = gsg_learn::alloc_policy::load_embedding(dir, &l.game)
+        .map_err(|e| anyhow::anyhow!("loading the embedding {}: {e}", dir.display()))?;
+    let space = &emb.defender;
+    let (k, size) = (space.embedding_size(), space.dataset_len());
+    if size == 0 {
+        anyhow::bail!("{}: the defender side has no sampled allocations to search", dir.display());
+    }
+    gsg_learn::tch::manual_seed(0);
+    let q = Tensor::randn([queries as i64, k as i64], (Kind::Float, Device::Cpu)).tanh();
+    let one = |i: usize| q.get(i as i64).unsqueeze(0);
+    let _ = space.nearest(&one(0));
+    let t = Instant::now();
+    let singles: Vec<usize> = (0..queries).map(|i| space.nearest(&one(i))[0]).collect();
+    let single_us = t.elapsed().as_secs_f64() * 1e6 / queries as f64;
+    let t = Instant::now();
+    let batched = space.nearest(&q);
+    let batch_us = t.elapsed().as_secs_f64() * 1e6 / queries as f64;
+    let qv: Vec<f32> = Vec::try_from(q.flatten(0, -1)).unwrap_or_default();
+    let checked = queries.min(200);
+    let t = Instant::now();
+    let agree = (0..checked).filter(|&i| space.nearest_brute(&qv[i * k..(i + 1) * k]) == singles[i]).count();
+    let brute_us = t.elapsed().as_secs_f64() * 1e6 / checked as f64;
+    let same = singles == batched;
+    eprintln!(
+        "{}: {size} allocations, {k}-d codes: one query {single_us:.0} us, batched {batch_us:.1} us per query, \
+         brute-force scan {brute_us:.0} us; brute force agrees on {agree} of {checked}; single = batched: {same}",
+        dir.display()
+    );
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"embedding": dir.display().to_string(), "allocations": size, "dims": k,
+                "queries": queries, "single_us": single_us, "batched_us": batch_us, "brute_us": brute_us,
+                "brute_agree": agree, "brute_checked": checked, "single_equals_batched": same, "threads": 1})
         );
     }
     Ok(())

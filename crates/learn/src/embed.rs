@@ -241,6 +241,11 @@ impl AllocationSpace {
         self.k
     }
 
+    /// Sampled allocations the nearest lookup searches (autoencoder; 0 for coordinates).
+    pub fn dataset_len(&self) -> usize {
+        self.ae.as_ref().map_or(0, |ae| ae.allocations.len())
+    }
+
     /// Trains the autoencoder (if any); returns the mean reconstruction loss of each epoch, then
     /// builds the index.
     pub fn train(&mut self, config: &EmbedConfig) -> Vec<f64> {

@@ -269,6 +269,10 @@ fn section(
         super::common::EVAL_BATCH
     );
     let mut table: Vec<(AllocAlgo, Vec<Entry>)> = Vec::new();
+    // Progress: defenders measured of the setting's total.
+    let total: usize =
+        algos.iter().map(|al| super::common::seed_dirs(&a.policies.join(&name).join(al.name())).len()).sum();
+    let mut done = 0usize;
     for &algo in algos {
         let dir = a.policies.join(&name).join(algo.name());
         let dirs = super::common::seed_dirs(&dir);
@@ -303,8 +307,9 @@ fn section(
                 None
             };
             drop(dd);
+            done += 1;
             eprintln!(
-                "{name} {algo} ({}): co-trained {:.3}{}",
+                "[{done}/{total}] {name} {algo} ({}): co-trained {:.3}{}",
                 d.display(),
                 alloc_eval::mean(&cotrained),
                 br.as_ref()

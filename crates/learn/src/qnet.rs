@@ -143,16 +143,7 @@ impl QNetwork {
     ///
     /// Panics, as tch does, if the shape or kind is wrong; see [`QNetwork::try_forward`].
     pub fn forward(&self, obs: &Tensor) -> Tensor {
-        let h = obs
-            .apply(&self.conv1)
-            .relu()
-            .apply(&self.conv2)
-            .relu()
-            .flatten(1, -1)
-            .apply(&self.fc1)
-            .relu()
-            .apply(&self.fc2)
-            .relu();
+        let h = self.trunk(obs);
         match &self.head {
             Head::Plain(fc3) => h.apply(fc3),
             Head::Dueling { value, advantage } => {
@@ -160,6 +151,19 @@ impl QNetwork {
                 h.apply(value) + &a - a.mean_dim([1i64].as_slice(), true, tch::Kind::Float)
             }
         }
+    }
+
+    /// The 64 features before the head.
+    fn trunk(&self, obs: &Tensor) -> Tensor {
+        obs.apply(&self.conv1)
+            .relu()
+            .apply(&self.conv2)
+            .relu()
+            .flatten(1, -1)
+            .apply(&self.fc1)
+            .relu()
+            .apply(&self.fc2)
+            .relu()
     }
 
     /// [`QNetwork::forward`] after checking the observation's shape.
@@ -234,16 +238,7 @@ mod tests {
         let q = net.forward(&x);
         assert_eq!(q.size(), vec![6, 15]);
         // The mean over actions of Q is V(s): the advantage is centred.
-        let h = x
-            .apply(&net.conv1)
-            .relu()
-            .apply(&net.conv2)
-            .relu()
-            .flatten(1, -1)
-            .apply(&net.fc1)
-            .relu()
-            .apply(&net.fc2)
-            .relu();
+        let h = net.trunk(&x);
         let Head::Dueling { value, .. } = &net.head else { panic!("no dueling head") };
         let v = h.apply(value).squeeze_dim(1);
         let diff = (q.mean_dim([1i64].as_slice(), false, Kind::Float) - v).abs().max().double_value(&[]);

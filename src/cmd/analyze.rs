@@ -82,17 +82,7 @@ pub fn run(a: Args) -> Result<()> {
             ("random patrol".into(), Box::new(RandomPatrol)),
             ("sweep heuristic".into(), Box::new(SweepPatrol::new(&l.game))),
         ];
-        let deploy = match &a.alloc_policy {
-            Some(d) => {
-                let p = std::rc::Rc::new(super::common::allocation_policy(d, &l.game)?);
-                gsg_core::Deployments {
-                    game: l.game.clone(),
-                    defender: gsg_core::SideSource::Policy(p.clone()),
-                    attacker: gsg_core::SideSource::Policy(p),
-                }
-            }
-            None => gsg_core::Deployments::uniform(&l.game),
-        };
+        let deploy = super::common::deployments(&l.game, a.alloc_policy.as_deref(), None)?;
         let mut out = Vec::new();
         for (name, p) in policies.iter_mut() {
             let mut b = Behaviour::default();

@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use clap::Args as ClapArgs;
 use gsg_core::geometry::{Geometry, MeanTest};
 use gsg_core::rollout::MeanSd;
-use gsg_core::{Allocation, Deployments, Game, Side, SideSource};
+use gsg_core::{Allocation, Game};
 use gsg_learn::alloc_policy::AllocAlgo;
 
 #[derive(ClapArgs)]
@@ -133,12 +133,7 @@ pub fn run(a: Args) -> Result<()> {
                 }
                 let mut seeds = Vec::new();
                 for d in dirs {
-                    let p = std::rc::Rc::new(super::common::allocation_policy(&d, game)?);
-                    let deploy = Deployments {
-                        game: game.clone(),
-                        defender: SideSource::Policy(p.clone()),
-                        attacker: SideSource::Policy(p),
-                    };
+                    let deploy = super::common::deployments(game, Some(&d), None)?;
                     seeds.push(draws(game, a.draws, |ep| deploy.allocation(a.seed, ep)));
                 }
                 rows.push(Row { label: algo.name().to_string(), seeds });
@@ -210,23 +205,11 @@ pub fn run(a: Args) -> Result<()> {
             // Start-cell maps of the first training seed: defenders, then attackers.
             let mut def_panels = vec![("animal density".to_string(), l.density.values().to_vec())];
             let mut att_panels = def_panels.clone();
-            for &algo in &algos {
-                let Some(d) = super::common::seed_dirs(&a.policies.join(&name).join(algo.name())).into_iter().next()
-                else {
-                    continue;
-                };
-                let p = super::common::allocation_policy(&d, game)?;
-                let (mut dc, mut ac) = (vec![0.0; game.cells()], vec![0.0; game.cells()]);
-                for ep in 0..a.draws {
-                    for c in p.sample(Side::Defender, a.seed, ep) {
-                        dc[game.grid().index(c)] += 1.0;
-                    }
-                    for c in p.sample(Side::Attacker, a.seed, ep) {
-                        ac[game.grid().index(c)] += 1.0;
-                    }
-                }
-                def_panels.push((format!("{algo} defenders"), dc));
-                att_panels.push((format!("{algo} attackers"), ac));
+            for r in rows.iter().skip(1) {
+                let (dc, ac) = r.seeds[0].starts();
+                let f = |c: &[u64]| c.iter().map(|&x| x as f64).collect::<Vec<f64>>();
+                def_panels.push((format!("{} defenders", r.label), f(dc)));
+                att_panels.push((format!("{} attackers", r.label), f(ac)));
             }
             if def_panels.len() > 1 {
                 for (who, panels) in [("defenders", &def_panels), ("attackers", &att_panels)] {

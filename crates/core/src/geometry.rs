@@ -22,6 +22,9 @@ pub struct Geometry {
     values: [Vec<f64>; N_METRICS],
     defender_deployments: std::collections::HashSet<Vec<usize>>,
     attacker_deployments: std::collections::HashSet<Vec<usize>>,
+    /// Per cell, how many allocations start a defender (drone or ranger) there, and an attacker.
+    defender_starts: Vec<u64>,
+    attacker_starts: Vec<u64>,
     /// Each cell's density percentile: the share of cells with lower density, ties half.
     rank: Vec<f64>,
 }
@@ -54,6 +57,8 @@ impl Geometry {
             values: Default::default(),
             defender_deployments: Default::default(),
             attacker_deployments: Default::default(),
+            defender_starts: vec![0; d.len()],
+            attacker_starts: vec![0; d.len()],
             rank,
         }
     }
@@ -105,6 +110,12 @@ impl Geometry {
         for (v, x) in self.values.iter_mut().zip(row) {
             v.push(x);
         }
+        for &i in &defenders {
+            self.defender_starts[i] += 1;
+        }
+        for &i in &attackers {
+            self.attacker_starts[i] += 1;
+        }
         self.defender_deployments.insert(defenders);
         self.attacker_deployments.insert(attackers);
     }
@@ -129,6 +140,11 @@ impl Geometry {
     /// Mean and sd of every metric, in [`Geometry::METRICS`] order.
     pub fn summary(&self) -> Vec<(&'static str, MeanSd)> {
         Geometry::METRICS.iter().map(|&m| (m, MeanSd::of(&self.metric(m)))).collect()
+    }
+
+    /// Per cell (row-major), the allocations that start a defender there, and an attacker.
+    pub fn starts(&self) -> (&[u64], &[u64]) {
+        (&self.defender_starts, &self.attacker_starts)
     }
 
     /// Distinct defender and attacker deployments among the allocations.
@@ -210,6 +226,8 @@ mod tests {
         // Drone-ranger: (0,0): 2, 4; (0,3): 3, 3; (3,0): 3, 3.
         assert_eq!(s["drone_to_ranger"].mean, 18.0 / 6.0);
         assert_eq!(geo.distinct(), (1, 1));
+        let (d, at) = geo.starts();
+        assert_eq!((d.iter().sum::<u64>(), d[0], d[6], at[18]), (5, 1, 1, 1));
     }
 
     #[test]

@@ -8,7 +8,7 @@
 use std::sync::Arc;
 
 use gsg_core::rng::{Purpose, RngKey, Stream};
-use gsg_core::{Allocation, AllocationError, DroneAction, Game, Move, PolicyContext, RandomPatrol, VecEnv};
+use gsg_core::{Allocation, DroneAction, Game, Move, PolicyContext, RandomPatrol, VecEnv};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
@@ -447,7 +447,7 @@ impl PayoffSimulator {
     /// The defender's payoff `R_d` of one episode per pair (defender cells: drones then
     /// rangers); pair `k` of a call is episode `first + k`, `first` counting on from the last
     /// call. A pair that is not a valid allocation scores NaN (callers pass decoded or validated
-    /// allocations; see [`validate_pair`]).
+    /// allocations; see [`gsg_core::game::validate_sides`]).
     pub fn play(&mut self, pairs: &[(SideCells, SideCells)]) -> Vec<f64> {
         let b = self.venv.len();
         let (nd, nr) = (self.game.n_drones(), self.game.n_rangers());
@@ -559,12 +559,6 @@ impl PayoffSimulator {
             }
         }
     }
-}
-
-/// Checks that a (defender cells, attacker cells) pair is a valid allocation of `game`.
-pub fn validate_pair(game: &Game, def: &[gsg_core::Cell], att: &[gsg_core::Cell]) -> Result<(), AllocationError> {
-    let nd = game.n_drones().min(def.len());
-    Allocation { drones: def[..nd].to_vec(), rangers: def[nd..].to_vec(), attackers: att.to_vec() }.validate(game)
 }
 
 /// The density map as the policies' input `[1, N^2]`.

@@ -22,7 +22,10 @@ use gsg_core::{AgentId, Comm, Game, Move, PolicyContext, RandomPatrol, Role};
 use gsg_msgs::ros2_client::{Publisher, Subscription};
 use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
 
-use crate::common::{RosNode, count_published, from_msg_cell, header, log, merge, next_before, set_label, stopping};
+use crate::common::{
+    RosNode, count_published, from_msg_cell, header, log, merge, next_before, readers_seen, set_label, stopping,
+    writers_seen,
+};
 use crate::observer::{Heard, TeamObserver, Teammate, team_slot};
 use crate::timing::step_timing;
 
@@ -147,6 +150,32 @@ fn inbound<'a, M: 'static + serde::de::DeserializeOwned>(
         .boxed_local()
 }
 
+/// How long a defender waits at start for its teammates on team/state (a teammate that never
+/// comes up, or a restart beside a dead one, costs this once).
+pub const TEAM_DISCOVERY_LIMIT: Duration = Duration::from_secs(2);
+
+/// Waits (up to [`TEAM_DISCOVERY_LIMIT`]) until this defender sees `others` writers and readers
+/// of team/state besides its own, so its first team state reaches them and theirs reach it. A
+/// teammate matched later still gets the periodic resend (`RESEND` below).
+fn await_team(rn: &RosNode, team_pub: &Publisher<TeamState>, team_sub: &Subscription<TeamState>, others: usize) {
+    let start = Instant::now();
+    loop {
+        let writers = writers_seen(&rn.node, team_sub, topics::TEAM_STATE);
+        let readers = readers_seen(&rn.node, team_pub, topics::TEAM_STATE);
+        if writers >= others && readers >= others {
+            return;
+        }
+        if start.elapsed() >= TEAM_DISCOVERY_LIMIT || stopping() {
+            log(&format!(
+                "going on after {} ms seeing {writers} of {others} teammates' team-state writers and {readers} readers",
+                start.elapsed().as_millis()
+            ));
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 fn run_defender(cfg: AgentConfig) -> Result<()> {
     let id = cfg.id;
     let name = id.to_string();
@@ -156,9 +185,11 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     let brain = cfg.policy.as_deref();
     let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
     let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
-    let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
     let team_pub: Publisher<TeamState> = rn.publisher(topics::TEAM_STATE)?;
     let team_sub: Subscription<TeamState> = rn.subscription(topics::TEAM_STATE)?;
+    await_team(&rn, &team_pub, &team_sub, nd + nr - 1);
+    // Announced only now: the world starts once it sees every action topic (world::run).
+    let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
     let signal_sub: Subscription<Signal> = rn.subscription(topics::DRONES_SIGNAL)?;
     let notify_sub: Subscription<Notify> = rn.subscription(topics::DRONES_NOTIFY)?;
     let signal_pub: Option<Publisher<Signal>> =

@@ -189,6 +189,10 @@ pub struct WorldArgs {
     /// Also wait at startup for a recorder (a subscriber of /gsg/episode/summary).
     #[arg(long)]
     wait_for_recorder: bool,
+    /// Also wait at startup for this many more subscribers of /gsg/episode/summary (dashboards
+    /// started before the graph, so they see its first episode).
+    #[arg(long, default_value_t = 0)]
+    wait_for_dashboards: usize,
     /// The allocator service's mapping onto DDS, the same as the allocator's: enhanced (Fast DDS) or cyclone.
     #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
     service_mapping: gsg_msgs::ServiceMappingName,
@@ -314,6 +318,7 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 ("startup_timeout_s".to_string(), PV::Integer(w.startup_timeout_s as i64)),
                 ("trace".to_string(), PV::String(path_param(&w.trace))),
                 ("wait_for_recorder".to_string(), PV::Boolean(w.wait_for_recorder)),
+                ("wait_for_dashboards".to_string(), PV::Integer(w.wait_for_dashboards as i64)),
                 ("service_mapping".to_string(), PV::String(w.service_mapping.name().to_string())),
                 ("rate_hz".to_string(), PV::Double(w.rate.unwrap_or(0.0))),
             ]);
@@ -326,6 +331,7 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 startup_timeout: Duration::from_secs(w.startup_timeout_s),
                 trace: w.trace,
                 wait_for_recorder: w.wait_for_recorder,
+                wait_for_dashboards: w.wait_for_dashboards,
                 service_mapping: w.service_mapping,
                 rate: w.rate,
             })?;

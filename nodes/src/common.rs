@@ -54,6 +54,17 @@ pub fn new_context() -> Result<Context> {
     }
 }
 
+/// Readers of `publisher`'s topic this node knows of: matched per ros2-client's match events, or,
+/// should those have been missed, in RustDDS's discovery database (remote participants only).
+pub fn readers_seen<M: RosMessage>(node: &Node, publisher: &Publisher<M>, relative: &str) -> usize {
+    publisher.get_subscription_count(node).max(node.subscription_count(&format!("{}/{relative}", topics::NAMESPACE)))
+}
+
+/// Writers of `subscription`'s topic this node knows of (as [`readers_seen`]).
+pub fn writers_seen<M: RosMessage>(node: &Node, subscription: &Subscription<M>, relative: &str) -> usize {
+    subscription.get_publisher_count(node).max(node.publisher_count(&format!("{}/{relative}", topics::NAMESPACE)))
+}
+
 /// A running node: the ros2-client node and the thread spinning it (graph discovery,
 /// parameter services, `/rosout`). Stops the spinner when dropped.
 pub struct RosNode {

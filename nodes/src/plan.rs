@@ -37,6 +37,8 @@ pub struct GraphOptions {
     /// The allocator service's DDS mapping (`enhanced`, `cyclone`).
     pub service_mapping: String,
     pub rate: Option<f64>,
+    /// The world also waits at startup for this many dashboards (summary subscribers).
+    pub wait_for_dashboards: usize,
 }
 
 /// One node of the graph.
@@ -139,6 +141,9 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
     if o.record.is_some() {
         world.arg("--wait-for-recorder");
     }
+    if o.wait_for_dashboards > 0 {
+        world.opt("--wait-for-dashboards", o.wait_for_dashboards.to_string());
+    }
     if let Some(hz) = o.rate {
         world.opt("--rate", hz.to_string());
     }
@@ -182,6 +187,18 @@ mod tests {
             service_mapping: "enhanced".into(),
             ..GraphOptions::default()
         }
+    }
+
+    #[test]
+    fn the_world_waits_for_dashboards_only_when_asked() {
+        let game = gsg_scenario::load("ms-10").unwrap().game;
+        let world_words = |o: &GraphOptions| words(graph(&game, o).iter().find(|n| n.name == "world").unwrap());
+        let mut o = opts();
+        assert!(!world_words(&o).contains(&"--wait-for-dashboards".to_string()));
+        o.wait_for_dashboards = 2;
+        let w = world_words(&o);
+        let at = w.iter().position(|a| a == "--wait-for-dashboards").expect("the flag");
+        assert_eq!(w[at + 1], "2");
     }
 
     fn words(n: &PlannedNode) -> Vec<String> {

@@ -22,8 +22,8 @@ use gsg_msgs::{
 };
 
 use crate::common::{
-    RosNode, count_published, from_msg_cell, header, log, merge, next_before, set_label, sim_time, stopping,
-    to_msg_cell, wait_until,
+    RosNode, count_published, from_msg_cell, header, log, merge, next_before, readers_seen, set_label, sim_time,
+    stopping, to_msg_cell, wait_until, writers_seen,
 };
 use crate::timing::step_timing;
 
@@ -40,6 +40,8 @@ pub struct WorldConfig {
     /// Also wait at startup for a recorder (a subscriber of `/gsg/episode/summary`), so that the
     /// bag has the first episode from its first message.
     pub wait_for_recorder: bool,
+    /// Also wait at startup for this many more readers of /gsg/episode/summary (dashboards).
+    pub wait_for_dashboards: usize,
     /// The allocator service's mapping onto DDS topics (the same as the allocator's).
     pub service_mapping: gsg_msgs::ServiceMappingName,
     /// The node's ROS parameters (read-only; `ros2 param list /gsg/world`).
@@ -94,20 +96,14 @@ struct Peer {
 }
 
 impl Peer {
-    /// Readers of this agent's sensor topic and writers of its action topic the world knows of:
-    /// matched per ros2-client's match events, or, should those have been missed, in RustDDS's
-    /// discovery database (so an agent does not look absent for the whole startup timeout; a
-    /// suspected, unconfirmed cause of a CI run's 60 s startup stall).
+    /// Readers of this agent's sensor topic and writers of its action topic the world knows of
+    /// (`common::readers_seen`: so an agent does not look absent for the whole startup timeout
+    /// should a match event be missed).
     fn seen(&self, node: &gsg_msgs::ros2_client::Node) -> (usize, usize) {
-        let readers = self
-            .sensor
-            .get_subscription_count(node)
-            .max(node.subscription_count(&format!("/gsg/{}", topics::sensor(&self.name))));
-        let writers = self
-            .action
-            .get_publisher_count(node)
-            .max(node.publisher_count(&format!("/gsg/{}", topics::action(&self.name))));
-        (readers, writers)
+        (
+            readers_seen(node, &self.sensor, &topics::sensor(&self.name)),
+            writers_seen(node, &self.action, &topics::action(&self.name)),
+        )
     }
 }
 
@@ -318,23 +314,30 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
     // Startup: every agent (sensor subscribed, action publisher matched); the allocator is
     // awaited by the first request.
     let deadline = Instant::now() + cfg.startup_timeout;
+    let summary_readers = usize::from(cfg.wait_for_recorder) + cfg.wait_for_dashboards;
+    let listeners = match (cfg.wait_for_recorder, cfg.wait_for_dashboards) {
+        (true, 0) => "the recorder".to_string(),
+        (true, n) => format!("the recorder and {n} dashboard(s)"),
+        (false, n) => format!("{n} dashboard(s)"),
+    };
     loop {
-        let mut absent: Vec<&str> = peers
+        let mut absent: Vec<String> = peers
             .iter()
             .filter(|p| {
                 let (readers, writers) = p.seen(&rn.node);
                 readers == 0 || writers == 0
             })
-            .map(|p| p.name.as_str())
+            .map(|p| p.name.clone())
             .collect();
-        if cfg.wait_for_recorder && rn.node.subscription_count(&format!("/gsg/{}", topics::EPISODE_SUMMARY)) == 0 {
-            absent.push("recorder");
+        let readers = readers_seen(&rn.node, &summary_pub, topics::EPISODE_SUMMARY);
+        if readers < summary_readers {
+            absent.push(format!("{} of {summary_readers} readers of /gsg/episode/summary ({listeners})", readers));
         }
         if absent.is_empty() {
             log(&format!(
                 "all {} agents discovered{}",
                 peers.len(),
-                if cfg.wait_for_recorder { ", and the recorder" } else { "" }
+                if summary_readers > 0 { format!(", and {listeners}") } else { String::new() }
             ));
             break;
         }
@@ -344,8 +347,8 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    // Let the agents discover each other on team/state too.
-    std::thread::sleep(Duration::from_millis(1500));
+    // No wait for team/state: a defender announces its action topic only once it sees its
+    // teammates there (agent::await_team), so the loop above covered that too.
 
     let mut world = World::new(Arc::clone(&game), cfg.seed);
     let mut played = 0u64;

@@ -72,6 +72,11 @@ pub struct Args {
     /// wall-clock second (/clock follows). Default: as fast as the lockstep allows.
     #[arg(long, value_parser = gsg_nodes::pace::parse_rate)]
     rate: Option<f64>,
+    /// The world waits at startup for this many dashboards (subscribers of /gsg/episode/summary
+    /// other than the recorder) before the first episode, so a dashboard started before the
+    /// graph sees every episode. Default 0: the world does not wait for viewers.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    wait_for_dashboards: usize,
     /// Also start the Foxglove bridge (`gsg node foxglove`) on this port of 127.0.0.1: a live view in
     /// the Foxglove or Lichtblick app (`ws://localhost:PORT`). Needs --host-network (a private
     /// namespace's port cannot be reached from this host's apps).
@@ -218,6 +223,7 @@ pub fn run(mut a: Args) -> Result<()> {
         no_clock: a.no_clock,
         service_mapping: a.service_mapping.name().to_string(),
         rate: a.rate,
+        wait_for_dashboards: a.wait_for_dashboards,
     };
     let nodes = gsg_nodes::plan::select(gsg_nodes::plan::graph(g, &options), &a.only, &a.without)
         .map_err(anyhow::Error::msg)?;

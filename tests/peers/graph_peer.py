@@ -297,6 +297,9 @@ def main():
     answered = None
     last_request = 0.0
     acted = set()
+    held = []
+    held_at = None
+
     end = time.monotonic() + seconds
     while time.monotonic() < end and len(summaries) < episodes:
         for info in disc.take(N=100):
@@ -336,10 +339,19 @@ def main():
                             last_comm=m.TeamState.COMM_NONE,
                         )
                     )
-                    teleop_action.write(
-                        m.Action(header=msg.header, episode=msg.episode, t=msg.t, agent_id=TELEOP, action=msg.t % 5)
-                    )
-                    teleop_sent += 1
+                    held.append(msg)
+                    held_at = held_at or time.monotonic()
+        # The tele-operated ranger tells its team at once but holds its actions (within the world's
+        # 5 s step timeout) until the world's parameters are answered, so the world is still up.
+        params_done = listed is not None and got_params is not None
+        if held and (params_done or time.monotonic() - held_at > 4.0):
+            for msg in held:
+                teleop_action.write(
+                    m.Action(header=msg.header, episode=msg.episode, t=msg.t, agent_id=TELEOP, action=msg.t % 5)
+                )
+                teleop_sent += 1
+            held.clear()
+            held_at = None
         if answered is None and time.monotonic() - last_request > 1.0:
             last_request = time.monotonic()
             rq.write(m.GetDeployment_Request(side=m.GetDeployment_Request.SIDE_DEFENDER, episode=0, seed=1))
@@ -347,7 +359,7 @@ def main():
             if answered is None:
                 answered = resp
                 print(f"PEER service reply {resp}", flush=True)
-        if (listed is None or got_params is None) and time.monotonic() - last_param_request > 1.0:
+        if (listed is None or got_params is None) and time.monotonic() - last_param_request > 0.25:
             last_param_request = time.monotonic()
             lp_rq.write(ListParameters_Request())
             gp_rq.write(GetParameters_Request(names=param_names))

@@ -68,14 +68,13 @@ finish_after "$peer_pid" "$launch_pid"
 echo "---- gsg launch (no ranger_1, no drone_0), exit $launch_rc"; grep -v ' ready (' "$logs/launch.log" | tail -n 8
 echo "---- rclpy_peer (rclpy on Fast DDS), exit $peer_rc"; grep -E '^RCLPY' "$logs/peer.log" || tail -n 30 "$logs/peer.log"
 
-# The dashboard: started first, it must see every episode of a run (the world waits for its
-# agents, not for the dashboard, so the dashboard gets a head start to be discovered).
+# The dashboard: started first, it must see every episode of a run (`--wait-for-dashboards 1`:
+# the world starts once it sees the dashboard's episode/summary subscription).
 eps2=12
 "$GSG_ROS_PYTHON" -u "$root/dashboards/dashboard.py" --exit-after "$eps2" >"$logs/dash.log" 2>&1 &
 dash_pid=$!
-sleep 3
 "$GSG_BIN" launch --host-network --scenario ss-10 --episodes "$eps2" --seed 2 --policy "$root/policies/ss-10" \
-  --rate 40 --trace "$logs/dds.jsonl" --step-timeout-ms 60000 >"$logs/launch2.log" 2>&1 &
+  --rate 40 --trace "$logs/dds.jsonl" --step-timeout-ms 60000 --wait-for-dashboards 1 >"$logs/launch2.log" 2>&1 &
 launch2_pid=$!
 # The visitor joins once the first episode is over and leaves after three more summaries.
 for _ in $(seq 600); do

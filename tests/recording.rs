@@ -79,9 +79,10 @@ fn dump(bag: &Path) -> Vec<(String, serde_json::Value)> {
 const MULTI_PUBLISHER: [&str; 3] = ["/gsg/team/state", "/gsg/drones/signal", "/gsg/drones/notify"];
 
 /// A recording with timing taken out, message by message: per topic, in topic order, the
-/// messages in recorded order; on multi-publisher topics sorted, and on `/gsg/team/state` also
-/// without the periodic repeats (a defender re-sends its last state every 100 ms until the next
-/// step, as often as timing allows).
+/// messages in recorded order; on multi-publisher topics sorted; and on `/gsg/team/state`, the
+/// sensors and the actions without repeats (a defender re-sends its last state every 100 ms
+/// until the next step, and the world re-sends a step's sensors while an action is late, which
+/// the agents answer with the same team state and action: as often as timing allows).
 fn normalized(messages: &[(String, serde_json::Value)]) -> Vec<String> {
     let mut per: BTreeMap<&str, Vec<String>> = BTreeMap::new();
     for (t, m) in messages {
@@ -92,7 +93,7 @@ fn normalized(messages: &[(String, serde_json::Value)]) -> Vec<String> {
         if MULTI_PUBLISHER.contains(&t) {
             v.sort();
         }
-        if t == "/gsg/team/state" {
+        if t == "/gsg/team/state" || t.ends_with("/sensor") || t.ends_with("/action") {
             v.dedup();
         }
         out.extend(v);

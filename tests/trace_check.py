@@ -554,6 +554,7 @@ class Checker:
     def _check_step_rules(self, obj, ep: _Episode, t: int):
         n, sc = ep.n, ep.scen
         acts, pos_raw = obj["actions"], obj["positions"]
+        missing = obj.get("missing") or []
         pos = {a: (pos_raw[a][0], pos_raw[a][1]) for a in ep.agents}
         prev, s0 = ep.pos, dict(ep.status)
         detected, seen, s1 = obj["detected"], obj["signal_seen"], obj["status"]
@@ -578,9 +579,10 @@ class Checker:
             if s0[a] == "active":
                 dr, dc = MOVES[mv]
                 target = (prev[a][0] + dr, prev[a][1] + dc)
-                if mv == 4:
+                if mv == 4 and a not in missing:
                     self.bad(f"active {a} at {fmt_cell(prev[a])} has action 4 (stay); an "
-                             "active attacker always moves to a neighbour")
+                             "active attacker always moves to a neighbour (unless its action "
+                             "is missing: the world's stay)")
                 elif not in_grid(target, n):
                     self.bad(f"active {a} at {fmt_cell(prev[a])} moves {MOVE_NAMES[mv]} off "
                              "the grid; an active attacker moves to an in-grid neighbour")

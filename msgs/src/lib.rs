@@ -322,6 +322,17 @@ pub mod qos {
             .history(History::KeepLast { depth: DEPTH })
     }
 
+    /// Best effort, volatile, keep last [`DEPTH`]: gsg's own readers of the per-step topics
+    /// (sensors, actions, team state). Their writers stay reliable, so any reader matches them;
+    /// these readers take a repeated sample at once instead of holding it until a lost earlier
+    /// one is repaired, and the world's step resend repairs losses (docs/ros2.md).
+    pub fn lockstep_reader() -> QosProfile {
+        QosProfile::publisher_default()
+            .reliability_best_effort()
+            .durability(Durability::Volatile)
+            .history(History::KeepLast { depth: DEPTH })
+    }
+
     /// Reliable, transient local, keep last 1 (a "latched" topic: a late subscriber gets the
     /// last sample): `/gsg/map` and `/gsg/deployment`.
     pub fn latched() -> QosProfile {

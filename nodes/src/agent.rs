@@ -150,6 +150,15 @@ fn inbound<'a, M: 'static + serde::de::DeserializeOwned>(
         .boxed_local()
 }
 
+/// Publishes `last` again (a repeated sensor's answer: the same sample, so idempotent).
+fn repeat<M: gsg_msgs::RosMessage>(publisher: &Publisher<M>, last: &Option<M>, relative: &str) {
+    if let Some(m) = last
+        && publisher.publish(m.clone()).is_ok()
+    {
+        count_published(relative);
+    }
+}
+
 /// How long a defender waits at start for its teammates on team/state (a teammate that never
 /// comes up, or a restart beside a dead one, costs this once).
 pub const TEAM_DISCOVERY_LIMIT: Duration = Duration::from_secs(2);
@@ -184,9 +193,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     let (nd, nr) = (game.n_drones(), game.n_rangers());
     let brain = cfg.policy.as_deref();
     let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
-    let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
+    let sensor_sub: Subscription<AgentSensor> = rn.lockstep_subscription(&topics::sensor(&name))?;
     let team_pub: Publisher<TeamState> = rn.publisher(topics::TEAM_STATE)?;
-    let team_sub: Subscription<TeamState> = rn.subscription(topics::TEAM_STATE)?;
+    let team_sub: Subscription<TeamState> = rn.lockstep_subscription(topics::TEAM_STATE)?;
     await_team(&rn, &team_pub, &team_sub, nd + nr - 1);
     // Announced only now: the world starts once it sees every action topic (world::run).
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
@@ -247,6 +256,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     // keep one state per (episode, t, agent), so repeats are harmless.
     const RESEND: Duration = Duration::from_millis(100);
     let mut last_ts: Option<TeamState> = None;
+    let mut last_action: Option<Action> = None;
     let mut last_sent = Instant::now();
     let resend = |last_ts: &Option<TeamState>, last_sent: &mut Instant| {
         if let Some(ts) = last_ts
@@ -297,6 +307,10 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             continue;
         }
         if acted == Some((s.episode, s.t)) {
+            // The world sent this step's sensor again (an action or a team state was late):
+            // the same team state and action again; receivers keep the first of each.
+            repeat(&team_pub, &last_ts, topics::TEAM_STATE);
+            repeat(&action_pub, &last_action, &topics::action(&name));
             continue;
         }
         if observer.episode() != Some(s.episode) || s.episode_start {
@@ -335,6 +349,11 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             }
             match next_before(&mut events, deadline.min(last_sent + RESEND)) {
                 Some(Inbound::Team(m)) => file_team(&mut inbox, &mut spoke, m),
+                // This step's sensor again: a teammate may have lost my team state.
+                Some(Inbound::Sensor(again)) if (again.episode, again.t) == (s.episode, s.t) && !again.done => {
+                    repeat(&team_pub, &last_ts, topics::TEAM_STATE);
+                    last_sent = Instant::now();
+                }
                 Some(Inbound::Sensor(next)) => pending.push_back(next),
                 Some(Inbound::Comm) => {}
                 Some(Inbound::Bad(why)) => {
@@ -388,12 +407,13 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         step_timing("decided", s.episode, s.t);
         let msg =
             Action { header: header(stamp), episode: s.episode, t: s.t, agent_id: name.clone(), action: action as u8 };
-        match action_pub.publish(msg) {
+        match action_pub.publish(msg.clone()) {
             Ok(()) => count_published(&topics::action(&name)),
             Err(e) => log(&format!("publishing the action failed: {e:?}")),
         }
         step_timing("acted", s.episode, s.t);
         acted = Some((s.episode, s.t));
+        last_action = Some(msg);
         observer.acted(action);
         if id.role == Role::Drone {
             match observer.my_comm() {
@@ -442,12 +462,13 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     let grid = game.grid();
     let mut brain = AttackerBrain::new(id.index, game.cells());
     let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
-    let sensor_sub: Subscription<AgentSensor> = rn.subscription(&topics::sensor(&name))?;
+    let sensor_sub: Subscription<AgentSensor> = rn.lockstep_subscription(&topics::sensor(&name))?;
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
     let signal_sub: Subscription<Signal> = rn.subscription(topics::DRONES_SIGNAL)?;
     log("ready (heuristic attacker)");
     let mut episode: Option<u64> = None;
     let mut acted: Option<(u64, u32)> = None;
+    let mut last_action: Option<Action> = None;
     let mut errors = 0u32;
     let mut signals = 0usize;
     let mut events = merge(vec![
@@ -476,7 +497,12 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
             log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
             continue;
         };
-        if s.done || acted == Some((s.episode, s.t)) {
+        if s.done {
+            continue;
+        }
+        if acted == Some((s.episode, s.t)) {
+            // This step's sensor again: the same action again (the world keeps the first).
+            repeat(&action_pub, &last_action, &topics::action(&name));
             continue;
         }
         if s.episode_start || episode != Some(s.episode) {
@@ -509,12 +535,13 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
             agent_id: name.clone(),
             action: mv.index() as u8,
         };
-        match action_pub.publish(msg) {
+        match action_pub.publish(msg.clone()) {
             Ok(()) => count_published(&topics::action(&name)),
             Err(e) => log(&format!("publishing the action failed: {e:?}")),
         }
         step_timing("acted", s.episode, s.t);
         acted = Some((s.episode, s.t));
+        last_action = Some(msg);
     }
     log(&format!("stopping ({signals} drone signals seen, {errors} undecodable samples dropped)"));
     Ok(())

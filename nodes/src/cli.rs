@@ -193,6 +193,11 @@ pub struct WorldArgs {
     /// started before the graph, so they see its first episode).
     #[arg(long, default_value_t = 0)]
     wait_for_dashboards: usize,
+    /// While an action is missing, send the step's sensors again every this many ms (to the
+    /// agents whose action is missing, and every defender while a defender's is), so a lost
+    /// sample is repaired at once; 0: never.
+    #[arg(long, default_value_t = crate::collect::RESEND_MS)]
+    resend_ms: u64,
     /// The allocator service's mapping onto DDS, the same as the allocator's: enhanced (Fast DDS) or cyclone.
     #[arg(long, value_parser = parse_service_mapping, default_value = "enhanced")]
     service_mapping: gsg_msgs::ServiceMappingName,
@@ -319,6 +324,7 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 ("trace".to_string(), PV::String(path_param(&w.trace))),
                 ("wait_for_recorder".to_string(), PV::Boolean(w.wait_for_recorder)),
                 ("wait_for_dashboards".to_string(), PV::Integer(w.wait_for_dashboards as i64)),
+                ("resend_ms".to_string(), PV::Integer(w.resend_ms as i64)),
                 ("service_mapping".to_string(), PV::String(w.service_mapping.name().to_string())),
                 ("rate_hz".to_string(), PV::Double(w.rate.unwrap_or(0.0))),
             ]);
@@ -332,6 +338,7 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 trace: w.trace,
                 wait_for_recorder: w.wait_for_recorder,
                 wait_for_dashboards: w.wait_for_dashboards,
+                resend_after: (w.resend_ms > 0).then(|| Duration::from_millis(w.resend_ms)),
                 service_mapping: w.service_mapping,
                 rate: w.rate,
             })?;

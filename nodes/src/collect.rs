@@ -2,13 +2,26 @@
 //! waits for every agent up to the step timeout; an agent that missed [`SILENT_AFTER`] steps in
 //! a row (dead, never discovered) is waited for only a tenth of the timeout once everyone else
 //! has acted, so one lost node does not slow the whole graph to a step per timeout; any message
-//! on its action topic under its own name makes it a full member again. Pure: the world node
-//! feeds it the clock and the samples.
+//! on its action topic under its own name makes it a full member again. While an action is
+//! missing the world sends the step's sensors again every `resend_after`, backing off after
+//! [`RESEND_STEADY`] rounds up to [`RESEND_BACKOFF_MAX`] (to the agents whose action is missing, and to
+//! every defender while a defender's is, so a lost team state is sent again too): a lost sample
+//! is then repaired at once instead of at the transport's next periodic heartbeat. Pure: the world node feeds it the clock and the samples.
 
 use std::time::{Duration, Instant};
 
 /// Steps in a row an agent may miss before it is waited for only briefly.
 pub const SILENT_AFTER: u32 = 3;
+
+/// The world's default first resend (ms after the sensors; `gsg node world --resend-ms`).
+pub const RESEND_MS: u64 = 5;
+
+/// The first resend rounds of a step come `resend_after` apart (lost samples, even several in a
+/// row at 30% loss, are repaired within milliseconds); from this round on each waits twice as
+/// long as the one before, up to [`RESEND_BACKOFF_MAX`], so an agent that is merely slow (a
+/// human at the controls) is not flooded.
+pub const RESEND_STEADY: u32 = 4;
+pub const RESEND_BACKOFF_MAX: Duration = Duration::from_millis(50);
 
 /// Who is silent, across steps and episodes.
 #[derive(Clone, Debug)]
@@ -16,6 +29,9 @@ pub struct ActionCollector {
     step_timeout: Duration,
     /// Consecutive steps each agent missed.
     missed: Vec<u32>,
+    /// Which agents are defenders (they wait for each other's team states).
+    defenders: Vec<bool>,
+    resend_after: Option<Duration>,
 }
 
 /// One step's collection.
@@ -24,6 +40,13 @@ pub struct StepActions {
     pub got: Vec<Option<u8>>,
     deadline: Instant,
     grace: Option<Instant>,
+    next_resend: Option<Instant>,
+    /// The wait before the next resend after that one.
+    resend_gap: Duration,
+    /// Resend rounds so far.
+    rounds: u32,
+    /// Sensors sent again this step.
+    pub resent: u32,
 }
 
 /// An agent whose action did not come in time.
@@ -37,8 +60,11 @@ pub struct Missed {
 }
 
 impl ActionCollector {
-    pub fn new(agents: usize, step_timeout: Duration) -> ActionCollector {
-        ActionCollector { step_timeout, missed: vec![0; agents] }
+    /// `defenders[k]`: agent `k` is a drone or ranger. `resend_after`: how long after the sensors
+    /// (and after each resend) a missing action makes the world send the sensors again; `None`:
+    /// never.
+    pub fn new(defenders: Vec<bool>, step_timeout: Duration, resend_after: Option<Duration>) -> ActionCollector {
+        ActionCollector { step_timeout, missed: vec![0; defenders.len()], defenders, resend_after }
     }
 
     /// How long a silent agent is waited for once the others have acted.
@@ -52,20 +78,53 @@ impl ActionCollector {
 
     /// A step whose sensors went out at `now`.
     pub fn begin(&self, now: Instant) -> StepActions {
-        StepActions { got: vec![None; self.missed.len()], deadline: now + self.step_timeout, grace: None }
+        StepActions {
+            got: vec![None; self.missed.len()],
+            deadline: now + self.step_timeout,
+            grace: None,
+            next_resend: self.resend_after.map(|r| now + r),
+            resend_gap: self.resend_after.unwrap_or_default(),
+            rounds: 0,
+            resent: 0,
+        }
     }
 
     /// Until when the world waits for the next sample at `now`: `now` itself once every action
     /// is in (take what is already queued, no sleep); the grace's end once only silent agents
-    /// are missing; else the step's deadline.
+    /// are missing; else the step's deadline; and no later than the next resend.
     pub fn wait_until(&self, step: &mut StepActions, now: Instant) -> Instant {
-        if step.got.iter().all(Option::is_some) {
-            now
+        let end = if step.got.iter().all(Option::is_some) {
+            return now;
         } else if step.got.iter().enumerate().all(|(k, g)| g.is_some() || self.silent(k)) {
             *step.grace.get_or_insert_with(|| (now + self.grace()).min(step.deadline))
         } else {
             step.deadline
+        };
+        step.next_resend.map_or(end, |r| r.min(end))
+    }
+
+    /// Whether the step is over at `now`: every action in, or its wait (deadline or grace) ended.
+    pub fn over(&self, step: &StepActions, now: Instant) -> bool {
+        step.got.iter().all(Option::is_some) || now >= step.grace.unwrap_or(step.deadline).min(step.deadline)
+    }
+
+    /// The agents whose sensors are to be sent again at `now` (none while the resend is not
+    /// due): those whose action is missing, and every defender while a defender's is.
+    pub fn resend_due(&self, step: &mut StepActions, now: Instant) -> Vec<usize> {
+        let Some(r) = step.next_resend else { return vec![] };
+        if now < r || self.over(step, now) {
+            return vec![];
         }
+        step.rounds += 1;
+        if step.rounds >= RESEND_STEADY {
+            step.resend_gap = (step.resend_gap * 2).min(RESEND_BACKOFF_MAX.max(step.resend_gap));
+        }
+        step.next_resend = Some(now + step.resend_gap);
+        let defender_missing = step.got.iter().zip(&self.defenders).any(|(g, &d)| d && g.is_none());
+        let to: Vec<usize> =
+            (0..step.got.len()).filter(|&k| step.got[k].is_none() || (defender_missing && self.defenders[k])).collect();
+        step.resent += to.len() as u32;
+        to
     }
 
     /// A message on agent `k`'s action topic under its own name (valid or not, any step): it is a
@@ -111,7 +170,7 @@ mod tests {
         fn the_world_waits_for_members_fully_and_for_silent_agents_briefly(
             steps in prop::collection::vec(prop::collection::vec(prop::option::of(0u64..600), 4), 1..12),
         ) {
-            let mut c = ActionCollector::new(4, T);
+            let mut c = ActionCollector::new(vec![false; 4], T, None);
             let mut misses = [0u32; 4];
             let t0 = Instant::now();
             for (i, arrivals) in steps.iter().enumerate() {
@@ -166,9 +225,102 @@ mod tests {
         }
     }
 
+    proptest! {
+        /// With resends: never before the (doubling) gap since the sensors or the last resend, only
+        /// while the step is not over, always to every agent whose action is missing (and every
+        /// defender while a defender's is); the step ends when it would without them.
+        #[test]
+        fn sensors_are_sent_again_only_while_an_action_is_missing(
+            arrivals in prop::collection::vec(prop::option::of(0u64..600), 4),
+            defenders in prop::collection::vec(any::<bool>(), 4),
+            every_ms in 1u64..200,
+        ) {
+            let every = Duration::from_millis(every_ms);
+            let c = ActionCollector::new(defenders.clone(), T, Some(every));
+            let start = Instant::now();
+            let mut s = c.begin(start);
+            let mut last_send = start;
+            let mut gap = every;
+            let mut rounds = 0u32;
+            let mut now = start;
+            let mut events: Vec<(u64, usize)> = arrivals.iter().enumerate().filter_map(|(k, a)| a.map(|a| (a, k))).collect();
+            events.sort();
+            let mut next = events.into_iter().peekable();
+            loop {
+                let to = c.resend_due(&mut s, now);
+                if !to.is_empty() {
+                    prop_assert!(now >= last_send + gap, "resent early");
+                    last_send = now;
+                    rounds += 1;
+                    if rounds >= RESEND_STEADY {
+                        gap = (gap * 2).min(RESEND_BACKOFF_MAX.max(gap));
+                    }
+                    let def_missing = (0..4).any(|k| defenders[k] && s.got[k].is_none());
+                    for (k, &defender) in defenders.iter().enumerate() {
+                        let want = s.got[k].is_none() || (def_missing && defender);
+                        prop_assert_eq!(to.contains(&k), want);
+                    }
+                }
+                let until = c.wait_until(&mut s, now);
+                prop_assert!(until <= start + T);
+                if s.got.iter().any(Option::is_none) {
+                    prop_assert!(until <= last_send + gap || until <= now, "waits past a due resend");
+                }
+                match next.peek() {
+                    Some(&(a, k)) if start + Duration::from_millis(a) <= until => {
+                        now = start + Duration::from_millis(a);
+                        s.got[k] = Some(1);
+                        next.next();
+                    }
+                    _ => {
+                        now = until;
+                        if c.over(&s, now) {
+                            break;
+                        }
+                    }
+                }
+            }
+            let all_in = arrivals.iter().all(|a| a.is_some_and(|a| a <= 500));
+            if all_in {
+                prop_assert!(s.got.iter().all(Option::is_some));
+            } else {
+                prop_assert_eq!(now, start + T, "a missing member is waited for until the deadline");
+            }
+        }
+    }
+
+    #[test]
+    fn resends_back_off_and_stop_once_every_action_is_in_or_without_a_period() {
+        let t0 = Instant::now();
+        let ms = |m: u64| t0 + Duration::from_millis(m);
+        let c = ActionCollector::new(vec![true, false], T, Some(Duration::from_millis(10)));
+        let mut s = c.begin(t0);
+        assert!(c.resend_due(&mut s, ms(9)).is_empty(), "not due yet");
+        s.got[1] = Some(0);
+        assert_eq!(c.resend_due(&mut s, ms(10)), vec![0], "the missing defender");
+        assert!(c.resend_due(&mut s, ms(15)).is_empty(), "5 ms after the first");
+        for at in [20, 30] {
+            assert_eq!(c.resend_due(&mut s, ms(at)), vec![0], "steady rounds, 10 ms apart");
+        }
+        // The fourth round starts the back-off: 20, then 40, then the 50 ms cap.
+        assert_eq!(c.resend_due(&mut s, ms(40)), vec![0]);
+        assert_eq!(c.wait_until(&mut s, ms(40)), ms(60));
+        assert_eq!(c.resend_due(&mut s, ms(60)), vec![0]);
+        assert_eq!(c.wait_until(&mut s, ms(60)), ms(100));
+        assert_eq!(c.resend_due(&mut s, ms(100)), vec![0]);
+        assert_eq!(c.wait_until(&mut s, ms(100)), ms(150));
+        s.got[0] = Some(0);
+        assert!(c.resend_due(&mut s, ms(150)).is_empty(), "all in");
+        assert_eq!(s.resent, 6);
+        let c = ActionCollector::new(vec![true, false], T, None);
+        let mut s = c.begin(t0);
+        assert!(c.resend_due(&mut s, t0 + T / 2).is_empty());
+        assert_eq!(c.wait_until(&mut s, t0), t0 + T);
+    }
+
     #[test]
     fn a_dead_agent_costs_the_timeout_three_times_then_a_tenth() {
-        let mut c = ActionCollector::new(2, T);
+        let mut c = ActionCollector::new(vec![false; 2], T, None);
         let t0 = Instant::now();
         for step in 0..5u32 {
             let start = t0 + Duration::from_secs(step as u64);

@@ -156,6 +156,13 @@ impl RosNode {
         let (topic, qos) = self.topic::<M>(relative)?;
         self.node.create_subscription::<M>(&topic, Some(qos)).map_err(|e| anyhow!("subscription /gsg/{relative}: {e}"))
     }
+
+    /// A subscription of a per-step topic ([`qos::lockstep_reader`]: best effort).
+    pub fn lockstep_subscription<M: RosMessage>(&mut self, relative: &str) -> Result<Subscription<M>> {
+        let (topic, _) = self.topic::<M>(relative)?;
+        let qos = qos::typed::<M>(qos::lockstep_reader())?;
+        self.node.create_subscription::<M>(&topic, Some(qos)).map_err(|e| anyhow!("subscription /gsg/{relative}: {e}"))
+    }
 }
 
 impl Drop for RosNode {

@@ -39,6 +39,31 @@ pub struct GraphOptions {
     pub rate: Option<f64>,
     /// The world also waits at startup for this many dashboards (summary subscribers).
     pub wait_for_dashboards: usize,
+    /// How a late action is handled ([`Lockstep`]).
+    pub lockstep: Lockstep,
+    /// The world's resend period (ms; 0: never).
+    pub resend_ms: u64,
+}
+
+/// What the world does when an agent's action is late (docs/ros2.md, "Loss and partitions").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Lockstep {
+    /// The agent stays at the step timeout (the step is marked degraded); the graph keeps its pace.
+    #[default]
+    Realtime,
+    /// The world holds the step (and the defenders their team wait) up to this many seconds, so
+    /// lost samples and short partitions do not change the episode: the trace equals in-process.
+    Exact { hold_s: u64 },
+}
+
+impl Lockstep {
+    /// The world's step timeout and a defender's team timeout (ms).
+    pub fn timeouts_ms(self, step_timeout_ms: u64) -> (u64, u64) {
+        match self {
+            Lockstep::Realtime => (step_timeout_ms, team_timeout_ms(step_timeout_ms)),
+            Lockstep::Exact { hold_s } => (hold_s * 1000, hold_s * 1000),
+        }
+    }
 }
 
 /// One node of the graph.
@@ -121,7 +146,7 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
         n.opt("--role", id.role.name()).opt("--id", id.index.to_string());
         scenario(&mut n);
         if defender {
-            n.opt("--team-timeout-ms", team_timeout_ms(o.step_timeout_ms).to_string());
+            n.opt("--team-timeout-ms", o.lockstep.timeouts_ms(o.step_timeout_ms).1.to_string());
             match &o.policy {
                 Some(p) => n.opt("--policy", p),
                 None => n.arg("--random-patrol"),
@@ -131,7 +156,8 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
     }
     let mut world = node("world", "world", false);
     world.opt("--episodes", o.episodes.to_string()).opt("--seed", o.seed.to_string());
-    world.opt("--step-timeout-ms", o.step_timeout_ms.to_string());
+    world.opt("--step-timeout-ms", o.lockstep.timeouts_ms(o.step_timeout_ms).0.to_string());
+    world.opt("--resend-ms", o.resend_ms.to_string());
     world.opt("--startup-timeout-s", o.startup_timeout_s.to_string());
     world.opt("--service-mapping", &o.service_mapping);
     scenario(&mut world);
@@ -184,9 +210,28 @@ mod tests {
             seed: 7,
             step_timeout_ms: 500,
             startup_timeout_s: 60,
+            resend_ms: 5,
             service_mapping: "enhanced".into(),
             ..GraphOptions::default()
         }
+    }
+
+    #[test]
+    fn exact_lockstep_holds_the_step_and_the_team_wait() {
+        let game = gsg_scenario::load("ms-10").unwrap().game;
+        let flag = |nodes: &[PlannedNode], node: &str, f: &str| {
+            let w = words(nodes.iter().find(|n| n.name == node).unwrap());
+            w[w.iter().position(|a| a == f).unwrap() + 1].clone()
+        };
+        let mut o = opts();
+        let real = graph(&game, &o);
+        assert_eq!(flag(&real, "world", "--step-timeout-ms"), "500");
+        assert_eq!(flag(&real, "drone_0", "--team-timeout-ms"), "300");
+        assert_eq!(flag(&real, "world", "--resend-ms"), "5");
+        o.lockstep = Lockstep::Exact { hold_s: 30 };
+        let exact = graph(&game, &o);
+        assert_eq!(flag(&exact, "world", "--step-timeout-ms"), "30000");
+        assert_eq!(flag(&exact, "ranger_1", "--team-timeout-ms"), "30000");
     }
 
     #[test]

@@ -42,6 +42,8 @@ pub struct WorldConfig {
     pub wait_for_recorder: bool,
     /// Also wait at startup for this many more readers of /gsg/episode/summary (dashboards).
     pub wait_for_dashboards: usize,
+    /// Send a step's sensors again this long after them while an action is missing.
+    pub resend_after: Option<Duration>,
     /// The allocator service's mapping onto DDS topics (the same as the allocator's).
     pub service_mapping: gsg_msgs::ServiceMappingName,
     /// The node's ROS parameters (read-only; `ros2 param list /gsg/world`).
@@ -64,6 +66,8 @@ pub struct EpisodeReport {
     /// Steps with at least one missing action (the trace lists them: `missing`).
     pub degraded_steps: u32,
     pub rejected_messages: u32,
+    /// Sensors sent again because an action was late (`collect`: lost samples repaired).
+    pub resent_sensors: u32,
 }
 
 pub fn status_code(s: AttackerStatus) -> u8 {
@@ -107,6 +111,14 @@ impl Peer {
     }
 }
 
+/// The step the world closed last and the action it took from this agent there.
+#[derive(Clone, Copy, Debug)]
+struct LastStep {
+    episode: u64,
+    t: usize,
+    got: Option<u8>,
+}
+
 /// Why an action was rejected (`None`: accepted or a harmless duplicate).
 fn check(
     peer: &PeerId,
@@ -115,6 +127,7 @@ fn check(
     episode: u64,
     t: usize,
     got: Option<u8>,
+    last: Option<LastStep>,
 ) -> Result<bool, String> {
     if msg.agent_id != peer.name {
         return Err(if known.contains(&msg.agent_id) {
@@ -122,6 +135,13 @@ fn check(
         } else {
             format!("unknown agent id {:?} on /gsg/{}/action", msg.agent_id, peer.name)
         });
+    }
+    if let Some(l) = last
+        && (msg.episode, msg.t as usize) == (l.episode, l.t)
+        && l.got == Some(msg.action)
+    {
+        // The answer to a resent sensor that came after the step closed: harmless.
+        return Ok(false);
     }
     if msg.episode != episode || msg.t as usize != t {
         let when = if (msg.episode, msg.t as usize) < (episode, t) { "past" } else { "future" };
@@ -247,7 +267,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
         peers.push(Peer {
             id: *id,
             sensor: rn.publisher::<AgentSensor>(&topics::sensor(&name))?,
-            action: rn.subscription::<Action>(&topics::action(&name))?,
+            action: rn.lockstep_subscription::<Action>(&topics::action(&name))?,
             name,
         });
     }
@@ -357,12 +377,16 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
     let mut rangers = vec![Move::Stay; nr];
     let mut attackers = vec![Move::Stay; game.n_attackers()];
     let mut read_errors = 0u32;
-    let mut collector = crate::collect::ActionCollector::new(peers.len(), cfg.step_timeout);
+    let defenders: Vec<bool> = peers.iter().map(|p| p.id.role != Role::Attacker).collect();
+    let mut collector = crate::collect::ActionCollector::new(defenders, cfg.step_timeout, cfg.resend_after);
     // Every agent's action topic as one stream of (peer index, sample).
     let mut actions = merge(
         peers.iter().enumerate().map(|(k, p)| p.action.async_stream().map(move |r| (k, r)).boxed_local()).collect(),
     );
     let mut pace = cfg.rate.map(crate::pace::Pace::new);
+    // The step closed last: a repeat of its action (an answer to a resend) is not a rejection.
+    let mut last_step: Option<(u64, usize)> = None;
+    let mut last_got: Vec<Option<u8>> = vec![None; peers.len()];
     for episode in 0..cfg.episodes {
         if stopping() {
             break;
@@ -380,6 +404,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
         let mut missing = 0u32;
         let mut degraded = 0u32;
         let mut rejected = 0u32;
+        let mut resent = 0u32;
         publish_state(&world, &state_pub, &marker_pub, missing, rejected);
         let defender_allocation: Vec<gsg_msgs::Cell> =
             world.drones().iter().chain(world.rangers()).map(|&c| to_msg_cell(g, c)).collect();
@@ -400,15 +425,35 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
             // Wait on the samples themselves; once every action is in, take what else is already
             // waiting (duplicates, strays) without sleeping, so it counts against this step.
             loop {
+                for k in collector.resend_due(&mut step, Instant::now()) {
+                    let p = &peers[k];
+                    if p.sensor.publish(sensor(&world, p.id, episode, cfg.seed, false, &defender_allocation)).is_ok() {
+                        count_published(&topics::sensor(&p.name));
+                    }
+                }
                 let until = collector.wait_until(&mut step, Instant::now());
-                let Some((k, sample)) = next_before(&mut actions, until) else { break };
+                let Some((k, sample)) = next_before(&mut actions, until) else {
+                    if collector.over(&step, Instant::now()) {
+                        break;
+                    }
+                    continue;
+                };
                 let p = &peers[k];
                 match sample {
                     Ok((msg, _)) => {
                         if msg.agent_id == p.name {
                             collector.heard(k);
                         }
-                        match check(&PeerId { id: p.id, name: p.name.clone() }, &known, &msg, episode, t, step.got[k]) {
+                        let last = last_step.map(|(e, lt)| LastStep { episode: e, t: lt, got: last_got[k] });
+                        match check(
+                            &PeerId { id: p.id, name: p.name.clone() },
+                            &known,
+                            &msg,
+                            episode,
+                            t,
+                            step.got[k],
+                            last,
+                        ) {
                             Ok(true) => step.got[k] = Some(msg.action),
                             Ok(false) => {}
                             Err(why) => {
@@ -424,6 +469,8 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                 }
             }
             step_timing("actions", episode, t as u32);
+            last_step = Some((episode, t));
+            last_got.clone_from(&step.got);
             if read_errors > 0 {
                 rejected += read_errors;
                 read_errors = 0;
@@ -483,6 +530,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                 .map_err(|e| anyhow!("episode {episode} t {t}: {e}"))?
                 .done();
             degraded += u32::from(!missing_now.is_empty());
+            resent += step.resent;
             if let Some(tr) = tracer.as_mut() {
                 let mut line = trace::step_record(&world);
                 if let trace::TraceLine::Step(s) = &mut line {
@@ -514,6 +562,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
             damage: tot.damage,
             missing_actions: missing,
             degraded_steps: degraded,
+            resent_sensors: resent,
             rejected_messages: rejected,
         };
         let summary = EpisodeSummary {
@@ -622,9 +671,18 @@ mod tests {
     fn every_bad_action_is_named() {
         let known: Vec<String> = ["drone_0", "ranger_0", "attacker_0"].iter().map(|s| s.to_string()).collect();
         let peer = PeerId { id: AgentId::drone(0), name: "drone_0".into() };
-        assert_eq!(check(&peer, &known, &action("drone_0", 2, 5, 14), 2, 5, None), Ok(true));
-        assert_eq!(check(&peer, &known, &action("drone_0", 2, 5, 14), 2, 5, Some(14)), Ok(false));
-        let err = |a: Action, got| check(&peer, &known, &a, 2, 5, got).unwrap_err();
+        assert_eq!(check(&peer, &known, &action("drone_0", 2, 5, 14), 2, 5, None, None), Ok(true));
+        assert_eq!(check(&peer, &known, &action("drone_0", 2, 5, 14), 2, 5, Some(14), None), Ok(false));
+        // The last step's action again (the answer to a resend): harmless; a different one or
+        // one the world did not take there is still a past step's.
+        let last = Some(LastStep { episode: 2, t: 4, got: Some(7) });
+        assert_eq!(check(&peer, &known, &action("drone_0", 2, 4, 7), 2, 5, None, last), Ok(false));
+        assert!(check(&peer, &known, &action("drone_0", 2, 4, 8), 2, 5, None, last).unwrap_err().contains("past step"));
+        let missed = Some(LastStep { episode: 2, t: 4, got: None });
+        assert!(
+            check(&peer, &known, &action("drone_0", 2, 4, 7), 2, 5, None, missed).unwrap_err().contains("past step")
+        );
+        let err = |a: Action, got| check(&peer, &known, &a, 2, 5, got, None).unwrap_err();
         assert!(err(action("drone_9", 2, 5, 0), None).contains("unknown agent id"));
         assert!(err(action("ranger_0", 2, 5, 0), None).contains("does not own"));
         assert!(err(action("drone_0", 2, 4, 0), None).contains("past step"));

@@ -41,9 +41,22 @@ pub struct Args {
     /// Write the world's JSON Lines trace here.
     #[arg(long)]
     trace: Option<PathBuf>,
-    /// The world's per-step action timeout.
+    /// The world's per-step action timeout (realtime lockstep).
     #[arg(long, default_value_t = 500)]
     step_timeout_ms: u64,
+    /// What a late action does: `realtime` (the agent stays at the step timeout; the step is
+    /// marked degraded) or `exact` (the world holds the step up to --hold-limit-s, so lost
+    /// samples and short partitions leave the trace equal to in-process).
+    #[arg(long, value_enum, default_value = "realtime")]
+    lockstep: LockstepArg,
+    /// Exact lockstep: how long the world holds a step (and a defender its team wait) for a
+    /// late agent before it stays.
+    #[arg(long, default_value_t = 30, value_name = "S")]
+    hold_limit_s: u64,
+    /// While an action is missing the world sends the step's sensors again every this many ms
+    /// (the agents answer with the same decision), so a lost sample is repaired at once; 0: never.
+    #[arg(long, default_value_t = gsg_nodes::collect::RESEND_MS, value_name = "MS")]
+    resend_ms: u64,
     /// The world's startup timeout (allocator and agents discovered).
     #[arg(long, default_value_t = 60)]
     startup_timeout_s: u64,
@@ -142,6 +155,12 @@ fn absolute(p: &Option<PathBuf>) -> Option<PathBuf> {
     p.as_ref().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()))
 }
 
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum LockstepArg {
+    Realtime,
+    Exact,
+}
+
 pub fn run(mut a: Args) -> Result<()> {
     gsg_nodes::cli::install_stop_handlers();
     a.policy = absolute(&a.policy);
@@ -224,6 +243,11 @@ pub fn run(mut a: Args) -> Result<()> {
         service_mapping: a.service_mapping.name().to_string(),
         rate: a.rate,
         wait_for_dashboards: a.wait_for_dashboards,
+        lockstep: match a.lockstep {
+            LockstepArg::Realtime => gsg_nodes::plan::Lockstep::Realtime,
+            LockstepArg::Exact => gsg_nodes::plan::Lockstep::Exact { hold_s: a.hold_limit_s.max(1) },
+        },
+        resend_ms: a.resend_ms,
     };
     let nodes = gsg_nodes::plan::select(gsg_nodes::plan::graph(g, &options), &a.only, &a.without)
         .map_err(anyhow::Error::msg)?;

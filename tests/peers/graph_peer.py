@@ -313,7 +313,8 @@ def main():
                 counts[key] += 1
                 if key == "deployment":
                     deployments[msg.episode] = msg
-                if key.endswith("/sensor") and msg.episode_start:
+                # Only attackers get the defenders' cells (sensors sent again carry the same).
+                if key.endswith("/sensor") and msg.episode_start and msg.defender_allocation:
                     sensor_allocations[msg.episode] = [(c.row, c.col) for c in msg.defender_allocation]
                 if key == "map" and counts[key] == 1:
                     print(f"PEER map {msg.info.width}x{msg.info.height}, max {max(msg.data)}", flush=True)
@@ -399,7 +400,9 @@ def main():
             for s in summaries
         ),
         f"deployment (transient local): every episode's, the defenders' cells as in the sensors "
-        f"({sorted(deployments)}, source {deployments[0].source if 0 in deployments else None!r})",
+        f"({sorted(deployments)}, source {deployments[0].source if 0 in deployments else None!r}; "
+        f"deployed {[[(c.row, c.col) for c in d.cells[: DRONES + RANGERS]] for _, d in sorted(deployments.items())]}, "
+        f"sensors {[v for _, v in sorted(sensor_allocations.items())]})",
     )
     check(teleop_sent > 0, f"tele-operated {TELEOP}: {teleop_sent} actions sent")
     check(

@@ -114,7 +114,7 @@ class Peer(Node):
             self.deployments[msg.episode] = msg
         elif topic == "/gsg/map" and self.map_msg is None:
             self.map_msg = msg
-        elif topic.endswith("/sensor") and msg.episode_start:
+        elif topic.endswith("/sensor") and msg.episode_start and msg.defender_allocation:
             self.sensor_allocations[msg.episode] = [(c.row, c.col) for c in msg.defender_allocation]
         elif topic == "/gsg/world/state" and len(msg.drone_comm) > 0 and msg.t > 0:
             self.comm_seen[(msg.episode, msg.t - 1)] = msg.drone_comm[0]

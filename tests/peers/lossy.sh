@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Lossy links and partitions on the three-host graph (tests/peers/multihost.sh), each run with a
+# report of what was injected, what was lost and what the trace shows:
+#   - 10% and 30% of UDP datagrams dropped at every host, exact lockstep: no missing action and
+#     the trace equals in-process (the world's step resend repairs every loss);
+#   - each host cut off for 2 s mid-run and healed: exact lockstep holds the step (trace =
+#     in-process); realtime lockstep goes on with the cut-off agents' steps marked degraded.
+# Usage: tests/peers/lossy.sh [EPISODES] (default 5); GSG_BIN as for multihost.sh. Needs root.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/../.." && pwd)"
+episodes="${1:-5}"
+if [ "$(id -u)" != 0 ]; then echo "lossy: needs root (ip netns, veth, nftables); skipped"; exit 0; fi
+if ! command -v nft >/dev/null; then
+  if command -v apt-get >/dev/null; then
+    apt-get install -y -q nftables >/dev/null 2>&1 || { echo "lossy: nftables could not be installed"; exit 1; }
+  else
+    echo "lossy: no nft and no apt-get to install nftables"; exit 1
+  fi
+fi
+if [ -z "${GSG_BIN:-}" ]; then
+  (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
+  GSG_BIN="$root/target/debug/gsg"
+fi
+export GSG_BIN GSG_STEP_TIMEOUT_MS=500
+failed=()
+run() {
+  local name="$1"; shift
+  echo "== $name"
+  if env "$@" "$here/multihost.sh" "$episodes" 2>&1 | grep -E '^---- (host a \(|host . dropped|partition)|^partition|^multihost:'; then
+    [ "${PIPESTATUS[0]}" = 0 ] || failed+=("$name")
+  else
+    failed+=("$name")
+  fi
+}
+run "10% loss, exact" GSG_LOSS_PERCENT=10 GSG_LOCKSTEP=exact
+run "30% loss, exact" GSG_LOSS_PERCENT=30 GSG_LOCKSTEP=exact
+for h in a b c; do
+  run "host $h cut off 2 s, exact" GSG_PARTITION="$h:3:2" GSG_RATE=40 GSG_LOCKSTEP=exact
+done
+run "host b cut off 2 s, realtime" GSG_PARTITION="b:3:2" GSG_RATE=40 GSG_LOCKSTEP=realtime GSG_EXPECT=degraded
+if [ "${#failed[@]}" -gt 0 ]; then
+  echo "lossy: FAILED: ${failed[*]}"
+  exit 1
+fi
+echo "lossy: ok (loss 10% and 30% and a 2 s partition of each host: trace = in-process in exact lockstep; realtime marks the degraded steps)"

@@ -433,7 +433,8 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                 }
                 let until = collector.wait_until(&mut step, Instant::now());
                 let Some((k, sample)) = next_before(&mut actions, until) else {
-                    if collector.over(&step, Instant::now()) {
+                    // An exact lockstep may hold a step for long: Ctrl-C still ends it.
+                    if collector.over(&step, Instant::now()) || stopping() {
                         break;
                     }
                     continue;

@@ -153,7 +153,9 @@ async function checkBag(page) {
   );
   for (const [topic, type, count] of info.topics) {
     const shown = await sidebarAfter(page, topic);
-    check(shown[0] === type && shown[1] === (count > 0 ? String(count) : "—"),
+    // Foxglove writes counts with thousands separators ("1,840").
+    const shownCount = typeof shown[1] === "string" ? shown[1].replace(/[,\u202f\u00a0]/g, "") : shown[1];
+    check(shown[0] === type && shownCount === (count > 0 ? String(count) : "—"),
       `sidebar lists ${topic} as ${type} with ${count} messages (saw ${JSON.stringify(shown)})`);
   }
   // Seek to three quarters of the bag on the timeline (the scrubber spans the window's width just

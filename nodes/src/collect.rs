@@ -4,9 +4,10 @@
 //! has acted, so one lost node does not slow the whole graph to a step per timeout; any message
 //! on its action topic under its own name makes it a full member again. While an action is
 //! missing the world sends the step's sensors again every `resend_after`, backing off after
-//! [`RESEND_STEADY`] rounds up to [`RESEND_BACKOFF_MAX`] (to the agents whose action is missing, and to
-//! every defender while a defender's is, so a lost team state is sent again too): a lost sample
-//! is then repaired at once instead of at the transport's next periodic heartbeat. Pure: the world node feeds it the clock and the samples.
+//! [`RESEND_STEADY`] rounds up to [`RESEND_BACKOFF_MAX`] (to the agents whose action is missing,
+//! and to every defender while a defender's is, so a lost team state is sent again too): a lost
+//! sample is then repaired at once instead of at the transport's next periodic heartbeat. Pure:
+//! the world node feeds it the clock and the samples.
 
 use std::time::{Duration, Instant};
 

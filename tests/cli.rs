@@ -280,26 +280,39 @@ fn only_the_nodes_that_run_a_network_load_libtorch() {
             })
             .collect()
     };
-    for (name, bin) in bins(&[]) {
-        let network = name.starts_with("drone") || name.starts_with("ranger") || name == "allocator";
-        assert_eq!(bin, if network { "gsg" } else { "gsg-node" }, "{name}");
+    // Allocation policies, learned or LP, are served without libtorch: the allocator is light.
+    let lp = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc/ss-10/lp/seed-0");
+    for extra in [vec![], vec!["--alloc-policy", lp.to_str().unwrap()]] {
+        for (name, bin) in bins(&extra) {
+            let network = name.starts_with("drone") || name.starts_with("ranger");
+            assert_eq!(bin, if network { "gsg" } else { "gsg-node" }, "{name}");
+        }
     }
     assert!(bins(&["--full-nodes"]).iter().all(|(_, b)| b == "gsg"));
-    // An LP allocation policy is two distributions: its allocator is a light node.
-    let lp = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc/ss-10/lp/seed-0");
-    let lp = lp.to_str().unwrap();
-    for (name, bin) in bins(&["--alloc-policy", lp]) {
-        let network = name.starts_with("drone") || name.starts_with("ranger");
-        assert_eq!(bin, if network { "gsg" } else { "gsg-node" }, "{name}");
-    }
-    // A learned one is refused by the light binary, which names the binary that serves it.
+    // The light binary serves a learned policy's deployments (its allocator answers the world
+    // in tests/ros2_graph.rs); a broken one is refused naming the file.
     let copo = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc/ss-10/copo/seed-0");
+    let broken = tmpdir("broken-alloc");
+    for f in std::fs::read_dir(&copo).unwrap().flatten() {
+        std::fs::copy(f.path(), broken.join(f.file_name())).unwrap();
+    }
+    let actor = broken.join("defender_actor.safetensors");
+    let mut bytes = std::fs::read(&actor).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    std::fs::write(&actor, bytes).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_gsg-node"))
-        .args(["allocator", "--scenario", "ss-10", "--alloc-policy", copo.to_str().unwrap()])
+        .args(["allocator", "--scenario", "ss-10", "--alloc-policy", broken.to_str().unwrap()])
         .output()
         .unwrap();
     let e = stderr(&o);
-    assert!(!o.status.success() && e.contains("learned --alloc-policy") && e.contains("gsg node"), "{e}");
+    assert!(
+        !o.status.success()
+            && e.contains("defender_actor.safetensors")
+            && e.contains("hash")
+            && !e.contains("panicked"),
+        "{e}"
+    );
     let o = Command::new(env!("CARGO_BIN_EXE_gsg-node"))
         .args(["agent", "--role", "drone", "--id", "0", "--scenario", "ss-10", "--policy", "policies/ss-10"])
         .current_dir(env!("CARGO_MANIFEST_DIR"))

@@ -61,6 +61,7 @@ fn shipped_allocation_policies_load_and_serve_valid_deployments() {
         std::fs::read_dir(root.join("alloc")).unwrap().flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
     names.sort();
     let mut checked = 0;
+    let mut agreement = Agreement::default();
     for name_dir in names {
         let name = name_dir.file_name().unwrap().to_string_lossy().to_string();
         // A shared embedding folder: every format-2 policy of the setting searches it.
@@ -125,8 +126,67 @@ fn shipped_allocation_policies_load_and_serve_valid_deployments() {
                 }
             }
             assert!(dir.join(LP_FILE).exists() == (algo == "lp"), "{}", dir.display());
+            if algo != "lp" {
+                served_as_trained(&dir, &game, &p, &mut agreement);
+            }
             checked += 1;
         }
     }
     assert!(checked >= 20, "only {checked} shipped allocation policies found");
+    eprintln!(
+        "served = trained: {} of {} deployments agree (seeds {:?}, episodes 0..{}); largest draw difference {:e}",
+        agreement.draws - agreement.differ.len(),
+        agreement.draws,
+        serving_seeds(),
+        serving_episodes(),
+        agreement.largest
+    );
+    assert!(agreement.differ.is_empty(), "served deployments that differ from libtorch's: {:?}", agreement.differ);
+}
+
+#[derive(Default)]
+struct Agreement {
+    draws: usize,
+    differ: Vec<String>,
+    largest: f32,
+}
+
+/// Episodes and seeds compared (`GSG_SERVING_EPISODES`, `GSG_SERVING_SEEDS`; the evaluation
+/// tables' range is 150 and 1,2,3,4,5).
+fn serving_episodes() -> u64 {
+    std::env::var("GSG_SERVING_EPISODES").ok().and_then(|v| v.parse().ok()).unwrap_or(8)
+}
+
+fn serving_seeds() -> Vec<u64> {
+    std::env::var("GSG_SERVING_SEEDS")
+        .ok()
+        .map(|v| v.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![1])
+}
+
+/// The served policy (no libtorch) draws what the trainer's libtorch actors and embedding draw:
+/// the same policy-space point to within rounding, and the same deployment.
+fn served_as_trained(dir: &Path, game: &Arc<gsg_core::Game>, served: &AllocationPolicy, agreement: &mut Agreement) {
+    let (trained, _, _) = gsg_learn::alloc_policy::load_learned(dir, game).unwrap_or_else(|e| panic!("{e}"));
+    let gsg_learn::alloc_policy::PolicySource::Learned(l) = &served.source else {
+        panic!("{}: not learned", dir.display())
+    };
+    for side in [Side::Defender, Side::Attacker] {
+        if side == Side::Defender && trained.uniform_defender {
+            continue;
+        }
+        for seed in serving_seeds() {
+            for e in 0..serving_episodes() {
+                let mut s = gsg_core::policy_space::serving_stream(seed, e, side);
+                let point = trained.actor(side).sample(&trained.x, 1, &mut s).pop().unwrap();
+                for (a, b) in point.iter().zip(l.draw(side, seed, e)) {
+                    agreement.largest = agreement.largest.max((a - b).abs());
+                }
+                agreement.draws += 1;
+                if trained.sample(side, seed, e) != served.sample(side, seed, e) {
+                    agreement.differ.push(format!("{} {side:?} seed {seed} episode {e}", dir.display()));
+                }
+            }
+        }
+    }
 }

@@ -1,8 +1,8 @@
 //! The node command line, shared by `gsg node ...` and the light `gsg-node ...` binary: one ROS 2
 //! node of the runtime per process (docs/ros2.md). What needs libtorch — a defender's patrol
-//! network, a learned allocation policy — comes through [`Networks`], which only the `gsg` binary
-//! supplies; `gsg-node` runs every other node without loading libtorch, an allocator serving an
-//! LP policy (two distributions, `gsg_scenario::lp_policy`) included.
+//! network — comes through [`Networks`], which only the `gsg` binary supplies; `gsg-node` runs
+//! every other node without loading libtorch, the allocator with a learned or LP allocation
+//! policy included (`gsg_scenario::alloc_policy`).
 
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -20,8 +20,6 @@ use crate::agent::PatrolNet;
 pub trait Networks {
     /// A patrol policy folder for `game`'s scenario (notes on differences are logged).
     fn patrol(&self, dir: &Path, game: &Game) -> Result<Box<dyn PatrolNet>>;
-    /// An allocation policy folder (learned or LP) for `game` (notes are printed).
-    fn allocation(&self, dir: &Path, game: &Arc<Game>) -> Result<Rc<dyn DeploymentPolicy>>;
 }
 
 /// Where the light binary says a network needs the full one.
@@ -108,12 +106,11 @@ pub struct Args {
 }
 
 impl Args {
-    /// Whether this node runs a network (a defender with `--policy`, an allocator with
-    /// `--alloc-policy`): only the `gsg` binary can run it.
+    /// Whether this node runs a network (a defender with `--policy`): only the `gsg` binary can
+    /// run it.
     pub fn needs_networks(&self) -> bool {
         match &self.node {
             Node::Agent(g) => g.policy.is_some(),
-            Node::Allocator(a) => a.alloc_policy.as_deref().is_some_and(|d| !gsg_scenario::lp_policy::is_lp(d)),
             _ => false,
         }
     }
@@ -407,14 +404,17 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
             params.push(("alloc_policy".to_string(), PV::String(path_param(&al.alloc_policy))));
             params.push(("deployment".to_string(), PV::String(path_param(&al.deployment))));
             params.push(("service_mapping".to_string(), PV::String(al.service_mapping.name().to_string())));
-            // An LP policy is two distributions: served without libtorch by either binary.
-            let policy: Option<Rc<dyn DeploymentPolicy>> = match (&al.alloc_policy, networks) {
-                (None, _) => None,
-                (Some(dir), None) if gsg_scenario::lp_policy::is_lp(dir) => {
-                    Some(Rc::new(gsg_scenario::lp_policy::load(dir, &l.game)?))
+            // Learned and LP policies alike are served without libtorch, on either binary.
+            let policy = match &al.alloc_policy {
+                None => None,
+                Some(dir) => {
+                    let (p, notes) = gsg_scenario::alloc_policy::load(dir, &l.game)
+                        .with_context(|| format!("loading the allocation policy {}", dir.display()))?;
+                    for n in notes {
+                        crate::common::log(&format!("note: {n}"));
+                    }
+                    Some(p)
                 }
-                (Some(dir), Some(n)) => Some(n.allocation(dir, &l.game)?),
-                (Some(_), None) => return Err(needs_full("the allocator with a learned --alloc-policy")),
             };
             let deployments = deployments(&l.game, policy, al.deployment.as_deref())?;
             crate::allocator::run(crate::allocator::AllocatorConfig {
@@ -445,7 +445,9 @@ mod tests {
         Cli::command().debug_assert();
         let a = Cli::try_parse_from(["gsg-node", "agent", "--role", "drone", "--id", "1", "--kappa", "0.25"]).unwrap();
         assert!(!a.node.needs_networks());
-        let a = Cli::try_parse_from(["gsg-node", "allocator", "--alloc-policy", "p", "--scenario", "ms-10"]).unwrap();
+        let a = Cli::try_parse_from(["gsg-node", "agent", "--role", "ranger", "--id", "0", "--policy", "p"]).unwrap();
         assert!(a.node.needs_networks());
+        let a = Cli::try_parse_from(["gsg-node", "allocator", "--alloc-policy", "p", "--scenario", "ms-10"]).unwrap();
+        assert!(!a.node.needs_networks());
     }
 }

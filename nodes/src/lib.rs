@@ -2,10 +2,10 @@
 //! in namespace `/gsg`; the `gsg node ...` subcommands run them, one node per process, and
 //! `gsg launch` starts the whole graph. See `docs/ros2.md`.
 //!
-//! This crate does not link libtorch: a defender's patrol network and a learned allocation policy
-//! come in through [`cli::Networks`] from the `gsg` binary, and the light `gsg-node` binary runs
-//! every node that needs neither (world, clock, attackers, recorder, bridge, a uniform or planned
-//! allocator, random patrol) at a fraction of the memory.
+//! This crate does not link libtorch: a defender's patrol network comes in through
+//! [`cli::Networks`] from the `gsg` binary, and the light `gsg-node` binary runs every other node
+//! (world, clock, attackers, recorder, bridge, the allocator with any allocation policy, random
+//! patrol) at a fraction of the memory.
 //!
 //! - [`world`]: the `world` node. It owns the game core's `World`, asks the allocator for each
 //!   episode's cells, runs the lockstep protocol, validates every message, and writes traces.

@@ -22,8 +22,6 @@ pub struct GraphOptions {
     pub policy: Option<PathBuf>,
     /// Allocation policy of the allocator; `None`: uniform (or the plan's sides).
     pub alloc_policy: Option<PathBuf>,
-    /// That policy is an LP one (served without a network, by the light binary).
-    pub alloc_policy_is_lp: bool,
     /// A planned deployment file for the allocator.
     pub deployment: Option<PathBuf>,
     pub trace: Option<PathBuf>,
@@ -126,8 +124,7 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
         n.opt("--scenario", &o.scenario).opt("--port", port.to_string());
         nodes.push(n);
     }
-    let learned = o.alloc_policy.is_some() && !o.alloc_policy_is_lp;
-    let mut alloc = node("allocator", "allocator", learned);
+    let mut alloc = node("allocator", "allocator", false);
     scenario(&mut alloc);
     if let Some(p) = &o.alloc_policy {
         alloc.opt("--alloc-policy", p);
@@ -283,14 +280,13 @@ mod tests {
         o.no_clock = true;
         let plan = graph(&game, &o);
         for n in &plan {
-            let network = n.name.starts_with("drone") || n.name.starts_with("ranger") || n.name == "allocator";
+            let network = n.name.starts_with("drone") || n.name.starts_with("ranger");
             assert_eq!(n.network, network, "{}", n.name);
         }
         assert!(!plan.iter().any(|n| n.name == "clock"));
         assert!(words(&plan[2]).windows(2).any(|w| w == ["--policy", "p"]));
         assert!(!words(plan.iter().find(|n| n.name == "attacker_0").unwrap()).contains(&"--policy".to_string()));
-        // An LP allocation policy runs no network: the allocator is a light node.
-        o.alloc_policy_is_lp = true;
+        // An allocation policy, learned or LP, runs no network: the allocator is a light node.
         let allocator = graph(&game, &o).into_iter().find(|n| n.name == "allocator").unwrap();
         assert!(!allocator.network && words(&allocator).windows(2).any(|w| w == ["--alloc-policy", "a"]));
     }

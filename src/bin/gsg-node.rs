@@ -1,7 +1,7 @@
 //! `gsg-node`: the light node binary. The same node command line as `gsg node ...`, without
-//! libtorch: world, clock, attackers, recorder, the Foxglove bridge, an allocator serving uniform
-//! or planned deployments, and random-patrol defenders. A node that runs a network (a defender's
-//! `--policy`, an allocator's `--alloc-policy`) is refused with the command that runs it.
+//! libtorch: world, clock, attackers, recorder, the Foxglove bridge, the allocator (uniform,
+//! planned, learned or LP deployments), and random-patrol defenders. A node that runs a network
+//! (a defender's `--policy`) is refused with the command that runs it.
 //! `gsg launch` starts every node it can with this binary (docs/ros2.md, "Light nodes").
 
 use std::process::ExitCode;

@@ -342,9 +342,18 @@ fn bench_nearest(dir: &std::path::Path, scenario: &str, queries: usize, json: bo
     let agree = (0..checked).filter(|&i| space.nearest_brute(&qv[i * k..(i + 1) * k]) == singles[i]).count();
     let brute_us = t.elapsed().as_secs_f64() * 1e6 / checked as f64;
     let same = singles == batched;
+    // The served lookup (no libtorch, exact in f64: `policy_space::nearest`) on the same codes.
+    let rows: Vec<f32> = (0..size).flat_map(|i| space.code(i)).collect();
+    let codes = gsg_core::policy_space::dimension_major(&rows, k);
+    let t = Instant::now();
+    let served: Vec<usize> =
+        (0..queries).map(|i| gsg_core::policy_space::nearest(&codes, size, &qv[i * k..(i + 1) * k])).collect();
+    let served_us = t.elapsed().as_secs_f64() * 1e6 / queries as f64;
+    let served_agree = served.iter().zip(&singles).filter(|(a, b)| a == b).count();
     eprintln!(
         "{}: {size} allocations, {k}-d codes: one query {single_us:.0} us, batched {batch_us:.1} us per query, \
-         brute-force scan {brute_us:.0} us; brute force agrees on {agree} of {checked}; single = batched: {same}",
+         brute-force scan {brute_us:.0} us; brute force agrees on {agree} of {checked}; single = batched: {same}; \
+         served (exact, no libtorch) {served_us:.0} us per query, the same answer on {served_agree} of {queries}",
         dir.display()
     );
     if json {
@@ -352,7 +361,8 @@ fn bench_nearest(dir: &std::path::Path, scenario: &str, queries: usize, json: bo
             "{}",
             serde_json::json!({"embedding": dir.display().to_string(), "allocations": size, "dims": k,
                 "queries": queries, "single_us": single_us, "batched_us": batch_us, "brute_us": brute_us,
-                "brute_agree": agree, "brute_checked": checked, "single_equals_batched": same, "threads": 1})
+                "brute_agree": agree, "brute_checked": checked, "single_equals_batched": same, "threads": 1,
+                "served_us": served_us, "served_agree": served_agree})
         );
     }
     Ok(())

@@ -294,7 +294,7 @@ fn section(
             })?;
             // The best response depends on the defender only: Random's defender is uniform
             // whatever its training seed, so its search runs once.
-            let uniform = matches!(&policy.source, PolicySource::Learned(l) if l.uniform_defender);
+            let uniform = matches!(&policy.source, PolicySource::Learned(l) if l.uniform_defender());
             let defender = if uniform { "uniform".to_string() } else { digest.clone() };
             let br = if brc.screen_episodes > 0 {
                 cache

@@ -232,7 +232,6 @@ pub fn run(mut a: Args) -> Result<()> {
         seed: a.seed,
         policy: a.policy.clone(),
         alloc_policy: a.alloc_policy.clone(),
-        alloc_policy_is_lp: a.alloc_policy.as_deref().is_some_and(gsg_scenario::lp_policy::is_lp),
         deployment: a.deployment.clone(),
         trace: a.trace.clone(),
         step_timeout_ms: a.step_timeout_ms,

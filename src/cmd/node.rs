@@ -3,11 +3,9 @@
 //! `gsg-node` binary); this binary adds the networks, which need libtorch.
 
 use std::path::Path;
-use std::rc::Rc;
-use std::sync::Arc;
 
 use anyhow::{Result, anyhow};
-use gsg_core::{DeploymentPolicy, Game, Role};
+use gsg_core::{Game, Role};
 use gsg_learn::policy::LearnedPatrol;
 use gsg_nodes::agent::PatrolNet;
 pub use gsg_nodes::cli::Args;
@@ -35,9 +33,6 @@ impl gsg_nodes::cli::Networks for Torch {
             gsg_nodes::common::log(&format!("note: {n}"));
         }
         Ok(Box::new(Patrol(p)))
-    }
-    fn allocation(&self, dir: &Path, game: &Arc<Game>) -> Result<Rc<dyn DeploymentPolicy>> {
-        Ok(Rc::new(super::common::allocation_policy(dir, game)?))
     }
 }
 

@@ -16,6 +16,7 @@ pub mod geometry;
 pub mod grid;
 pub mod obs;
 pub mod policy;
+pub mod policy_space;
 pub mod rng;
 pub mod rollout;
 pub mod scenario;

@@ -80,11 +80,7 @@ impl AllocConfig {
     }
 }
 
-/// A standard normal from a counter-based stream (Box-Muller).
-pub fn normal(s: &mut Stream) -> f64 {
-    let (u1, u2) = (s.next_f64().max(1e-300), s.next_f64());
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
+pub use gsg_core::policy_space::normal;
 
 /// The gradient of `f()` with respect to every variable of `vs`, flattened in `names` order
 /// (variables `f` does not reach: zeros).

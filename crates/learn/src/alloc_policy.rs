@@ -12,7 +12,6 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use gsg_core::rng::{Purpose, RngKey};
 use gsg_core::{Allocation, Game, Scenario};
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
@@ -359,7 +358,7 @@ impl LearnedAllocation {
 
     /// A deployment of `side` keyed by `(seed, episode)`, so that any process draws the same one.
     pub fn sample(&self, side: Side, seed: u64, episode: u64) -> SideCells {
-        let mut s = RngKey::new(seed, episode, 0, None, Purpose::Custom(300 + side as u32)).stream();
+        let mut s = gsg_core::policy_space::serving_stream(seed, episode, side);
         if side == Side::Defender && self.uniform_defender {
             return side_cells(Allocation::uniform(&self.game, s.next_u64(), episode), side);
         }
@@ -370,7 +369,9 @@ impl LearnedAllocation {
 
 /// Where a served policy's deployments come from.
 pub enum PolicySource {
-    Learned(Box<LearnedAllocation>),
+    /// The actors and embedding computed without libtorch (`gsg_scenario::learned_policy`, what
+    /// the light node binary serves too).
+    Learned(Box<gsg_scenario::learned_policy::LearnedPolicy>),
     /// The LP baseline's mixed strategies (`gsg_scenario::lp_policy`, the light binary's reader).
     Lp(Box<gsg_core::MixedDeployment>),
 }
@@ -395,21 +396,7 @@ pub fn check_scenario(path: &Path, trained: &Scenario, game: &Game) -> Result<Ve
     if let Some(message) = trained.trained_mismatch(s) {
         return Err(PolicyError::Mismatch { path: path.to_path_buf(), message });
     }
-    let mut notes = Vec::new();
-    if trained.patrol != s.patrol {
-        notes.push(format!(
-            "{}: trained with beta {} kappa {}, playing beta {} kappa {}",
-            path.display(),
-            trained.patrol.beta,
-            trained.patrol.kappa,
-            s.patrol.beta,
-            s.patrol.kappa
-        ));
-    }
-    if trained.rewards != s.rewards || trained.attacker != s.attacker {
-        notes.push(format!("{}: trained with other rewards or attacker settings", path.display()));
-    }
-    Ok(notes)
+    Ok(gsg_scenario::alloc_policy::scenario_notes(path, trained, s))
 }
 
 impl AllocationPolicy {
@@ -432,7 +419,10 @@ impl AllocationPolicy {
             };
             return Ok((policy, notes));
         }
-        let (learned, m, notes) = load_learned(dir, game)?;
+        let m = read_alloc_manifest(dir)?;
+        let notes = check_scenario(&dir.join(ALLOC_MANIFEST), &m.scenario, game)?;
+        let learned = gsg_scenario::learned_policy::LearnedPolicy::load(dir, game)
+            .map_err(|e| PolicyError::File { path: e.path, message: e.message })?;
         let policy = AllocationPolicy {
             dir: dir.to_path_buf(),
             algo: m.algo,
@@ -448,7 +438,7 @@ impl AllocationPolicy {
     /// A deployment of `side` keyed by `(seed, episode)`.
     pub fn sample(&self, side: Side, seed: u64, episode: u64) -> SideCells {
         match &self.source {
-            PolicySource::Learned(l) => l.sample(side, seed, episode),
+            PolicySource::Learned(l) => gsg_core::DeploymentPolicy::sample(l.as_ref(), side, seed, episode),
             PolicySource::Lp(p) => gsg_core::DeploymentPolicy::sample(p.as_ref(), side, seed, episode),
         }
     }
@@ -461,8 +451,9 @@ impl AllocationPolicy {
     }
 }
 
-/// Loads a learned folder's embedding and actors (the critic is the trainer's).
-pub(crate) fn load_learned(
+/// Loads a learned folder's embedding and actors into libtorch (the critic is the trainer's):
+/// what training resumes from; serving reads the same files without libtorch.
+pub fn load_learned(
     dir: &Path,
     game: &Arc<Game>,
 ) -> Result<(LearnedAllocation, AllocManifest, Vec<String>), PolicyError> {

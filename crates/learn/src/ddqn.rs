@@ -58,6 +58,15 @@ pub struct DdqnConfig {
     /// The dueling head (`qnet.rs`; Wang et al. 2016) instead of the paper's last linear layer.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub dueling: bool,
+    /// Multi-step targets (beyond the paper): `y = sum_{k<n} gamma^k r_{t+k} + gamma^n
+    /// Q_target(s_{t+n}, argmax_a Q(s_{t+n}, a))`, cut at the episode's end (`replay.rs`). 1:
+    /// the paper's one-step target (left out of saved configs, so default files are unchanged).
+    #[serde(skip_serializing_if = "is_one")]
+    pub n_step: usize,
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 impl Default for DdqnConfig {
@@ -81,6 +90,7 @@ impl Default for DdqnConfig {
             grad_clip: 10.0,
             threads: 1,
             dueling: false,
+            n_step: 1,
         }
     }
 }
@@ -105,9 +115,12 @@ impl DdqnConfig {
         if !(self.lr > 0.0 && self.lr.is_finite()) {
             return Err(format!("lr = {} must be positive", self.lr));
         }
-        for (name, v) in
-            [("batch_size", self.batch_size), ("parallel_episodes", self.parallel_episodes), ("threads", self.threads)]
-        {
+        for (name, v) in [
+            ("batch_size", self.batch_size),
+            ("parallel_episodes", self.parallel_episodes),
+            ("threads", self.threads),
+            ("n_step", self.n_step),
+        ] {
             if v == 0 {
                 return Err(format!("{name} must be at least 1"));
             }
@@ -195,13 +208,25 @@ impl RoleLearner {
         let key = RngKey::new(seed, self.updates, 0, None, Purpose::Custom(self.role_code));
         let mut s = key.stream();
         let idx: Vec<usize> = (0..cfg.batch_size).map(|_| s.below(self.replay.len())).collect();
-        let (obs, actions, rewards, next_obs, dones) = self.replay.batch(&idx, grid);
-        let q = self.net.forward(&obs).gather(1, &actions.unsqueeze(1), false).squeeze_dim(1);
-        let y = tch::no_grad(|| {
-            let q_next_online = self.net.forward(&next_obs);
-            let q_next_target = self.target.forward(&next_obs);
-            double_dqn_targets(&rewards, &dones, &q_next_online, &q_next_target, cfg.gamma)
-        });
+        let (q, y) = if cfg.n_step == 1 {
+            let (obs, actions, rewards, next_obs, dones) = self.replay.batch(&idx, grid);
+            let q = self.net.forward(&obs).gather(1, &actions.unsqueeze(1), false).squeeze_dim(1);
+            let y = tch::no_grad(|| {
+                let q_next_online = self.net.forward(&next_obs);
+                let q_next_target = self.target.forward(&next_obs);
+                double_dqn_targets(&rewards, &dones, &q_next_online, &q_next_target, cfg.gamma)
+            });
+            (q, y)
+        } else {
+            let (obs, actions, returns, later, discounts) = self.replay.batch_n_step(&idx, grid, cfg.n_step, cfg.gamma);
+            let q = self.net.forward(&obs).gather(1, &actions.unsqueeze(1), false).squeeze_dim(1);
+            let y = tch::no_grad(|| {
+                let best = self.net.forward(&later).argmax(1, true);
+                let value = self.target.forward(&later).gather(1, &best, false).squeeze_dim(1);
+                returns + discounts * value
+            });
+            (q, y)
+        };
         let loss = if cfg.huber { q.smooth_l1_loss(&y, Reduction::Mean, 1.0) } else { q.mse_loss(&y, Reduction::Mean) };
         if cfg.grad_clip > 0.0 {
             self.opt.backward_step_clip_norm(&loss, cfg.grad_clip);
@@ -592,5 +617,34 @@ mod tests {
         let after: Vec<f32> = Vec::try_from(t.drones.net.parameters()[4].flatten(0, -1)).unwrap();
         assert_ne!(before, after, "training changed the drone network");
         assert_eq!(t.drain_episodes().len() as u64, t.episodes);
+    }
+
+    /// Three-step targets train (finite loss) and are a different update from the one-step
+    /// target on the same seed; the option is saved only when it is not the default.
+    #[test]
+    fn n_step_targets_train_and_differ_from_one_step() {
+        let game =
+            gsg_core::Game::new(gsg_core::Scenario::preset("ss-10").unwrap(), gsg_core::DensityMap::random(10, 1))
+                .unwrap();
+        let params = |n_step: usize| {
+            let cfg = DdqnConfig {
+                learning_starts: 64,
+                parallel_episodes: 4,
+                replay_drone: Some(2000),
+                replay_ranger: Some(2000),
+                n_step,
+                ..DdqnConfig::default()
+            };
+            let mut t = PatrolTrainer::new(Arc::clone(&game), cfg, 3).unwrap();
+            for _ in 0..60 {
+                t.step().unwrap();
+            }
+            let loss = t.take_mean_loss().unwrap();
+            assert!(loss.is_finite() && loss >= 0.0, "n_step {n_step}: loss {loss}");
+            Vec::<f32>::try_from(t.drones.net.parameters()[4].flatten(0, -1)).unwrap()
+        };
+        assert_ne!(params(1), params(3));
+        let saved = |n_step| serde_json::to_string(&DdqnConfig { n_step, ..DdqnConfig::default() }).unwrap();
+        assert!(!saved(1).contains("n_step") && saved(3).contains("\"n_step\":3"));
     }
 }

@@ -16,34 +16,16 @@
 use std::sync::Arc;
 
 use gsg_core::rng::{Purpose, RngKey};
-use gsg_core::{Allocation, Cell, Game};
+use gsg_core::{Cell, Game};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Reduction, Tensor};
 
 pub use gsg_core::deploy::{Side, SideCells, side_cells};
-
-/// How a side's allocations are embedded.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Representation {
-    /// The paper's autoencoder codes with a nearest-allocation lookup.
-    Autoencoder,
-    /// Two coordinates per agent (its cell), rounded back to cells.
-    Coordinates,
-    /// No embedding: a categorical policy over each agent's cell (`alloc::CategoricalActor`).
-    Cells,
-}
-
-/// How autoencoder codes are presented to the policy.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum CodeScale {
-    /// The raw code (the paper).
-    Raw,
-    /// Each dimension mapped affinely onto the codes' spread in `(-1, 1)`.
-    Spread,
-}
+pub use gsg_core::policy_space::{
+    CodeScale, Representation, centre, coordinate_index, decode_cells, decode_coordinates, input_indices, input_len,
+    sample_allocations,
+};
 
 /// Embedding settings of both sides (saved with every embedding and allocation policy).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -111,73 +93,12 @@ impl EmbedConfig {
     }
 }
 
-/// The input vector of a side's allocation: defender `[drone occupancy; ranger occupancy]`
-/// (`2 N^2`), attacker occupancy (`N^2`).
-pub fn input_len(game: &Game, side: Side) -> usize {
-    match side {
-        Side::Defender => 2 * game.cells(),
-        Side::Attacker => game.cells(),
-    }
-}
-
+/// Writes a side's allocation vector (`policy_space::input_indices`) into `out`.
 pub fn encode_input(game: &Game, side: Side, cells: &[Cell], out: &mut [f32]) {
     out.fill(0.0);
-    let g = game.grid();
-    for (k, c) in cells.iter().enumerate() {
-        let offset = if side == Side::Defender && k >= game.n_drones() { game.cells() } else { 0 };
-        out[offset + g.index(*c)] += 1.0;
+    for i in input_indices(game, side, cells) {
+        out[i] += 1.0;
     }
-}
-
-/// One side of `Allocation::uniform`-style draws: uniformly sampled allocations of one side
-/// (deterministic in `seed`).
-pub fn sample_allocations(game: &Game, side: Side, samples: usize, seed: u64) -> Vec<SideCells> {
-    (0..samples as u64)
-        .map(|i| {
-            let a = Allocation::uniform(game, RngKey::new(seed, i, 0, None, Purpose::Custom(side.code())).hash(), 0);
-            side_cells(a, side)
-        })
-        .collect()
-}
-
-/// The centre of row/column `i` of `n` in coordinates.
-pub fn centre(i: usize, n: usize) -> f32 {
-    -1.0 + (2 * i + 1) as f32 / n as f32
-}
-
-/// The row/column a coordinate falls in (outside `(-1, 1)`: the nearest edge).
-pub fn coordinate_index(x: f32, n: usize) -> usize {
-    if !x.is_finite() {
-        return 0;
-    }
-    (((x + 1.0) * 0.5 * n as f32).floor().max(0.0) as usize).min(n - 1)
-}
-
-/// Decodes coordinates `[row_0, col_0, row_1, col_1, ...]` into distinct cells.
-pub fn decode_coordinates(n: usize, e: &[f32]) -> SideCells {
-    let mut out: SideCells = Vec::with_capacity(e.len() / 2);
-    for p in e.chunks_exact(2) {
-        let c = Cell::new(coordinate_index(p[0], n), coordinate_index(p[1], n));
-        if !out.contains(&c) {
-            out.push(c);
-            continue;
-        }
-        // The free cell nearest the point (in cell units), lowest index on a tie.
-        let (y, x) = ((p[0] + 1.0) * 0.5 * n as f32 - 0.5, (p[1] + 1.0) * 0.5 * n as f32 - 0.5);
-        let mut best = (f32::INFINITY, Cell::new(0, 0));
-        for i in 0..n * n {
-            let cand = Cell::new(i / n, i % n);
-            if out.contains(&cand) {
-                continue;
-            }
-            let d = (cand.row as f32 - y).powi(2) + (cand.col as f32 - x).powi(2);
-            if d < best.0 {
-                best = (d, cand);
-            }
-        }
-        out.push(best.1);
-    }
-    out
 }
 
 /// The paper's autoencoder with its dataset and nearest-allocation index.
@@ -310,21 +231,7 @@ impl AllocationSpace {
     pub fn decode(&self, e: &[Vec<f32>]) -> Vec<SideCells> {
         let n = self.game.n();
         if self.representation == Representation::Cells {
-            // Each agent's cell index; an agent whose cell an earlier one took gets the nearest
-            // free cell (coordinates of the cell centre).
-            return e
-                .iter()
-                .map(|p| {
-                    let pts: Vec<f32> = p
-                        .iter()
-                        .flat_map(|&i| {
-                            let i = (i.max(0.0) as usize).min(n * n - 1);
-                            [centre(i / n, n), centre(i % n, n)]
-                        })
-                        .collect();
-                    decode_coordinates(n, &pts)
-                })
-                .collect();
+            return e.iter().map(|p| decode_cells(n, p)).collect();
         }
         match &self.ae {
             None => e.iter().map(|p| decode_coordinates(self.game.n(), p)).collect(),
@@ -437,10 +344,7 @@ impl AllocationSpace {
     /// `(0.4 / N)^2`, so that a policy at its floor centred on a cell lands in it with probability
     /// at least 0.97 (a half cell is at least 2.5 standard deviations in each coordinate).
     pub fn min_variance(&self, base: f64) -> f64 {
-        match self.representation {
-            Representation::Autoencoder | Representation::Cells => base,
-            Representation::Coordinates => base.min((0.4 / self.game.n() as f64).powi(2)),
-        }
+        self.representation.min_variance(base, self.game.n())
     }
 
     /// The autoencoder's weights, if any.

@@ -85,15 +85,7 @@ pub fn file_err(path: &Path, message: impl Into<String>) -> PolicyError {
     PolicyError::File { path: path.to_path_buf(), message: message.into() }
 }
 
-/// FNV-1a 64-bit: enough to catch a truncated or altered weight file.
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
+pub use gsg_scenario::weights::{Digest, fnv1a64, sha256_hex};
 
 /// A role's network with its variables.
 pub struct RoleNet {
@@ -178,20 +170,6 @@ pub fn save_checked(path: &Path, vs: &nn::VarStore) -> Result<(u64, String), Pol
     Ok((bytes.len() as u64, format!("{:016x}", fnv1a64(&bytes))))
 }
 
-/// A weight file's expected checksum: FNV-1a 64 (patrol policies, allocation format 1) or
-/// SHA-256 (allocation format 2 and embeddings).
-#[derive(Clone, Copy, Debug)]
-pub enum Digest<'a> {
-    Fnv1a64(&'a str),
-    Sha256(&'a str),
-}
-
-/// SHA-256 of bytes, lowercase hex.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    use sha2::Digest as _;
-    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
-}
-
 /// Writes a var store as safetensors and returns `(bytes, sha256 hex)`.
 pub fn save_sha256(path: &Path, vs: &nn::VarStore) -> Result<(u64, String), PolicyError> {
     vs.save(path).map_err(|cause| PolicyError::Torch { path: path.to_path_buf(), cause })?;
@@ -220,34 +198,19 @@ pub fn load_with_digest(
     what: &str,
 ) -> Result<(), PolicyError> {
     let path = path.to_path_buf();
-    let bytes = std::fs::read(&path).map_err(|e| file_err(&path, format!("cannot read weights: {e}")))?;
-    if bytes.len() as u64 != bytes_expected {
-        return Err(file_err(
-            &path,
-            format!("{} bytes, the manifest says {} (truncated or replaced?)", bytes.len(), bytes_expected),
-        ));
-    }
-    let (h, hash_expected) = match digest {
-        Digest::Fnv1a64(want) => (format!("{:016x}", fnv1a64(&bytes)), want),
-        Digest::Sha256(want) => (sha256_hex(&bytes), want),
-    };
-    if h != hash_expected {
-        return Err(file_err(
-            &path,
-            format!("hash {h} differs from the manifest's {hash_expected} (corrupt or replaced)"),
-        ));
-    }
-    let st = safetensors::SafeTensors::deserialize(&bytes)
-        .map_err(|e| file_err(&path, format!("not a safetensors file: {e}")))?;
+    let tensors = gsg_scenario::weights::read_checked(&path, bytes_expected, digest).map_err(|e| match e {
+        gsg_scenario::weights::WeightsError::File { path, message } => PolicyError::File { path, message },
+        gsg_scenario::weights::WeightsError::Mismatch { path, message } => PolicyError::Mismatch { path, message },
+    })?;
     let vars = vs.variables();
-    let names: BTreeSet<&str> = st.names().into_iter().collect();
+    let names: BTreeSet<&str> = tensors.keys().map(String::as_str).collect();
     let want: BTreeSet<&str> = vars.keys().map(String::as_str).collect();
     if names != want {
         return Err(PolicyError::Mismatch { path, message: format!("tensors {names:?}, {what} has {want:?}") });
     }
     for (name, var) in vars {
-        let view = st.tensor(&name).map_err(|e| file_err(&path, format!("tensor {name}: {e}")))?;
-        let shape: Vec<i64> = view.shape().iter().map(|&d| d as i64).collect();
+        let t = &tensors[&name];
+        let shape: Vec<i64> = t.shape.iter().map(|&d| d as i64).collect();
         if shape != var.size() {
             return Err(PolicyError::Mismatch {
                 path,
@@ -257,15 +220,8 @@ pub fn load_with_digest(
                 ),
             });
         }
-        if view.dtype() != safetensors::Dtype::F32 {
-            return Err(file_err(&path, format!("tensor {name} is {:?}, expected F32", view.dtype())));
-        }
-        let data: Vec<f32> =
-            view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        if data.iter().any(|x| !x.is_finite()) {
-            return Err(file_err(&path, format!("tensor {name} holds non-finite values")));
-        }
-        let src = Tensor::from_slice(&data).view(shape.as_slice());
+        let data = &t.values;
+        let src = Tensor::from_slice(data).view(shape.as_slice());
         let mut var = var;
         tch::no_grad(|| var.f_copy_(&src)).map_err(|cause| PolicyError::Torch { path: path.clone(), cause })?;
     }

@@ -143,6 +143,57 @@ impl Replay {
         (&self.obs[i * l..(i + 1) * l], self.actions[i], self.rewards[i], self.next_obs(i), self.dones[i] != 0.0)
     }
 
+    /// The `n`-step view of the transition in slot `i` (Sutton 1988; Rainbow's multi-step
+    /// target): `(R, s_{t+m}, gamma^m)` with `R = sum_{k<m} gamma^k r_{t+k}`, following the
+    /// stream's links for `m <= n` steps. The chain stops early at a terminal transition
+    /// (discount 0: no bootstrap), at an outside reset and at the stream's latest transition
+    /// (bootstrap from that transition's next observation after `m < n` steps).
+    pub fn n_step(&self, i: usize, n: usize, gamma: f64) -> (f64, &[f32], f64) {
+        let (mut cur, mut ret, mut g) = (i, 0.0f64, 1.0f64);
+        for k in 0..n.max(1) {
+            ret += g * self.rewards[cur] as f64;
+            g *= gamma;
+            if self.dones[cur] != 0.0 {
+                return (ret, self.next_obs(cur), 0.0);
+            }
+            match self.next[cur] {
+                Next::Slot(j) if k + 1 < n => cur = j,
+                _ => break,
+            }
+        }
+        (ret, self.next_obs(cur), g)
+    }
+
+    /// Gathers `n`-step transitions at `idx` into tensors `(obs, actions, returns, s_{t+m},
+    /// discounts)` (see [`Replay::n_step`]).
+    pub(crate) fn batch_n_step(
+        &self,
+        idx: &[usize],
+        grid: i64,
+        n: usize,
+        gamma: f64,
+    ) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
+        let l = self.obs_len;
+        let mut o = Vec::with_capacity(idx.len() * l);
+        let mut next = Vec::with_capacity(idx.len() * l);
+        let (mut returns, mut discounts) = (Vec::with_capacity(idx.len()), Vec::with_capacity(idx.len()));
+        for &i in idx {
+            o.extend_from_slice(&self.obs[i * l..(i + 1) * l]);
+            let (r, s, d) = self.n_step(i, n, gamma);
+            next.extend_from_slice(s);
+            returns.push(r as f32);
+            discounts.push(d as f32);
+        }
+        let shape = [idx.len() as i64, CHANNELS as i64, grid, grid];
+        (
+            Tensor::from_slice(&o).view(shape),
+            Tensor::from_slice(&idx.iter().map(|&i| self.actions[i]).collect::<Vec<_>>()),
+            Tensor::from_slice(&returns),
+            Tensor::from_slice(&next).view(shape),
+            Tensor::from_slice(&discounts),
+        )
+    }
+
     /// Gathers the transitions at `idx` into tensors `(obs, actions, rewards, next_obs, dones)`.
     pub(crate) fn batch(&self, idx: &[usize], grid: i64) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
         let l = self.obs_len;
@@ -225,6 +276,39 @@ mod tests {
         check(4, 6, 20, 3); // a ring smaller than the streams
         check(1, 2, 10, 4);
         check(1000, 5, 30, 5); // never wraps
+    }
+
+    /// n-step returns against a direct computation over each stream's own history.
+    #[test]
+    fn n_step_follows_the_stream_to_the_episode_end() {
+        let (l, gamma) = (3, 0.9);
+        let mut r = Replay::new(100, l);
+        // Stream 0: one episode of 5 steps; stream 1: 4 steps, then still running.
+        let obs = |k: usize, t: usize| vec![(10 * k + t) as f32; l];
+        for t in 0..5 {
+            r.push(0, &obs(0, t), 0, t as f32 + 1.0, &obs(0, t + 1), t == 4);
+            if t < 4 {
+                r.push(1, &obs(1, t), 0, 10.0, &obs(1, t + 1), false);
+            }
+        }
+        // Slot 0: stream 0 at t = 0, three steps: 1 + .9 * 2 + .81 * 3, bootstrap from s_3.
+        let (ret, s, d) = r.n_step(0, 3, gamma);
+        assert!((ret - (1.0 + 0.9 * 2.0 + 0.81 * 3.0)).abs() < 1e-9);
+        assert_eq!((s, d), (&obs(0, 3)[..], 0.9f64.powi(3)));
+        // Stream 0 at t = 3 (slot 6): the episode ends after two steps: no bootstrap.
+        let (ret, s, d) = r.n_step(6, 3, gamma);
+        assert!((ret - (4.0 + 0.9 * 5.0)).abs() < 1e-9);
+        assert_eq!((s, d), (&obs(0, 5)[..], 0.0));
+        // Stream 1 at t = 2 (slot 5): its latest transition is t = 3: two steps, then pending.
+        let (ret, s, d) = r.n_step(5, 3, gamma);
+        assert!((ret - (10.0 + 9.0)).abs() < 1e-9);
+        assert_eq!((s, d), (&obs(1, 4)[..], 0.81));
+        // n = 1 is the one-step transition.
+        for i in 0..r.len() {
+            let (_, _, rw, next, done) = r.transition(i);
+            let (ret, s, d) = r.n_step(i, 1, gamma);
+            assert_eq!((ret, s, d), (rw as f64, next, if done { 0.0 } else { gamma }));
+        }
     }
 
     #[test]

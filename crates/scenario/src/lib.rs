@@ -2,8 +2,11 @@
 //! (random, spatial, or a CSV/PNG file for a real park). Every error names the file and, where
 //! there is one, the field. The game core stays free of I/O; this crate does the reading.
 
+pub mod alloc_policy;
 pub mod deployment;
+pub mod learned_policy;
 pub mod lp_policy;
+pub mod weights;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -40,6 +40,11 @@ pub fn is_lp(dir: &Path) -> bool {
 /// Reads `dir/lp_policy.json` for `game`: all checked (the park and agents it was trained for,
 /// the distributions, every support deployment), or an error naming the file.
 pub fn load(dir: &Path, game: &Game) -> Result<MixedDeployment, DeploymentError> {
+    load_with_scenario(dir, game).map(|(p, _)| p)
+}
+
+/// [`load`], with the scenario the policy was trained on.
+pub fn load_with_scenario(dir: &Path, game: &Game) -> Result<(MixedDeployment, Scenario), DeploymentError> {
     let path = dir.join(LP_FILE);
     let err = |message: String| DeploymentError { path: path.clone(), message };
     let text = std::fs::read_to_string(&path).map_err(|e| err(format!("cannot read: {e}")))?;
@@ -48,11 +53,12 @@ pub fn load(dir: &Path, game: &Game) -> Result<MixedDeployment, DeploymentError>
         return Err(err(m));
     }
     let sol = f.oracle.solution.ok_or_else(|| err("the solution does not match the support allocations".into()))?;
-    MixedDeployment::new(
+    let p = MixedDeployment::new(
         game,
         (f.oracle.defenders, sol.row),
         (f.oracle.attackers, sol.col),
         format!("LP allocation policy {}", dir.display()),
     )
-    .map_err(err)
+    .map_err(err)?;
+    Ok((p, f.scenario))
 }

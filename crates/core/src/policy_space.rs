@@ -1,0 +1,232 @@
+//! The allocation stage's policy space without a network (CombSGPO §4.1): how an allocation
+//! becomes a point an actor can move in and back, and how a served policy's draws are keyed.
+//! Training (gsg-learn, libtorch) and serving (`gsg_scenario::learned_policy`, no libtorch)
+//! both call these, so a rule exists once.
+
+use serde::{Deserialize, Serialize};
+
+use crate::deploy::{Side, SideCells, side_cells};
+use crate::game::{Allocation, Game};
+use crate::grid::Cell;
+use crate::rng::{Purpose, RngKey, Stream};
+
+/// How a side's allocations are embedded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Representation {
+    /// The paper's autoencoder codes with a nearest-allocation lookup.
+    Autoencoder,
+    /// Two coordinates per agent (its cell), rounded back to cells.
+    Coordinates,
+    /// No embedding: a categorical policy over each agent's cell.
+    Cells,
+}
+
+impl Representation {
+    /// The floor of a Gaussian actor's variance: `base`, and for coordinates at most (0.4
+    /// cells)^2 so a converged policy can stay on one cell.
+    pub fn min_variance(self, base: f64, n: usize) -> f64 {
+        match self {
+            Representation::Autoencoder | Representation::Cells => base,
+            Representation::Coordinates => base.min((0.4 / n as f64).powi(2)),
+        }
+    }
+}
+
+/// How autoencoder codes are presented to the policy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CodeScale {
+    /// The raw code (the paper).
+    Raw,
+    /// Each dimension mapped affinely onto the codes' spread in `(-1, 1)`.
+    Spread,
+}
+
+/// A standard normal from a counter-based stream (Box-Muller).
+pub fn normal(s: &mut Stream) -> f64 {
+    let (u1, u2) = (s.next_f64().max(1e-300), s.next_f64());
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// The stream a served policy draws `side`'s deployment of `(seed, episode)` from.
+pub fn serving_stream(seed: u64, episode: u64, side: Side) -> Stream {
+    RngKey::new(seed, episode, 0, None, Purpose::Custom(300 + side as u32)).stream()
+}
+
+/// One side of `Allocation::uniform`-style draws: the autoencoder's dataset (deterministic in
+/// `seed`).
+pub fn sample_allocations(game: &Game, side: Side, samples: usize, seed: u64) -> Vec<SideCells> {
+    (0..samples as u64).map(|i| sample_allocation(game, side, seed, i)).collect()
+}
+
+/// Entry `i` of [`sample_allocations`].
+pub fn sample_allocation(game: &Game, side: Side, seed: u64, i: u64) -> SideCells {
+    let a = Allocation::uniform(game, RngKey::new(seed, i, 0, None, Purpose::Custom(side.code())).hash(), 0);
+    side_cells(a, side)
+}
+
+/// The length of a side's allocation vector: defender `[drone occupancy; ranger occupancy]`
+/// (`2 N^2`), attacker occupancy (`N^2`).
+pub fn input_len(game: &Game, side: Side) -> usize {
+    match side {
+        Side::Defender => 2 * game.cells(),
+        Side::Attacker => game.cells(),
+    }
+}
+
+/// The entries of the allocation vector that `cells` set to one (each agent adds 1 there).
+pub fn input_indices<'a>(game: &'a Game, side: Side, cells: &'a [Cell]) -> impl Iterator<Item = usize> + 'a {
+    let g = game.grid();
+    cells.iter().enumerate().map(move |(k, c)| {
+        let offset = if side == Side::Defender && k >= game.n_drones() { game.cells() } else { 0 };
+        offset + g.index(*c)
+    })
+}
+
+/// The centre of row/column `i` of `n` in coordinates.
+pub fn centre(i: usize, n: usize) -> f32 {
+    -1.0 + (2 * i + 1) as f32 / n as f32
+}
+
+/// The row/column a coordinate falls in (outside `(-1, 1)`: the nearest edge).
+pub fn coordinate_index(x: f32, n: usize) -> usize {
+    if !x.is_finite() {
+        return 0;
+    }
+    (((x + 1.0) * 0.5 * n as f32).floor().max(0.0) as usize).min(n - 1)
+}
+
+/// Decodes coordinates `[row_0, col_0, row_1, col_1, ...]` into distinct cells.
+pub fn decode_coordinates(n: usize, e: &[f32]) -> SideCells {
+    let mut out: SideCells = Vec::with_capacity(e.len() / 2);
+    for p in e.chunks_exact(2) {
+        let c = Cell::new(coordinate_index(p[0], n), coordinate_index(p[1], n));
+        if !out.contains(&c) {
+            out.push(c);
+            continue;
+        }
+        // The free cell nearest the point (in cell units), lowest index on a tie.
+        let (y, x) = ((p[0] + 1.0) * 0.5 * n as f32 - 0.5, (p[1] + 1.0) * 0.5 * n as f32 - 0.5);
+        let mut best = (f32::INFINITY, Cell::new(0, 0));
+        for i in 0..n * n {
+            let cand = Cell::new(i / n, i % n);
+            if out.contains(&cand) {
+                continue;
+            }
+            let d = (cand.row as f32 - y).powi(2) + (cand.col as f32 - x).powi(2);
+            if d < best.0 {
+                best = (d, cand);
+            }
+        }
+        out.push(best.1);
+    }
+    out
+}
+
+/// Decodes one cell index per agent (as `f32`) into distinct cells: an agent whose cell an
+/// earlier one took gets the nearest free cell.
+pub fn decode_cells(n: usize, e: &[f32]) -> SideCells {
+    let pts: Vec<f32> = e
+        .iter()
+        .flat_map(|&i| {
+            let i = (i.max(0.0) as usize).min(n * n - 1);
+            [centre(i / n, n), centre(i % n, n)]
+        })
+        .collect();
+    decode_coordinates(n, &pts)
+}
+
+/// The index of the code nearest `query` in Euclidean distance among `m` codes stored
+/// dimension-major (`codes[o * m + i]` is dimension `o` of code `i`): each distance summed
+/// exactly in `f64` in dimension order, the lowest index on a tie, so every process gets the
+/// same answer on every machine. Codes are scanned eight at a time (independent sums the
+/// compiler vectorises; each code's sum is still in dimension order).
+pub fn nearest(codes: &[f32], m: usize, query: &[f32]) -> usize {
+    const L: usize = 8;
+    debug_assert_eq!(codes.len(), m * query.len());
+    let mut best = (f64::INFINITY, 0);
+    let full = m / L * L;
+    for start in (0..full).step_by(L) {
+        let mut acc = [0.0f64; L];
+        for (o, &q) in query.iter().enumerate() {
+            let row: &[f32; L] = codes[o * m + start..o * m + start + L].try_into().expect("a block of L codes");
+            let q = q as f64;
+            for l in 0..L {
+                let x = row[l] as f64 - q;
+                acc[l] += x * x;
+            }
+        }
+        for (l, &d) in acc.iter().enumerate() {
+            if d < best.0 {
+                best = (d, start + l);
+            }
+        }
+    }
+    for i in full..m {
+        let mut d = 0.0f64;
+        for (o, &q) in query.iter().enumerate() {
+            let x = codes[o * m + i] as f64 - q as f64;
+            d += x * x;
+        }
+        if d < best.0 {
+            best = (d, i);
+        }
+    }
+    best.1
+}
+
+/// Codes stored code-major (`[M][k]`) rearranged dimension-major, as [`nearest`] reads them.
+pub fn dimension_major(codes: &[f32], k: usize) -> Vec<f32> {
+    let m = codes.len() / k.max(1);
+    let mut out = vec![0.0f32; m * k];
+    for (i, c) in codes.chunks_exact(k.max(1)).enumerate() {
+        for (o, &v) in c.iter().enumerate() {
+            out[o * m + i] = v;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_is_exact_and_takes_the_lowest_index_on_a_tie() {
+        let codes = dimension_major(&[0.0, 0.0, 1.0, 1.0, -1.0, -1.0, 1.0, 1.0], 2);
+        assert_eq!(nearest(&codes, 4, &[0.9, 1.2]), 1);
+        assert_eq!(nearest(&codes, 4, &[0.0, 0.0]), 0);
+        // Rows 1 and 3 are the same point: the first wins.
+        assert_eq!(nearest(&codes, 4, &[5.0, 5.0]), 1);
+        // Points one f32 step apart.
+        let close = dimension_major(&[1.0f32, 1.0, 1.0 + 1.2e-7, 1.0], 2);
+        assert_eq!(nearest(&close, 2, &[1.0 + 1.0e-7, 1.0]), 1);
+        // Against a plain scan, across block edges (m not a multiple of 8).
+        let mut s = RngKey::new(3, 0, 0, None, Purpose::Exploration).stream();
+        for m in [1, 7, 8, 9, 100] {
+            let k = 5;
+            let rows: Vec<f32> = (0..m * k).map(|_| s.next_f64() as f32 * 2.0 - 1.0).collect();
+            let t = dimension_major(&rows, k);
+            for _ in 0..20 {
+                let q: Vec<f32> = (0..k).map(|_| s.next_f64() as f32 * 2.0 - 1.0).collect();
+                let d = |c: &[f32]| c.iter().zip(&q).map(|(a, b)| (*a as f64 - *b as f64).powi(2)).sum::<f64>();
+                let want = (0..m)
+                    .fold(0, |b, i| if d(&rows[i * k..(i + 1) * k]) < d(&rows[b * k..(b + 1) * k]) { i } else { b });
+                assert_eq!(nearest(&t, m, &q), want, "m {m}");
+            }
+        }
+    }
+
+    #[test]
+    fn decoded_cells_are_distinct_and_inside() {
+        for e in [vec![0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0], vec![9.0, 9.0, -3.0, 9.0], vec![f32::NAN, 2.0]] {
+            let cells = decode_coordinates(3, &e);
+            assert_eq!(cells.len(), e.len() / 2);
+            let set: std::collections::HashSet<_> = cells.iter().collect();
+            assert_eq!(set.len(), cells.len());
+            assert!(cells.iter().all(|c| c.row < 3 && c.col < 3));
+        }
+        assert_eq!(decode_cells(3, &[4.0, 4.0]), vec![Cell::new(1, 1), Cell::new(0, 1)]);
+    }
+}

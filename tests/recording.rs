@@ -439,3 +439,68 @@ for p in sorted((msgs / "msg").glob("*.msg")):
     }
     assert_eq!(n, 1 + gsg_msgs::msg::ALL.len(), "{out}");
 }
+
+/// A malformed sample on every kind of topic the nodes read — truncated, with a string length of
+/// about 2 GiB, noise; sent under each topic's own type name by `gsg node garble` — is dropped
+/// and counted: no node crashes, the run is still the in-process one, and the recorder's bag
+/// passes the independent readers.
+#[test]
+fn malformed_samples_on_every_topic_are_dropped() {
+    if !in_netns("malformed_samples_on_every_topic_are_dropped") {
+        return;
+    }
+    let dir = tmpdir("garbled");
+    let (bag, dds, sim) = (dir.join("bag"), dir.join("dds.jsonl"), dir.join("sim.jsonl"));
+    let launch = Command::new(GSG)
+        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "4", "--seed", "3"])
+        .args(["--trace", dds.to_str().unwrap(), "--record", bag.to_str().unwrap()])
+        .args(["--step-timeout-ms", "20000", "--lockstep", "exact"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start gsg launch");
+    let topics = [
+        "/gsg/drone_0/action",
+        "/gsg/ranger_0/sensor",
+        "/gsg/attacker_0/sensor",
+        "/gsg/team/state",
+        "/gsg/drones/signal",
+        "/gsg/drones/notify",
+        "/gsg/world/state",
+        "/gsg/episode/summary",
+    ];
+    let garblers: Vec<_> = topics
+        .iter()
+        .map(|t| {
+            Command::new(GSG)
+                .args(["node", "garble", "--scenario", "ss-10", "--topic", t, "--count", "6", "--timeout-s", "90"])
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("start a garbler")
+        })
+        .collect();
+    let o = launch.wait_with_output().unwrap();
+    let out = ok(&o, "gsg launch");
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    for (t, g) in topics.iter().zip(garblers) {
+        let go = g.wait_with_output().unwrap();
+        let s = ok(&go, "gsg node garble");
+        let sent: u64 = s.trim().strip_prefix("garbled ").and_then(|n| n.parse().ok()).unwrap_or(0);
+        assert!(sent >= 3, "{t}: the garbler sent {sent}:\n{}", String::from_utf8_lossy(&go.stderr));
+    }
+    let summaries = out.lines().filter(|l| l.starts_with("summary ")).count();
+    assert_eq!(summaries, 4, "every episode completes:\n{out}\n{err}");
+    assert!(!err.contains("panicked") && !err.contains("respawn"), "a node failed:\n{err}");
+    let dropped: Vec<&str> = err.lines().filter(|l| l.contains("undecodable sample on")).collect();
+    eprintln!("{} samples reported dropped, e.g. {:?}", dropped.len(), dropped.iter().take(3).collect::<Vec<_>>());
+    assert!(!dropped.is_empty(), "no node reported a dropped sample:\n{err}");
+    ok(
+        &run(&["simulate", "--scenario", "ss-10", "--episodes", "4", "--seed", "3", "--trace", sim.to_str().unwrap()]),
+        "gsg simulate",
+    );
+    let (a, b) = (std::fs::read_to_string(&dds).unwrap(), std::fs::read_to_string(&sim).unwrap());
+    assert!(!b.is_empty() && a == b, "the garbled run differs from in-process");
+    bag_check(&bag);
+    std::fs::remove_dir_all(&dir).ok();
+}

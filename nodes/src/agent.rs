@@ -293,14 +293,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 }
             }
         };
-        if s.agent_id != name {
-            log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
-            continue;
-        }
-        let Some(pos) = from_msg_cell(grid, &s.position) else {
-            log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
-            continue;
-        };
+        let Some(pos) = sensor_position(&s, &name, grid).map_err(|why| log(&why)).ok() else { continue };
         if s.done {
             // The episode is over: nothing left to tell the team.
             last_ts = None;
@@ -416,35 +409,26 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         last_action = Some(msg);
         observer.acted(action);
         if id.role == Role::Drone {
+            // Signal and Notify carry the same fields.
+            macro_rules! comm {
+                ($publisher:expr, $msg:ident, $topic:expr) => {
+                    if let Some(p) = &$publisher {
+                        let m = $msg {
+                            header: header(stamp),
+                            episode: s.episode,
+                            t: s.t,
+                            drone_id: name.clone(),
+                            cell: s.position.clone(),
+                        };
+                        if p.publish(m).is_ok() {
+                            count_published($topic);
+                        }
+                    }
+                };
+            }
             match observer.my_comm() {
-                Comm::Signal => {
-                    if let Some(p) = &signal_pub {
-                        let m = Signal {
-                            header: header(stamp),
-                            episode: s.episode,
-                            t: s.t,
-                            drone_id: name.clone(),
-                            cell: s.position.clone(),
-                        };
-                        if p.publish(m).is_ok() {
-                            count_published(topics::DRONES_SIGNAL);
-                        }
-                    }
-                }
-                Comm::Notify => {
-                    if let Some(p) = &notify_pub {
-                        let m = Notify {
-                            header: header(stamp),
-                            episode: s.episode,
-                            t: s.t,
-                            drone_id: name.clone(),
-                            cell: s.position.clone(),
-                        };
-                        if p.publish(m).is_ok() {
-                            count_published(topics::DRONES_NOTIFY);
-                        }
-                    }
-                }
+                Comm::Signal => comm!(signal_pub, Signal, topics::DRONES_SIGNAL),
+                Comm::Notify => comm!(notify_pub, Notify, topics::DRONES_NOTIFY),
                 Comm::None => {}
             }
         }
@@ -489,14 +473,7 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
             }
             Some(Inbound::Team(_)) | None => continue,
         };
-        if s.agent_id != name {
-            log(&format!("ignored a sensor message addressed to {:?}", s.agent_id));
-            continue;
-        }
-        let Some(pos) = from_msg_cell(grid, &s.position) else {
-            log(&format!("ignored a sensor message with an off-grid position {:?}", s.position));
-            continue;
-        };
+        let Some(pos) = sensor_position(&s, &name, grid).map_err(|why| log(&why)).ok() else { continue };
         if s.done {
             continue;
         }
@@ -545,6 +522,15 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     }
     log(&format!("stopping ({signals} drone signals seen, {errors} undecodable samples dropped)"));
     Ok(())
+}
+
+/// The agent's cell from a sensor message addressed to `name`; why it is ignored otherwise.
+fn sensor_position(s: &AgentSensor, name: &str, grid: gsg_core::Grid) -> Result<usize, String> {
+    if s.agent_id != name {
+        return Err(format!("ignored a sensor message addressed to {:?}", s.agent_id));
+    }
+    from_msg_cell(grid, &s.position)
+        .ok_or_else(|| format!("ignored a sensor message with an off-grid position {:?}", s.position))
 }
 
 #[cfg(test)]

@@ -134,6 +134,22 @@ enum Node {
     /// A misbehaving peer (tests): one bad action per world step on `/gsg/<target>/action`.
     #[command(hide = true)]
     Inject(InjectArgs),
+    /// A misbehaving peer (tests): one malformed sample per world step on a topic, under its type.
+    #[command(hide = true)]
+    Garble(GarbleArgs),
+}
+
+#[derive(ClapArgs)]
+pub struct GarbleArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// The topic (absolute, e.g. `/gsg/team/state`): one the graph of the scenario records.
+    #[arg(long)]
+    topic: String,
+    #[arg(long, default_value_t = 6)]
+    count: u32,
+    #[arg(long, default_value_t = 60)]
+    timeout_s: u64,
 }
 
 /// `--service-mapping enhanced|cyclone`: how the allocator service maps onto DDS topics, as its
@@ -396,6 +412,17 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
             };
             let sent = crate::inject::run(&i.target, fault, i.count, Duration::from_secs(i.timeout_s))?;
             println!("injected {sent}");
+            Ok(())
+        }
+        Node::Garble(g) => {
+            let l = g.scenario.load()?;
+            let topics = crate::recorder::recorded_topics(&l.game);
+            let spec = topics.iter().find(|t| t.name == g.topic).ok_or_else(|| {
+                let names: Vec<&str> = topics.iter().map(|t| t.name.as_str()).collect();
+                anyhow::anyhow!("--topic {:?} is not a topic of this graph (one of: {})", g.topic, names.join(", "))
+            })?;
+            let sent = crate::inject::garble(&spec.name, &spec.ros_type, g.count, Duration::from_secs(g.timeout_s))?;
+            println!("garbled {sent}");
             Ok(())
         }
         Node::Allocator(al) => {

@@ -1,6 +1,7 @@
-//! A misbehaving peer, for tests and demos of the world's input validation: node
-//! `/gsg/injector` follows `/gsg/world/state` and, at every step, publishes one bad `Action` on
-//! `/gsg/<target>/action`.
+//! Misbehaving peers, for tests and demos of the nodes' input validation. Node `/gsg/injector`
+//! follows `/gsg/world/state` and, at every step, publishes one well-formed but wrong `Action` on
+//! `/gsg/<target>/action`; node `/gsg/garbler` publishes one malformed sample per step (truncated,
+//! oversized, noise) on any topic under that topic's type name.
 
 use std::time::{Duration, Instant};
 
@@ -53,6 +54,125 @@ pub fn run(target: &str, fault: Fault, count: u32, timeout: Duration) -> Result<
         nap();
     }
     log(&format!("sent {sent} bad actions ({fault:?}) on /gsg/{target}/action"));
+    std::thread::sleep(Duration::from_millis(300));
+    Ok(sent)
+}
+
+/// How a garbled sample is broken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Garble {
+    /// The first half of a well-formed sample's body.
+    Truncated,
+    /// A well-formed body whose first string length (the header's `frame_id`, at offset 8) claims
+    /// about 2 GiB, followed by 4 KiB of filler.
+    Oversized,
+    /// 64 bytes of noise.
+    Noise,
+}
+
+impl Garble {
+    pub const ALL: [Garble; 3] = [Garble::Truncated, Garble::Oversized, Garble::Noise];
+
+    /// The broken body (after the 4-byte encapsulation header) made from a well-formed `body`.
+    pub fn apply(self, body: &[u8], k: u64) -> Vec<u8> {
+        match self {
+            Garble::Truncated => body[..(body.len() / 2).max(1).min(body.len())].to_vec(),
+            Garble::Oversized => {
+                let mut b = body.to_vec();
+                b.resize(b.len().max(12), 0);
+                b[8..12].copy_from_slice(&0x7fff_fff0u32.to_le_bytes());
+                b.extend(std::iter::repeat_n(0xab, 4096));
+                b
+            }
+            Garble::Noise => {
+                let mut s = gsg_core::rng::RngKey::new(k, 0, 0, None, gsg_core::rng::Purpose::Custom(900)).stream();
+                (0..64).map(|_| s.below(256) as u8).collect()
+            }
+        }
+    }
+}
+
+/// Raw body bytes, written as they are: CDR writes a tuple of `u8` byte after byte (alignment 1),
+/// so the publisher's payload is the encapsulation header followed by exactly these bytes.
+#[derive(Debug)]
+struct RawBody(Vec<u8>);
+
+impl serde::Serialize for RawBody {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        let mut t = s.serialize_tuple(self.0.len())?;
+        for b in &self.0 {
+            t.serialize_element(b)?;
+        }
+        t.end()
+    }
+}
+
+/// The CDR body of a default sample of the gsg or standard type `ros_type` (`gsg_msgs/msg/Action`).
+fn default_body(ros_type: &str) -> Option<Vec<u8>> {
+    use gsg_msgs::RosMessage;
+    use gsg_msgs::std_types::{Clock, MarkerArray, OccupancyGrid};
+    use gsg_msgs::{AgentSensor, Deployment, EpisodeSummary, Notify, Signal, TeamState};
+    macro_rules! by_type {
+        ($($t:ty),*) => {
+            $(if ros_type == <$t as RosMessage>::ROS_TYPE_NAME {
+                return gsg_msgs::to_cdr(&<$t>::default()).ok().map(|b| b[4..].to_vec());
+            })*
+        };
+    }
+    by_type!(
+        Action,
+        AgentSensor,
+        TeamState,
+        Signal,
+        Notify,
+        WorldState,
+        EpisodeSummary,
+        Deployment,
+        Clock,
+        MarkerArray,
+        OccupancyGrid
+    );
+    None
+}
+
+/// Publishes `count` malformed samples on `topic` (an absolute name, e.g. `/gsg/team/state`) under
+/// its type `ros_type`, one per world step, cycling through [`Garble::ALL`]; returns how many it sent.
+pub fn garble(topic: &str, ros_type: &str, count: u32, timeout: Duration) -> Result<u32> {
+    set_label("garbler");
+    let body = default_body(ros_type).ok_or_else(|| anyhow::anyhow!("no message type {ros_type:?}"))?;
+    let (package, type_name) =
+        ros_type.split_once("/msg/").ok_or_else(|| anyhow::anyhow!("{ros_type:?} is not a package/msg/Name type"))?;
+    let (ns, base) =
+        topic.rsplit_once('/').ok_or_else(|| anyhow::anyhow!("{topic:?} is not an absolute topic name"))?;
+    let mut rn = RosNode::start("garbler")?;
+    let states: Subscription<WorldState> = rn.subscription(topics::WORLD_STATE)?;
+    let qos = gsg_msgs::qos::reliable();
+    let topic_name = gsg_msgs::ros2_client::Name::new(if ns.is_empty() { "/" } else { ns }, base)
+        .map_err(|e| anyhow::anyhow!("topic {topic}: {e}"))?;
+    let t = rn
+        .node
+        .create_topic(&topic_name, gsg_msgs::ros2_client::MessageTypeName::new(package, type_name), &qos)
+        .map_err(|e| anyhow::anyhow!("topic {topic}: {e}"))?;
+    let out: Publisher<RawBody> =
+        rn.node.create_publisher(&t, Some(qos)).map_err(|e| anyhow::anyhow!("publisher {topic}: {e}"))?;
+    let deadline = Instant::now() + timeout;
+    let (mut sent, mut errors, mut last) = (0u32, 0, None);
+    while sent < count && Instant::now() < deadline && !stopping() {
+        for s in drain(&states, "world/state", &mut errors) {
+            if s.done || last == Some((s.episode, s.t)) || sent >= count {
+                continue;
+            }
+            last = Some((s.episode, s.t));
+            let g = Garble::ALL[sent as usize % Garble::ALL.len()];
+            match out.publish(RawBody(g.apply(&body, sent as u64))) {
+                Ok(()) => sent += 1,
+                Err(e) => log(&format!("publish failed: {e:?}")),
+            }
+        }
+        nap();
+    }
+    log(&format!("sent {sent} malformed samples on {topic} ({ros_type})"));
     std::thread::sleep(Duration::from_millis(300));
     Ok(sent)
 }

@@ -16,7 +16,6 @@ use gsg_learn::alloc_policy::{
 };
 use gsg_learn::alloc_train::{AllocTrainer, IterLog, converged_at};
 use gsg_learn::embed::{EmbedConfig, Embedding, Side};
-use gsg_learn::policy::LearnedPatrol;
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -212,7 +211,7 @@ pub fn run(a: Args) -> Result<()> {
         None => AllocConfig::default(),
     };
     config.max_iterations = a.iterations;
-    let (patrol, patrol_dir) = load_patrol(&a, &l)?;
+    let (patrol, patrol_dir) = super::common::payoff_patrol(a.random_patrol, a.patrol_policy.as_deref(), &l)?;
     let seeds = super::common::parse_seeds(&a.eval_seeds)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if matches!(a.algo, Algo::Lp) {
@@ -315,22 +314,6 @@ pub fn run(a: Args) -> Result<()> {
         write_alloc_manifest(&a.out, &m)?;
     }
     Ok(())
-}
-
-fn load_patrol(a: &Args, l: &gsg_scenario::Loaded) -> Result<(Patrol, Option<String>)> {
-    if a.random_patrol {
-        return Ok((Patrol::Random, None));
-    }
-    let dir = a
-        .patrol_policy
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("policies").join(gsg_learn::shipped::shipped_name(&l.scenario)));
-    let (p, notes) = LearnedPatrol::load(&dir, &l.scenario)
-        .with_context(|| format!("loading the patrol policy {} (or pass --random-patrol)", dir.display()))?;
-    for n in notes {
-        eprintln!("note: {n}");
-    }
-    Ok((Patrol::Learned(Box::new(p)), Some(dir.display().to_string())))
 }
 
 fn write_timing(dir: &Path, t: &Timing) -> Result<()> {

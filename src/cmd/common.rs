@@ -22,6 +22,28 @@ pub fn allocation_policy(dir: &Path, game: &Arc<gsg_core::Game>) -> Result<Alloc
     Ok(p)
 }
 
+/// The patrol that plays the allocation stage's payoffs: random patrol, or a patrol policy folder
+/// (default: the shipped policy of the scenario); returns it and the folder it came from.
+pub fn payoff_patrol(
+    random: bool,
+    dir: Option<&Path>,
+    l: &gsg_scenario::Loaded,
+) -> Result<(gsg_learn::alloc::Patrol, Option<String>)> {
+    use gsg_learn::alloc::Patrol;
+    if random {
+        return Ok((Patrol::Random, None));
+    }
+    let dir = dir
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("policies").join(gsg_learn::shipped::shipped_name(&l.scenario)));
+    let (p, notes) = gsg_learn::policy::LearnedPatrol::load(&dir, &l.scenario)
+        .with_context(|| format!("loading the patrol policy {} (or pass --random-patrol)", dir.display()))?;
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+    Ok((Patrol::Learned(Box::new(p)), Some(dir.display().to_string())))
+}
+
 /// Where each side's deployments come from: a planned deployment file's sides, else the
 /// allocation policy (learned or LP), else uniform. Prints the loader's notes.
 pub fn deployments(

@@ -574,20 +574,7 @@ pub fn run_exploit(a: ExploitArgs) -> Result<()> {
         (Some(dir), None) => Some(super::common::allocation_policy(dir, &l.game)?),
         (None, Some(_)) => None,
     };
-    let patrol = if a.random_patrol {
-        Patrol::Random
-    } else {
-        let dir = a
-            .patrol_policy
-            .clone()
-            .unwrap_or_else(|| PathBuf::from("policies").join(gsg_learn::shipped::shipped_name(&l.scenario)));
-        let (p, notes) = LearnedPatrol::load(&dir, &l.scenario)
-            .with_context(|| format!("loading the patrol policy {} (or pass --random-patrol)", dir.display()))?;
-        for n in notes {
-            eprintln!("note: {n}");
-        }
-        Patrol::Learned(Box::new(p))
-    };
+    let (patrol, _) = super::common::payoff_patrol(a.random_patrol, a.patrol_policy.as_deref(), &l)?;
     let mut sim = PayoffSimulator::new(l.game.clone(), patrol, 7, super::common::EVAL_BATCH);
     let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * super::common::EVAL_BATCH as u64);
     let cfg = a.br.config();

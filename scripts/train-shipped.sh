@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # Reproduces the shipped patrol policies in policies/ (one training run per line below).
 # Usage: scripts/train-shipped.sh [NAME ...]   (default: all). Each run is
-#   gsg train patrol --scenario PRESET [--beta B --kappa K] --steps S --parallel P --seed 0 --out policies/NAME
-# then its checkpoint folder is removed (the final weights are the policy).
+#   gsg train patrol --scenario PRESET [--beta B --kappa K] --steps S --parallel P --seed SEED
+#     [--config CONFIG] --out policies/NAME
+# then its checkpoint folder is removed (the final weights are the policy). SEED and CONFIG are
+# the optional last columns (default 0, none): sr-10 is n-step training seed 2, picked from three
+# (policies/README.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 GSG="${GSG:-target/release/gsg}"
@@ -10,7 +13,7 @@ if [ "$GSG" = target/release/gsg ]; then
   source scripts/torch-env.sh
   cargo build --release --locked -q -p gsg
 fi
-# name preset beta kappa steps parallel-episodes
+# name preset beta kappa steps parallel-episodes [seed [config]]
 RUNS="
 ss-15 ss-15 0 0 600000 4
 ms-15 ms-15 0 0 600000 16
@@ -18,7 +21,7 @@ ss-10 ss-10 0 0 200000 16
 ms-10 ms-10 0 0 200000 4
 sr-15 sr-15 0 0 300000 4
 mr-15 mr-15 0 0 300000 4
-sr-10 sr-10 0 0 200000 4
+sr-10 sr-10 0 0 200000 4 2 configs/nstep3.toml
 mr-10 mr-10 0 0 200000 4
 ss-15-b0.25-k0.25 ss-15 0.25 0.25 300000 4
 ms-15-b0.25-k0.25 ms-15 0.25 0.25 300000 4
@@ -26,11 +29,13 @@ ss-15-b0.75-k0.75 ss-15 0.75 0.75 300000 4
 ms-15-b0.75-k0.75 ms-15 0.75 0.75 300000 4
 "
 want=" $* "
-echo "$RUNS" | while read -r name preset beta kappa steps parallel; do
+echo "$RUNS" | while read -r name preset beta kappa steps parallel seed config; do
   [ -n "$name" ] || continue
   if [ $# -gt 0 ] && [[ "$want" != *" $name "* ]]; then continue; fi
   echo "== $name"
-  "$GSG" train patrol --scenario "$preset" --beta "$beta" --kappa "$kappa" --steps "$steps" --parallel "$parallel" --seed 0 \
-    --out "policies/$name" --quiet --checkpoint-every 50000
+  extra=()
+  [ -n "${config:-}" ] && extra=(--config "$config")
+  "$GSG" train patrol --scenario "$preset" --beta "$beta" --kappa "$kappa" --steps "$steps" --parallel "$parallel" \
+    --seed "${seed:-0}" "${extra[@]}" --out "policies/$name" --quiet --checkpoint-every 50000
   rm -rf "policies/$name/checkpoint"
 done

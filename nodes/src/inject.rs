@@ -21,38 +21,53 @@ pub enum Fault {
     BadIndex,
 }
 
+/// Calls `send` once for each new step of the world (not its end states) until it has sent
+/// `count` or `timeout` passed; `send` returns `None` to skip a step. Returns how many were sent.
+fn once_per_step(
+    states: &Subscription<WorldState>,
+    count: u32,
+    timeout: Duration,
+    mut send: impl FnMut(&WorldState) -> Option<std::result::Result<(), String>>,
+) -> u32 {
+    let deadline = Instant::now() + timeout;
+    let (mut sent, mut errors, mut last) = (0u32, 0, None);
+    while sent < count && Instant::now() < deadline && !stopping() {
+        for s in drain(states, "world/state", &mut errors) {
+            if s.done || last == Some((s.episode, s.t)) || sent >= count {
+                continue;
+            }
+            last = Some((s.episode, s.t));
+            match send(&s) {
+                Some(Ok(())) => sent += 1,
+                Some(Err(e)) => log(&format!("publish failed: {e}")),
+                None => {}
+            }
+        }
+        nap();
+    }
+    sent
+}
+
 /// Sends `count` bad actions (one per world step), then returns how many it sent.
 pub fn run(target: &str, fault: Fault, count: u32, timeout: Duration) -> Result<u32> {
     set_label("injector");
     let mut rn = RosNode::start("injector")?;
     let states: Subscription<WorldState> = rn.subscription(topics::WORLD_STATE)?;
     let out: Publisher<Action> = rn.publisher(&topics::action(target))?;
-    let deadline = Instant::now() + timeout;
-    let mut sent = 0;
-    let mut errors = 0;
-    let mut last = None;
-    while sent < count && Instant::now() < deadline && !stopping() {
-        for s in drain(&states, "world/state", &mut errors) {
-            if s.done || last == Some((s.episode, s.t)) {
-                continue;
-            }
-            last = Some((s.episode, s.t));
-            let (episode, t, agent_id, action) = match fault {
-                Fault::UnknownAgent => (s.episode, s.t, "drone_99".to_string(), 0),
-                Fault::PastStep if s.t > 0 => (s.episode, s.t - 1, target.to_string(), 4),
-                // Episode 0, t 0 has no past step: wait for the next.
-                Fault::PastStep if s.episode == 0 => continue,
-                Fault::PastStep => (s.episode - 1, 0, target.to_string(), 4),
-                Fault::BadIndex => (s.episode, s.t, target.to_string(), 200),
-            };
-            let msg = Action { header: header(s.header.stamp), episode, t, agent_id, action };
-            match out.publish(msg) {
-                Ok(()) => sent += 1,
-                Err(e) => log(&format!("publish failed: {e:?}")),
-            }
-        }
-        nap();
-    }
+    let sent = once_per_step(&states, count, timeout, |s| {
+        let (episode, t, agent_id, action) = match fault {
+            Fault::UnknownAgent => (s.episode, s.t, "drone_99".to_string(), 0),
+            Fault::PastStep if s.t > 0 => (s.episode, s.t - 1, target.to_string(), 4),
+            // Episode 0, t 0 has no past step: wait for the next.
+            Fault::PastStep if s.episode == 0 => return None,
+            Fault::PastStep => (s.episode - 1, 0, target.to_string(), 4),
+            Fault::BadIndex => (s.episode, s.t, target.to_string(), 200),
+        };
+        Some(
+            out.publish(Action { header: header(s.header.stamp), episode, t, agent_id, action })
+                .map_err(|e| format!("{e:?}")),
+        )
+    });
     log(&format!("sent {sent} bad actions ({fault:?}) on /gsg/{target}/action"));
     std::thread::sleep(Duration::from_millis(300));
     Ok(sent)
@@ -156,22 +171,12 @@ pub fn garble(topic: &str, ros_type: &str, count: u32, timeout: Duration) -> Res
         .map_err(|e| anyhow::anyhow!("topic {topic}: {e}"))?;
     let out: Publisher<RawBody> =
         rn.node.create_publisher(&t, Some(qos)).map_err(|e| anyhow::anyhow!("publisher {topic}: {e}"))?;
-    let deadline = Instant::now() + timeout;
-    let (mut sent, mut errors, mut last) = (0u32, 0, None);
-    while sent < count && Instant::now() < deadline && !stopping() {
-        for s in drain(&states, "world/state", &mut errors) {
-            if s.done || last == Some((s.episode, s.t)) || sent >= count {
-                continue;
-            }
-            last = Some((s.episode, s.t));
-            let g = Garble::ALL[sent as usize % Garble::ALL.len()];
-            match out.publish(RawBody(g.apply(&body, sent as u64))) {
-                Ok(()) => sent += 1,
-                Err(e) => log(&format!("publish failed: {e:?}")),
-            }
-        }
-        nap();
-    }
+    let mut k = 0u64;
+    let sent = once_per_step(&states, count, timeout, |_| {
+        let g = Garble::ALL[k as usize % Garble::ALL.len()];
+        k += 1;
+        Some(out.publish(RawBody(g.apply(&body, k - 1))).map_err(|e| format!("{e:?}")))
+    });
     log(&format!("sent {sent} malformed samples on {topic} ({ros_type})"));
     std::thread::sleep(Duration::from_millis(300));
     Ok(sent)

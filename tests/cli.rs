@@ -313,6 +313,7 @@ fn only_the_nodes_that_run_a_network_load_libtorch() {
             && !e.contains("panicked"),
         "{e}"
     );
+    std::fs::remove_dir_all(&broken).ok();
     let o = Command::new(env!("CARGO_BIN_EXE_gsg-node"))
         .args(["agent", "--role", "drone", "--id", "0", "--scenario", "ss-10", "--policy", "policies/ss-10"])
         .current_dir(env!("CARGO_MANIFEST_DIR"))

@@ -49,6 +49,30 @@ pub fn normal(s: &mut Stream) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
 }
 
+/// A Gaussian actor's draw: `mean + sd * z` per dimension, `z` the stream's standard normals.
+pub fn draw_gaussian(mean: &[f32], sd: &[f32], s: &mut Stream) -> Vec<f32> {
+    mean.iter().zip(sd).map(|(mu, sd)| mu + sd * normal(s) as f32).collect()
+}
+
+/// A categorical actor's draw for each of `agents` agents: the cell index (as `f32`) where the
+/// cumulative probability of its row of `probs` (agent-major, rows of `cells`) first exceeds a
+/// uniform from the stream; the last cell if rounding leaves the sum short.
+pub fn draw_cells(probs: &[f32], agents: usize, cells: usize, s: &mut Stream) -> Vec<f32> {
+    (0..agents)
+        .map(|a| {
+            let u = s.next_f64();
+            let mut acc = 0.0f64;
+            probs[a * cells..(a + 1) * cells]
+                .iter()
+                .position(|&q| {
+                    acc += q as f64;
+                    u < acc
+                })
+                .unwrap_or(cells - 1) as f32
+        })
+        .collect()
+}
+
 /// The stream a served policy draws `side`'s deployment of `(seed, episode)` from.
 pub fn serving_stream(seed: u64, episode: u64, side: Side) -> Stream {
     RngKey::new(seed, episode, 0, None, Purpose::Custom(300 + side as u32)).stream()

@@ -157,7 +157,7 @@ impl GaussianActor {
         let (m, v) = tch::no_grad(|| self.heads(x));
         let m: Vec<f32> = Vec::try_from(m).unwrap_or_default();
         let sd: Vec<f32> = Vec::try_from(v.sqrt()).unwrap_or_default();
-        (0..n).map(|_| m.iter().zip(&sd).map(|(mu, s_)| mu + s_ * normal(s) as f32).collect()).collect()
+        (0..n).map(|_| gsg_core::policy_space::draw_gaussian(&m, &sd, s)).collect()
     }
 
     /// `log pi(e)` for embeddings `[B, k]`, with gradient.
@@ -233,26 +233,7 @@ impl CategoricalActor {
     /// `n` draws, each the cell index of every agent (as `f32`), deterministic in the stream.
     pub fn sample(&self, x: &Tensor, n: usize, s: &mut Stream) -> Vec<Vec<f32>> {
         let p = self.probabilities(x);
-        (0..n)
-            .map(|_| {
-                (0..self.agents)
-                    .map(|k| {
-                        let row = &p[k * self.cells..(k + 1) * self.cells];
-                        let u = s.next_f64();
-                        let mut acc = 0.0f64;
-                        let mut pick = self.cells - 1;
-                        for (i, &q) in row.iter().enumerate() {
-                            acc += q as f64;
-                            if u < acc {
-                                pick = i;
-                                break;
-                            }
-                        }
-                        pick as f32
-                    })
-                    .collect()
-            })
-            .collect()
+        (0..n).map(|_| gsg_core::policy_space::draw_cells(&p, self.agents, self.cells, s)).collect()
     }
 
     /// `log pi(e)` of one draw, with gradient.

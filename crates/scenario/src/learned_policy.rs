@@ -16,8 +16,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use gsg_core::policy_space::{
-    CodeScale, Representation, decode_cells, decode_coordinates, input_indices, input_len, nearest, normal,
-    sample_allocation, serving_stream,
+    CodeScale, Representation, decode_cells, decode_coordinates, draw_cells, draw_gaussian, input_indices, input_len,
+    nearest, sample_allocation, serving_stream,
 };
 use gsg_core::{Allocation, DeploymentPolicy, Game, Scenario, Side, SideCells, side_cells};
 use serde::Deserialize;
@@ -111,11 +111,6 @@ pub struct LearnedPolicy {
     uniform_defender: bool,
     describe: String,
     trained: Scenario,
-}
-
-/// Whether `dir` holds a learned allocation policy.
-pub fn is_learned(dir: &Path) -> bool {
-    dir.join(MANIFEST_FILE).is_file()
 }
 
 fn dense(w: &[f32], b: &[f32], x: &[f32]) -> Vec<f32> {
@@ -254,22 +249,8 @@ impl LearnedPolicy {
     pub fn draw(&self, side: Side, seed: u64, episode: u64) -> Vec<f32> {
         let mut s = serving_stream(seed, episode, side);
         match &self.served(side).actor {
-            Actor::Gaussian { mean, sd } => {
-                mean.iter().zip(sd).map(|(mu, sd)| mu + sd * normal(&mut s) as f32).collect()
-            }
-            Actor::Categorical { probs, agents, cells } => (0..*agents)
-                .map(|a| {
-                    let u = s.next_f64();
-                    let mut acc = 0.0f64;
-                    let row = &probs[a * cells..(a + 1) * cells];
-                    row.iter()
-                        .position(|&q| {
-                            acc += q as f64;
-                            u < acc
-                        })
-                        .unwrap_or(cells - 1) as f32
-                })
-                .collect(),
+            Actor::Gaussian { mean, sd } => draw_gaussian(mean, sd, &mut s),
+            Actor::Categorical { probs, agents, cells } => draw_cells(probs, *agents, *cells, &mut s),
         }
     }
 

@@ -49,8 +49,11 @@ echo "---- graph_peer (Python, Cyclone DDS), exit $peer_rc"; grep -E '^PEER (nod
 cyclone_domain=$(( (ROS_DOMAIN_ID + 1) % 233 ))
 ROS_DOMAIN_ID=$cyclone_domain "$PY" -u "$here/service_peer.py" 120 >"$logs/service.log" 2>&1 &
 service_pid=$!
-ROS_DOMAIN_ID=$cyclone_domain "$GSG_BIN" launch --host-network --scenario ss-10 --episodes 1 --seed 2 \
-  --service-mapping cyclone --step-timeout-ms 5000 >"$logs/launch-cyclone.log" 2>&1 &
+# Paced (2 episodes of 10 steps at 2 steps/s: about 10 s) so the allocator outlives the peer's
+# re-asks: a request or reply sent before both directions matched is lost (volatile), and an
+# unpaced episode ends in about a second.
+ROS_DOMAIN_ID=$cyclone_domain "$GSG_BIN" launch --host-network --scenario ss-10 --episodes 2 --seed 2 \
+  --rate 2 --service-mapping cyclone --step-timeout-ms 5000 >"$logs/launch-cyclone.log" 2>&1 &
 cyclone_pid=$!
 set +e
 wait "$service_pid"; service_rc=$?

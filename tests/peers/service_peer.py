@@ -57,7 +57,7 @@ def main():
     last = 0.0
     end = time.monotonic() + seconds
     while time.monotonic() < end and len(answers) < len(asks):
-        if time.monotonic() - last > 1.0:
+        if time.monotonic() - last > 0.25:
             # Re-asked until answered: the server may not have matched this writer yet.
             last = time.monotonic()
             for seq, (side, _) in asks.items():

@@ -11,14 +11,13 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 seconds="${1:-300}"; scenario="${2:-ms-10}"; out="${3:-$root/runs/soak}"
-if [ "${GSG_SOAK_IN_NETNS:-}" != 1 ]; then
-  gsg="${GSG_BIN:-$root/target/release/gsg}"
-  if [ ! -x "$gsg" ]; then (cd "$root" && source scripts/torch-env.sh && cargo build --release --locked -q); fi
-  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
-  mkdir -p "$out"
-  exec env GSG_SOAK_IN_NETNS=1 GSG_BIN="$gsg" "${ns[@]}" "$0" "$seconds" "$scenario" "$out"
-fi
 source "$root/tests/peers/netns.sh"
+if [ "${GSG_SOAK_IN_NETNS:-}" != 1 ]; then
+  gsg="$(built_bin soak "${GSG_BIN:-}" target/release/gsg --release --locked)"
+  mkdir -p "$out"
+  netns_reexec GSG_SOAK_IN_NETNS=1 GSG_BIN="$gsg" -- "$seconds" "$scenario" "$out"
+  exit $?
+fi
 netns_up soak
 cd "$root"
 exec python3 - "$GSG_BIN" "$seconds" "$scenario" "$out" "${GSG_SOAK_INTERVAL:-10}" <<'PY'

@@ -18,21 +18,26 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Show, validate or list scenarios.
-    Scenario(cmd::scenario::Args),
+    #[command(subcommand)]
+    Scenario(cmd::scenario::Command),
     /// Play patrolling episodes in-process and print each episode's outcome.
     Simulate(cmd::simulate::Args),
     /// Train policies (patrol: multi-agent Double DQN).
-    Train(cmd::train::Args),
+    #[command(subcommand)]
+    Train(cmd::train::Command),
     /// Evaluate policies against baselines on fixed seeds.
-    Eval(cmd::eval::Args),
+    #[command(subcommand)]
+    Eval(cmd::eval::Command),
     /// Benchmarks (see BENCHMARKS.md).
-    Bench(cmd::bench::Args),
+    #[command(subcommand)]
+    Bench(cmd::bench::Command),
     /// Run one node of the ROS 2 graph (world, agent, allocator); see docs/ros2.md.
     Node(cmd::node::Args),
     /// Start the whole ROS 2 graph (world, allocator, agents) as child processes.
     Launch(cmd::launch::Args),
     /// Recorded patrols (rosbag2, MCAP): info, repair, dump, replay.
-    Bag(cmd::bag::Args),
+    #[command(subcommand)]
+    Bag(cmd::bag::Command),
     /// Draw a recorded episode (GIF or PNG) or an attack heatmap from a bag.
     Render(cmd::bag::RenderArgs),
     /// What a patrol does (signal or notify by the distance to the rangers, group structure,

@@ -6,6 +6,19 @@ use anyhow::{Context, Result, anyhow};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
+/// The colours of a chart's series (bars or lines), in order; repeated past the last.
+const SERIES: [RGBColor; 9] = [
+    RGBColor(200, 40, 40),
+    RGBColor(40, 90, 200),
+    RGBColor(40, 150, 60),
+    RGBColor(230, 140, 20),
+    RGBColor(130, 60, 170),
+    RGBColor(120, 120, 120),
+    RGBColor(150, 90, 40),
+    RGBColor(20, 20, 20),
+    RGBColor(0, 170, 170),
+];
+
 static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
 pub(crate) fn register_font() {
@@ -164,18 +177,8 @@ pub fn grouped_bars(
         .y_desc(y_label)
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    let palette = [
-        RGBColor(200, 60, 60),
-        RGBColor(150, 150, 150),
-        RGBColor(60, 120, 200),
-        RGBColor(40, 160, 70),
-        RGBColor(230, 150, 30),
-        RGBColor(130, 70, 170),
-        RGBColor(150, 100, 50),
-        RGBColor(30, 30, 30),
-    ];
     for (si, name) in series.iter().enumerate() {
-        let colour = palette[si % palette.len()];
+        let colour = SERIES[si % SERIES.len()];
         let bars: Vec<(f64, f64, f64)> = values
             .iter()
             .enumerate()
@@ -313,19 +316,8 @@ pub fn curves(
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    let palette = [
-        RGBColor(200, 40, 40),
-        RGBColor(40, 90, 200),
-        RGBColor(40, 150, 60),
-        RGBColor(230, 140, 20),
-        RGBColor(130, 60, 170),
-        RGBColor(120, 120, 120),
-        RGBColor(150, 90, 40),
-        RGBColor(20, 20, 20),
-        RGBColor(0, 170, 170),
-    ];
     for (k, (name, pts)) in smooth.into_iter().enumerate() {
-        let c = palette[k % palette.len()];
+        let c = SERIES[k % SERIES.len()];
         chart
             .draw_series(LineSeries::new(pts, c.stroke_width(2)))
             .map_err(|e| anyhow!("{e}"))?

@@ -6,7 +6,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{ok, run, tmpdir};
+use common::{ok, run, run_words, tmpdir};
 
 /// A tiny `gsg train alloc` into `out`.
 fn train(algo: &str, scenario: &str, out: &Path, extra: &[&str]) -> String {
@@ -116,18 +116,8 @@ fn every_allocation_trainer_and_the_table() {
 
 #[test]
 fn a_missing_patrol_policy_is_a_clear_error() {
-    let o = run(&[
-        "train",
-        "alloc",
-        "--algo",
-        "copo",
-        "--scenario",
-        "ss-10",
-        "--patrol-policy",
-        "/nonexistent/policy",
-        "--out",
-        "/tmp/never",
-    ]);
+    let o =
+        run_words("train alloc --algo copo --scenario ss-10 --patrol-policy /nonexistent/policy --out /tmp/never", &[]);
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("/nonexistent/policy") && e.contains("--random-patrol"), "{e}");

@@ -212,22 +212,8 @@ fn the_launch_plan_lists_every_node_with_its_command() {
     let plan: serde_json::Value = serde_json::from_slice(&o.stdout).expect("plan JSON");
     let nodes = plan["nodes"].as_array().unwrap();
     let names: Vec<&str> = nodes.iter().map(|n| n["name"].as_str().unwrap()).collect();
-    assert_eq!(
-        names,
-        [
-            "recorder",
-            "allocator",
-            "clock",
-            "drone_0",
-            "drone_1",
-            "drone_2",
-            "ranger_0",
-            "ranger_1",
-            "attacker_0",
-            "attacker_1",
-            "world"
-        ]
-    );
+    let want = "recorder allocator clock drone_0 drone_1 drone_2 ranger_0 ranger_1 attacker_0 attacker_1 world";
+    assert_eq!(names, want.split(' ').collect::<Vec<_>>());
     for n in nodes {
         let cmd: Vec<&str> = n["cmd"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
         let name = n["name"].as_str().unwrap();

@@ -105,21 +105,17 @@ fn golden_path() -> PathBuf {
     repo().join("tests/golden/patrol-ss10-seed7.jsonl")
 }
 
+/// `gsg launch` of ss-10 (in this namespace) recording `episodes` of run seed `seed` into `bag`.
+fn recorded_launch_args<'a>(bag: &'a Path, episodes: &'a str, seed: &'a str) -> Vec<&'a str> {
+    let words = "launch --host-network --scenario ss-10 --episodes";
+    let mut args: Vec<&str> = words.split(' ').collect();
+    args.extend([episodes, "--seed", seed, "--record", bag.to_str().unwrap()]);
+    args
+}
+
 fn launch_recorded(bag: &Path, episodes: &str, extra: &[&str]) -> std::process::Output {
-    let mut args = vec![
-        "launch",
-        "--host-network",
-        "--scenario",
-        "ss-10",
-        "--episodes",
-        episodes,
-        "--seed",
-        "7",
-        "--step-timeout-ms",
-        "3000",
-        "--record",
-        bag.to_str().unwrap(),
-    ];
+    let mut args = recorded_launch_args(bag, episodes, "7");
+    args.extend_from_slice(&["--step-timeout-ms", "3000"]);
     args.extend_from_slice(extra);
     run(&args)
 }
@@ -252,23 +248,26 @@ fn gsg_bag_messages(bag: &Path) -> BTreeMap<String, Vec<serde_json::Value>> {
 
 /// Starts `gsg launch --record` with piped output; returns the child and its stdout lines as they
 /// come, and its stderr lines.
-fn spawn_launch(
-    bag: &Path,
-    episodes: &str,
-) -> (std::process::Child, std::sync::mpsc::Receiver<String>, std::sync::mpsc::Receiver<String>) {
+/// A recorded `gsg launch` (ss-10, seed 3) running in the background, its stdout and stderr
+/// lines arriving on `out` and `err`.
+struct Recording {
+    dir: PathBuf,
+    bag: PathBuf,
+    child: std::process::Child,
+    out: std::sync::mpsc::Receiver<String>,
+    err: std::sync::mpsc::Receiver<String>,
+}
+
+/// Starts [`Recording`] of `episodes` into a fresh `<folder>/bag` when `test` runs inside its
+/// network namespace ([`in_netns`]); `None` in the outer run.
+fn start_recording(test: &str, folder: &str, episodes: &str) -> Option<Recording> {
+    if !in_netns(test) {
+        return None;
+    }
+    let dir = tmpdir(folder);
+    let bag = dir.join("bag");
     let mut child = Command::new(GSG)
-        .args([
-            "launch",
-            "--host-network",
-            "--scenario",
-            "ss-10",
-            "--episodes",
-            episodes,
-            "--seed",
-            "3",
-            "--record",
-            bag.to_str().unwrap(),
-        ])
+        .args(recorded_launch_args(&bag, episodes, "3"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -284,7 +283,7 @@ fn spawn_launch(
     };
     let out = pipe(Box::new(child.stdout.take().unwrap()));
     let err = pipe(Box::new(child.stderr.take().unwrap()));
-    (child, out, err)
+    Some(Recording { dir, bag, child, out, err })
 }
 
 fn wait_for_line(rx: &std::sync::mpsc::Receiver<String>, seen: &mut Vec<String>, prefix: &str, n: usize) {
@@ -300,12 +299,11 @@ fn wait_for_line(rx: &std::sync::mpsc::Receiver<String>, seen: &mut Vec<String>,
 
 #[test]
 fn ctrl_c_on_the_launcher_leaves_a_complete_bag() {
-    if !in_netns("ctrl_c_on_the_launcher_leaves_a_complete_bag") {
+    let Some(Recording { dir, bag, mut child, out, .. }) =
+        start_recording("ctrl_c_on_the_launcher_leaves_a_complete_bag", "ctrl-c", "500")
+    else {
         return;
-    }
-    let dir = tmpdir("ctrl-c");
-    let bag = dir.join("bag");
-    let (mut child, out, _err) = spawn_launch(&bag, "500");
+    };
     let mut seen = Vec::new();
     wait_for_line(&out, &mut seen, "summary ", 1);
     // SAFETY: a signal to our own child.
@@ -327,12 +325,11 @@ fn ctrl_c_on_the_launcher_leaves_a_complete_bag() {
 
 #[test]
 fn a_recorder_killed_with_sigkill_leaves_a_repairable_bag() {
-    if !in_netns("a_recorder_killed_with_sigkill_leaves_a_repairable_bag") {
+    let Some(Recording { dir, bag, mut child, out, err }) =
+        start_recording("a_recorder_killed_with_sigkill_leaves_a_repairable_bag", "kill-9", "4")
+    else {
         return;
-    }
-    let dir = tmpdir("kill-9");
-    let bag = dir.join("bag");
-    let (mut child, out, err) = spawn_launch(&bag, "4");
+    };
     let mut seen_err = Vec::new();
     wait_for_line(&err, &mut seen_err, "launch: started", 1);
     let started = seen_err.iter().find(|l| l.starts_with("launch: started")).unwrap();

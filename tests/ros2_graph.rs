@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 mod common;
 
-use common::{GSG, in_netns, ok, run, tmpdir};
+use common::{GSG, in_netns, ok, run, run_words, tmpdir};
 
 fn lines(p: &Path) -> Vec<String> {
     std::fs::read_to_string(p).unwrap_or_default().lines().map(str::to_string).collect()
@@ -128,26 +128,10 @@ fn the_allocator_serves_learned_deployments_as_in_process() {
     let alloc = d.join("alloc");
     let a = alloc.display().to_string();
     // A tiny coPO allocation policy (the wiring, not its quality, is under test here).
-    let o = run(&[
-        "train",
-        "alloc",
-        "--algo",
-        "copo",
-        "--scenario",
-        "ss-10",
-        "--random-patrol",
-        "--iterations",
-        "3",
-        "--embed-samples",
-        "1500",
-        "--eval-episodes",
-        "2",
-        "--eval-seeds",
-        "1",
-        "--quiet",
-        "--out",
-        &a,
-    ]);
+    let o = run_words(
+        "train alloc --algo copo --scenario ss-10 --random-patrol --iterations 3 --embed-samples 1500 --eval-episodes 2 --eval-seeds 1 --quiet --out",
+        &[&a],
+    );
     ok(&o, "gsg train alloc");
     let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("policies/ss-10").display().to_string();
     let base = ["--scenario", "ss-10", "--episodes", "3", "--seed", "5", "--defender", "learned", "--policy", &p];
@@ -172,22 +156,10 @@ fn the_allocator_serves_learned_deployments_as_in_process() {
     assert_ne!(lines(&dds), lines(&uni), "the learned policy served the uniform allocations");
     // The LP baseline's policy is served the same way (one serving type for every algorithm).
     let lp = d.join("lp").display().to_string();
-    let o = run(&[
-        "train",
-        "alloc",
-        "--algo",
-        "lp",
-        "--scenario",
-        "ss-10",
-        "--random-patrol",
-        "--lp-rounds",
-        "1",
-        "--eval-episodes",
-        "0",
-        "--quiet",
-        "--out",
-        &lp,
-    ]);
+    let o = run_words(
+        "train alloc --algo lp --scenario ss-10 --random-patrol --lp-rounds 1 --eval-episodes 0 --quiet --out",
+        &[&lp],
+    );
     ok(&o, "gsg train alloc --algo lp");
     served(&lp, "lp", "LP allocation policy");
 }

@@ -5,7 +5,7 @@ use std::process::Output;
 
 mod common;
 
-use common::{gsg, tmpdir};
+use common::{gsg, run_words, tmpdir};
 
 fn ok(o: &Output) -> String {
     common::ok(o, "gsg")
@@ -15,25 +15,10 @@ fn ok(o: &Output) -> String {
 fn smoke_train_eval_and_resume() {
     let dir = tmpdir("smoke");
     let out = dir.join("policy");
-    let o = gsg(&[
-        "train",
-        "patrol",
-        "--scenario",
-        "ms-10",
-        "--steps",
-        "1600",
-        "--parallel",
-        "4",
-        "--checkpoint-every",
-        "800",
-        "--eval-episodes",
-        "3",
-        "--eval-seeds",
-        "7",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_words(
+        "train patrol --scenario ms-10 --steps 1600 --parallel 4 --checkpoint-every 800 --eval-episodes 3 --eval-seeds 7 --quiet --out",
+        &[out.to_str().unwrap()],
+    );
     ok(&o);
     for f in [
         "drone.safetensors",
@@ -57,41 +42,20 @@ fn smoke_train_eval_and_resume() {
     assert!(rows >= 40, "{rows} episodes logged");
 
     // Eval reproduces the manifest's figure exactly (greedy, counter-based randomness).
-    let o = gsg(&[
-        "eval",
-        "patrol",
-        "--scenario",
-        "ms-10",
-        "--policy",
-        out.to_str().unwrap(),
-        "--episodes",
-        "3",
-        "--seeds",
-        "7",
-        "--json",
-    ]);
+    let o = run_words(
+        "eval patrol --scenario ms-10 --policy",
+        &[out.to_str().unwrap(), "--episodes", "3", "--seeds", "7", "--json"],
+    );
     let v: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
     assert_eq!(v["results"][0]["utility"]["mean"].as_f64().unwrap(), recorded);
     assert_eq!(v["results"][1]["policy"], "random");
     assert_eq!(v["results"][2]["policy"], "sweep");
 
     // Resume continues the counters and appends to the log.
-    let o = gsg(&[
-        "train",
-        "patrol",
-        "--scenario",
-        "ms-10",
-        "--steps",
-        "2400",
-        "--parallel",
-        "4",
-        "--resume",
-        "--eval-episodes",
-        "0",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_words(
+        "train patrol --scenario ms-10 --steps 2400 --parallel 4 --resume --eval-episodes 0 --quiet --out",
+        &[out.to_str().unwrap()],
+    );
     ok(&o);
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();

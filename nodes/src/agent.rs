@@ -400,13 +400,8 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         step_timing("decided", s.episode, s.t);
         let msg =
             Action { header: header(stamp), episode: s.episode, t: s.t, agent_id: name.clone(), action: action as u8 };
-        match action_pub.publish(msg.clone()) {
-            Ok(()) => count_published(&topics::action(&name)),
-            Err(e) => log(&format!("publishing the action failed: {e:?}")),
-        }
-        step_timing("acted", s.episode, s.t);
+        last_action = Some(send_action(&action_pub, msg));
         acted = Some((s.episode, s.t));
-        last_action = Some(msg);
         observer.acted(action);
         if id.role == Role::Drone {
             // Signal and Notify carry the same fields.
@@ -512,13 +507,8 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
             agent_id: name.clone(),
             action: mv.index() as u8,
         };
-        match action_pub.publish(msg.clone()) {
-            Ok(()) => count_published(&topics::action(&name)),
-            Err(e) => log(&format!("publishing the action failed: {e:?}")),
-        }
-        step_timing("acted", s.episode, s.t);
+        last_action = Some(send_action(&action_pub, msg));
         acted = Some((s.episode, s.t));
-        last_action = Some(msg);
     }
     log(&format!("stopping ({signals} drone signals seen, {errors} undecodable samples dropped)"));
     Ok(())
@@ -531,6 +521,17 @@ fn sensor_position(s: &AgentSensor, name: &str, grid: gsg_core::Grid) -> Result<
     }
     from_msg_cell(grid, &s.position)
         .ok_or_else(|| format!("ignored a sensor message with an off-grid position {:?}", s.position))
+}
+
+/// Publishes a step's action (counted for the `published` report; a failure is logged, not
+/// fatal: the world's resend asks again) and returns it, kept to answer a repeated sensor.
+fn send_action(publisher: &Publisher<Action>, msg: Action) -> Action {
+    match publisher.publish(msg.clone()) {
+        Ok(()) => count_published(&topics::action(&msg.agent_id)),
+        Err(e) => log(&format!("publishing the action failed: {e:?}")),
+    }
+    step_timing("acted", msg.episode, msg.t);
+    msg
 }
 
 #[cfg(test)]

@@ -63,6 +63,19 @@ impl ScenarioArgs {
     }
 }
 
+/// What every command that plays episodes takes: the scenario, how many episodes and the run
+/// seed (the world node, `gsg launch`, `gsg simulate`; the same seed gives the same episodes).
+#[derive(ClapArgs, Clone, Debug)]
+pub struct EpisodeArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    #[arg(long, default_value_t = 10)]
+    pub episodes: u64,
+    /// Run seed: the same seed gives the same episodes, in-process and over DDS.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
 /// Loads a scenario (preset or file) with optional beta/kappa overrides.
 pub fn load_scenario(arg: &str, beta: Option<f64>, kappa: Option<f64>) -> Result<gsg_scenario::Loaded> {
     let mut src = gsg_scenario::read(arg).with_context(|| format!("loading scenario {arg:?}"))?;
@@ -184,12 +197,7 @@ pub struct InjectArgs {
 #[derive(ClapArgs)]
 pub struct WorldArgs {
     #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[arg(long, default_value_t = 10)]
-    episodes: u64,
-    /// Run seed (the same seed gives the same episodes as `gsg simulate`).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    run: EpisodeArgs,
     /// How long the world waits for the actions of one step; a late agent stays, no comm.
     #[arg(long, default_value_t = 500)]
     step_timeout_ms: u64,
@@ -327,11 +335,11 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
     exit_on_any_panic();
     match a.node {
         Node::World(w) => {
-            let l = w.scenario.load()?;
-            let mut params = crate::common::scenario_params(&w.scenario.scenario, &l.game);
+            let l = w.run.scenario.load()?;
+            let mut params = crate::common::scenario_params(&w.run.scenario.scenario, &l.game);
             params.extend([
-                ("seed".to_string(), PV::Integer(w.seed as i64)),
-                ("episodes".to_string(), PV::Integer(w.episodes as i64)),
+                ("seed".to_string(), PV::Integer(w.run.seed as i64)),
+                ("episodes".to_string(), PV::Integer(w.run.episodes as i64)),
                 ("step_timeout_ms".to_string(), PV::Integer(w.step_timeout_ms as i64)),
                 ("startup_timeout_s".to_string(), PV::Integer(w.startup_timeout_s as i64)),
                 ("trace".to_string(), PV::String(path_param(&w.trace))),
@@ -344,8 +352,8 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
             crate::world::run(crate::world::WorldConfig {
                 params,
                 game: l.game,
-                episodes: w.episodes,
-                seed: w.seed,
+                episodes: w.run.episodes,
+                seed: w.run.seed,
                 step_timeout: Duration::from_millis(w.step_timeout_ms),
                 startup_timeout: Duration::from_secs(w.startup_timeout_s),
                 trace: w.trace,

@@ -7,14 +7,8 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::{Args as ClapArgs, Subcommand};
 
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(subcommand)]
-    cmd: Cmd,
-}
-
 #[derive(Subcommand)]
-enum Cmd {
+pub enum Command {
     /// Like `ros2 bag info`: files, size, duration, and per topic its type and message count.
     Info {
         /// A bag folder (or its .mcap file).
@@ -47,9 +41,9 @@ enum Cmd {
     },
 }
 
-pub fn run(a: Args) -> Result<()> {
-    match a.cmd {
-        Cmd::Info { bag, json } => {
+pub fn run(a: Command) -> Result<()> {
+    match a {
+        Command::Info { bag, json } => {
             let info = gsg_bag::info(&bag).with_context(|| format!("reading bag {}", bag.display()))?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&info)?);
@@ -58,7 +52,7 @@ pub fn run(a: Args) -> Result<()> {
             }
             Ok(())
         }
-        Cmd::Repair { bag } => {
+        Command::Repair { bag } => {
             let r = gsg_bag::repair(&bag).with_context(|| format!("repairing bag {}", bag.display()))?;
             if r.rebuilt_mcap {
                 println!(
@@ -73,7 +67,7 @@ pub fn run(a: Args) -> Result<()> {
             }
             Ok(())
         }
-        Cmd::Dump { bag, topic, out } => {
+        Command::Dump { bag, topic, out } => {
             let c = gsg_bag::read_bag(&bag).with_context(|| format!("reading bag {}", bag.display()))?;
             for t in &topic {
                 if !c.topics.iter().any(|x| &x.name == t) {
@@ -106,7 +100,7 @@ pub fn run(a: Args) -> Result<()> {
             w.flush()?;
             Ok(())
         }
-        Cmd::Replay { bag, rate, wait_s } => {
+        Command::Replay { bag, rate, wait_s } => {
             gsg_nodes::cli::install_stop_handlers();
             if !(wait_s.is_finite() && wait_s >= 0.0) {
                 bail!("--wait-s {wait_s}: give seconds >= 0");

@@ -1,18 +1,12 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use clap::{Args as ClapArgs, Subcommand};
+use clap::Subcommand;
 use gsg_core::{DroneAction, Env, Move, PatrolPolicy, PolicyContext, RandomPatrol};
 use std::path::PathBuf;
 
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(subcommand)]
-    what: What,
-}
-
 #[derive(Subcommand)]
-enum What {
+pub enum Command {
     /// Environment steps per second: random-action episodes, every defender's observation
     /// built every step, one thread.
     Env {
@@ -118,15 +112,15 @@ enum What {
     },
 }
 
-pub fn run(a: Args) -> Result<()> {
-    match a.what {
-        What::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
-        What::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
-        What::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
-        What::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
-        What::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
-        What::Nearest { embedding, scenario, queries, json } => bench_nearest(&embedding, &scenario, queries, json),
-        What::Dds { scenario, episodes, seed, policy, record, phases, json } => {
+pub fn run(a: Command) -> Result<()> {
+    match a {
+        Command::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
+        Command::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
+        Command::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
+        Command::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
+        Command::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
+        Command::Nearest { embedding, scenario, queries, json } => bench_nearest(&embedding, &scenario, queries, json),
+        Command::Dds { scenario, episodes, seed, policy, record, phases, json } => {
             bench_dds(&scenario, episodes, seed, policy, record, phases, json)
         }
     }

@@ -4,14 +4,8 @@ use anyhow::Result;
 use clap::{Args as ClapArgs, Subcommand};
 use gsg_learn::policy::{self, LearnedPatrol};
 
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(subcommand)]
-    what: What,
-}
-
 #[derive(Subcommand)]
-enum What {
+pub enum Command {
     /// Greedy evaluation of a patrol policy against random patrol and the sweep heuristic.
     Patrol(PatrolArgs),
     /// The allocation tables led by each defender's worst case (best response and cross-play),
@@ -51,14 +45,14 @@ pub struct PatrolArgs {
     write_manifest: bool,
 }
 
-pub fn run(a: Args) -> Result<()> {
-    match a.what {
-        What::Patrol(p) => eval_patrol(p),
-        What::Table(t) => super::eval_table::run(t),
-        What::Exploit(x) => super::eval_table::run_exploit(x),
-        What::Curves(c) => curves(c),
-        What::Sweep(s) => super::eval_sweep::run(s),
-        What::Geometry(g) => super::eval_geometry::run(g),
+pub fn run(a: Command) -> Result<()> {
+    match a {
+        Command::Patrol(p) => eval_patrol(p),
+        Command::Table(t) => super::eval_table::run(t),
+        Command::Exploit(x) => super::eval_table::run_exploit(x),
+        Command::Curves(c) => curves(c),
+        Command::Sweep(s) => super::eval_sweep::run(s),
+        Command::Geometry(g) => super::eval_geometry::run(g),
     }
 }
 

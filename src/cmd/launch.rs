@@ -21,11 +21,7 @@ use gsg_nodes::{netns, supervisor};
 #[derive(ClapArgs)]
 pub struct Args {
     #[command(flatten)]
-    scenario: gsg_nodes::cli::ScenarioArgs,
-    #[arg(long, default_value_t = 10)]
-    episodes: u64,
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    run: gsg_nodes::cli::EpisodeArgs,
     /// Patrol policy folder for the drones and rangers, or `shipped` (the scenario's shipped policy,
     /// policies/<name>[-b<beta>-k<kappa>], else the first policies/* of its grid); without one they
     /// play the uniform random patrol.
@@ -177,7 +173,7 @@ pub fn run(mut a: Args) -> Result<()> {
     if !a.plan && !a.host_network && !netns::inside() {
         return reexec_in_netns(&exe);
     }
-    let l = a.scenario.load()?;
+    let l = a.run.scenario.load()?;
     let g = &l.game;
     let root = std::path::Path::new("policies");
     if is_shipped(&a.policy) {
@@ -186,12 +182,16 @@ pub fn run(mut a: Args) -> Result<()> {
             anyhow::anyhow!(
                 "--policy shipped: no trained patrol policy for the {n}x{n} grid of {} under policies/ (a folder with \
                  manifest.json; train one: gsg train patrol --scenario {} --out policies/{})",
-                a.scenario.scenario,
-                a.scenario.scenario,
+                a.run.scenario.scenario,
+                a.run.scenario.scenario,
                 gsg_learn::shipped::shipped_name(&l.scenario)
             )
         })?;
-        gsg_nodes::common::say(&format!("launch: patrol policy {} (shipped for {})", p.display(), a.scenario.scenario));
+        gsg_nodes::common::say(&format!(
+            "launch: patrol policy {} (shipped for {})",
+            p.display(),
+            a.run.scenario.scenario
+        ));
         a.policy = absolute(&Some(p));
     }
     if is_shipped(&a.alloc_policy) {
@@ -200,11 +200,11 @@ pub fn run(mut a: Args) -> Result<()> {
             Some(p) => gsg_nodes::common::say(&format!(
                 "launch: allocation policy {} (shipped for {})",
                 p.display(),
-                a.scenario.scenario
+                a.run.scenario.scenario
             )),
             None => gsg_nodes::common::say(&format!(
                 "launch: no allocation policy shipped for {}: uniform deployments",
-                a.scenario.scenario
+                a.run.scenario.scenario
             )),
         }
         a.alloc_policy = absolute(&a.alloc_policy);
@@ -225,11 +225,11 @@ pub fn run(mut a: Args) -> Result<()> {
         bail!("--record {}: the bag folder exists and is not empty (choose a new one)", bag.display());
     }
     let options = GraphOptions {
-        scenario: a.scenario.scenario.clone(),
-        beta: a.scenario.beta,
-        kappa: a.scenario.kappa,
-        episodes: a.episodes,
-        seed: a.seed,
+        scenario: a.run.scenario.scenario.clone(),
+        beta: a.run.scenario.beta,
+        kappa: a.run.scenario.kappa,
+        episodes: a.run.episodes,
+        seed: a.run.seed,
         policy: a.policy.clone(),
         alloc_policy: a.alloc_policy.clone(),
         deployment: a.deployment.clone(),

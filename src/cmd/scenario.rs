@@ -1,15 +1,9 @@
 use anyhow::Result;
-use clap::{Args as ClapArgs, Subcommand};
+use clap::Subcommand;
 use gsg_core::Scenario;
 
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(subcommand)]
-    action: Action,
-}
-
 #[derive(Subcommand)]
-enum Action {
+pub enum Command {
     /// Print a scenario with every field resolved (TOML), and its density map.
     Show {
         /// A preset (`ss-15`, ...) or a TOML file.
@@ -21,9 +15,9 @@ enum Action {
     List,
 }
 
-pub fn run(a: Args) -> Result<()> {
-    match a.action {
-        Action::Show { scenario } => {
+pub fn run(a: Command) -> Result<()> {
+    match a {
+        Command::Show { scenario } => {
             let l = super::common::load_scenario(&scenario, None, None)?;
             let mut s = l.scenario.clone();
             s.patrol.steps = Some(s.horizon());
@@ -35,7 +29,7 @@ pub fn run(a: Args) -> Result<()> {
                 println!("# {}", cells.join(" "));
             }
         }
-        Action::Validate { scenario } => {
+        Command::Validate { scenario } => {
             let l = super::common::load_scenario(&scenario, None, None)?;
             println!(
                 "ok: {} ({}x{}, {} drones, {} rangers, {} attackers, T = {})",
@@ -48,7 +42,7 @@ pub fn run(a: Args) -> Result<()> {
                 l.game.horizon()
             );
         }
-        Action::List => {
+        Command::List => {
             for p in Scenario::PRESETS {
                 let s = Scenario::preset(p).expect("preset");
                 println!(

@@ -21,12 +21,7 @@ pub enum Defender {
 #[derive(ClapArgs)]
 pub struct Args {
     #[command(flatten)]
-    scenario: gsg_nodes::cli::ScenarioArgs,
-    #[arg(long, default_value_t = 10)]
-    episodes: u64,
-    /// Run seed: the same seed gives the same episodes.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    run: gsg_nodes::cli::EpisodeArgs,
     #[arg(long, value_enum, default_value = "random")]
     defender: Defender,
     /// Patrol policy folder for `--defender learned`.
@@ -59,8 +54,8 @@ struct EpisodeRow {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let l = a.scenario.load()?;
-    let mut env = Env::new(l.game.clone(), a.seed);
+    let l = a.run.scenario.load()?;
+    let mut env = Env::new(l.game.clone(), a.run.seed);
     let mut policy: Box<dyn PatrolPolicy> = match a.defender {
         Defender::Random => Box::new(RandomPatrol),
         Defender::Stay => Box::new(StayPatrol),
@@ -80,9 +75,9 @@ pub fn run(a: Args) -> Result<()> {
     let deployments = super::common::deployments(&l.game, a.alloc_policy.as_deref(), a.deployment.as_deref())?;
     let mut rows = Vec::new();
     let mut write_err: Option<anyhow::Error> = None;
-    for ep in 0..a.episodes {
-        let alloc = deployments.allocation(a.seed, ep);
-        let totals = rollout::play_episode(&mut env, policy.as_mut(), a.seed, ep, &alloc, |line| {
+    for ep in 0..a.run.episodes {
+        let alloc = deployments.allocation(a.run.seed, ep);
+        let totals = rollout::play_episode(&mut env, policy.as_mut(), a.run.seed, ep, &alloc, |line| {
             if let (Some(w), None) = (trace.as_mut(), write_err.as_ref())
                 && let Err(e) = w.line(&line)
             {
@@ -112,7 +107,7 @@ pub fn run(a: Args) -> Result<()> {
         let out = serde_json::json!({
             "scenario": l.origin,
             "defender": policy.name(),
-            "seed": a.seed,
+            "seed": a.run.seed,
             "episodes": rows,
             "mean": {
                 "defender_utility": mean_u,
@@ -125,7 +120,7 @@ pub fn run(a: Args) -> Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("scenario {} · defender {} · seed {}", l.origin, policy.name(), a.seed);
+        println!("scenario {} · defender {} · seed {}", l.origin, policy.name(), a.run.seed);
         println!(
             "{:>7} {:>5} {:>16} {:>8} {:>5} {:>8}",
             "episode", "steps", "defender_utility", "captures", "fled", "damage"

@@ -11,14 +11,8 @@ use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
 use gsg_learn::policy::{self, FineTune, LearnedPatrol, PolicyManifest, TrainingInfo};
 use indicatif::{ProgressBar, ProgressStyle};
 
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(subcommand)]
-    what: What,
-}
-
 #[derive(Subcommand)]
-enum What {
+pub enum Command {
     /// Train the patrolling stage (multi-agent Double DQN) and write a policy folder.
     Patrol(PatrolArgs),
     /// Train the allocation stage (coPO, PG, OptGradFP, Random or LP) and write a policy folder.
@@ -76,11 +70,11 @@ pub struct PatrolArgs {
     quiet: bool,
 }
 
-pub fn run(a: Args) -> Result<()> {
-    match a.what {
-        What::Patrol(p) => train_patrol(p),
-        What::Alloc(a) => super::alloc::run(a),
-        What::Embed(e) => super::alloc::run_embed(e),
+pub fn run(a: Command) -> Result<()> {
+    match a {
+        Command::Patrol(p) => train_patrol(p),
+        Command::Alloc(a) => super::alloc::run(a),
+        Command::Embed(e) => super::alloc::run_embed(e),
     }
 }
 

@@ -88,6 +88,13 @@ pub fn gsg(args: &[&str]) -> Output {
     Command::new(GSG).args(args).output().expect("run gsg")
 }
 
+/// `gsg` with the space-separated words of `words` (no quoting) and then `more` (paths and other
+/// values that may hold spaces), with `GSG_REPORT_PUBLISHED=1` as [`run`].
+pub fn run_words(words: &str, more: &[&str]) -> Output {
+    let args: Vec<&str> = words.split_whitespace().chain(more.iter().copied()).collect();
+    run(&args)
+}
+
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }

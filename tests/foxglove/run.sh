@@ -19,14 +19,11 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 episodes="${1:-4}"
 
+source "$root/tests/peers/netns.sh"
 if [ "${GSG_FOXGLOVE_IN_NETNS:-}" != 1 ]; then
   modules="$("$here/setup.sh")"
   node --test "$here/serve.test.mjs" >/dev/null || { node --test "$here/serve.test.mjs"; exit 1; }
-  if [ -z "${GSG_BIN:-}" ]; then
-    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
-    GSG_BIN="$root/target/debug/gsg"
-  fi
-  [ -x "$GSG_BIN" ] || { echo "foxglove: no gsg binary at $GSG_BIN" >&2; exit 2; }
+  GSG_BIN="$(built_bin foxglove "${GSG_BIN:-}" target/debug/gsg -p gsg)"
   work="$(mktemp -d)"
   run=""
   trap 'rm -rf "$work"; [ -z "$run" ] || rm -rf "$root/$run"' EXIT
@@ -43,17 +40,12 @@ if [ "${GSG_FOXGLOVE_IN_NETNS:-}" != 1 ]; then
   echo "foxglove: main job recorded $(wc -l <"$work/states.jsonl") world states in $run/bag"
   shot="${GSG_FOXGLOVE_SHOT:-$root/target/foxglove/patrol.png}"
   mkdir -p "$(dirname "$shot")"
-  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
-  env GSG_FOXGLOVE_IN_NETNS=1 GSG_BIN="$GSG_BIN" "${ns[@]}" "$0" "$modules" "$work" "$shot"
+  netns_reexec GSG_FOXGLOVE_IN_NETNS=1 GSG_BIN="$GSG_BIN" -- "$modules" "$work" "$shot"
   exit $?
 fi
 
 modules="$1" work="$2" shot="$3"
-ip link set lo up
-if ip -o link | grep -v ' lo:' | grep -q .; then
-  echo "foxglove: the namespace has interfaces besides lo; refusing to run" >&2
-  exit 2
-fi
+netns_up foxglove
 port=8765
 node "$here/serve.mjs" "$port" "$modules" "${GSG_FOXGLOVE_LAYOUT:-$root/docs/foxglove/gsg-patrol-layout.json}" "$work/bag.mcap" >"$work/serve.log" 2>&1 &
 server=$!

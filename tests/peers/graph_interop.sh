@@ -10,21 +10,16 @@
 #   GSG_BIN=path  use this gsg binary instead of building it (cargo build -p gsg)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-root="$(cd "$here/../.." && pwd)"
 episodes="${1:-2}"
 
+source "$here/netns.sh"
 if [ "${GSG_GRAPH_INTEROP_IN_NETNS:-}" != 1 ]; then
   py="$("$here/setup.sh")"
-  if [ -z "${GSG_BIN:-}" ]; then
-    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
-    GSG_BIN="$root/target/debug/gsg"
-  fi
-  [ -x "$GSG_BIN" ] || { echo "graph_interop: no gsg binary at $GSG_BIN" >&2; exit 2; }
-  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
-  exec env GSG_GRAPH_INTEROP_IN_NETNS=1 PY="$py" GSG_BIN="$GSG_BIN" "${ns[@]}" "$0" "$episodes"
+  GSG_BIN="$(built_bin graph_interop "${GSG_BIN:-}" target/debug/gsg -p gsg)"
+  netns_reexec GSG_GRAPH_INTEROP_IN_NETNS=1 PY="$py" GSG_BIN="$GSG_BIN" -- "$episodes"
+  exit $?
 fi
 
-source "$here/netns.sh"
 netns_up graph_interop
 logs="$(mktemp -d)"
 trap 'rm -rf "$logs"' EXIT

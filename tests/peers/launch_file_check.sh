@@ -8,18 +8,13 @@
 #   GSG_BIN=path  use this gsg binary instead of building it (cargo build -p gsg)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-root="$(cd "$here/../.." && pwd)"
-
-if [ "${GSG_LAUNCH_FILE_IN_NETNS:-}" != 1 ]; then
-  if [ -z "${GSG_BIN:-}" ]; then
-    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
-    GSG_BIN="$root/target/debug/gsg"
-  fi
-  [ -x "$GSG_BIN" ] || { echo "launch_file_check: no gsg binary at $GSG_BIN" >&2; exit 2; }
-  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
-  exec env GSG_LAUNCH_FILE_IN_NETNS=1 GSG_BIN="$GSG_BIN" "${ns[@]}" "$0"
-fi
 
 source "$here/netns.sh"
+if [ "${GSG_LAUNCH_FILE_IN_NETNS:-}" != 1 ]; then
+  GSG_BIN="$(built_bin launch_file_check "${GSG_BIN:-}" target/debug/gsg -p gsg)"
+  netns_reexec GSG_LAUNCH_FILE_IN_NETNS=1 GSG_BIN="$GSG_BIN" --
+  exit $?
+fi
+
 netns_up launch_file_check
 python3 "$here/test_launch_file.py" "$GSG_BIN"

@@ -18,10 +18,8 @@ if ! command -v nft >/dev/null; then
     echo "lossy: no nft and no apt-get to install nftables"; exit 1
   fi
 fi
-if [ -z "${GSG_BIN:-}" ]; then
-  (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
-  GSG_BIN="$root/target/debug/gsg"
-fi
+source "$here/netns.sh"
+GSG_BIN="$(built_bin lossy "${GSG_BIN:-}" target/debug/gsg -p gsg)"
 export GSG_BIN GSG_STEP_TIMEOUT_MS=500
 failed=()
 run() {

@@ -21,10 +21,8 @@ root="$(cd "$here/../.." && pwd)"
 episodes="${1:-5}"
 if [ "${GSG_MULTIHOST_INSIDE:-}" != 1 ]; then
   if [ "$(id -u)" != 0 ]; then echo "multihost: needs root (ip netns, veth); skipped"; exit 0; fi
-  if [ -z "${GSG_BIN:-}" ]; then
-    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
-    GSG_BIN="$root/target/debug/gsg"
-  fi
+  source "$here/netns.sh"
+  GSG_BIN="$(built_bin multihost "${GSG_BIN:-}" target/debug/gsg -p gsg)"
   exec env GSG_MULTIHOST_INSIDE=1 GSG_BIN="$GSG_BIN" unshare -mn "$0" "$episodes"
 fi
 # Private mounts: the namespaces' names live in a tmpfs only this script sees.

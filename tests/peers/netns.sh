@@ -1,5 +1,34 @@
-# Sourced by the test scripts that run inside a private network namespace (wire_smoke.sh,
-# service_smoke.sh, graph_interop.sh, launch_file_check.sh), once they are inside it.
+# Sourced by the test scripts that run in a private network namespace (tests/peers/*.sh,
+# tests/foxglove/run.sh, scripts/soak.sh): outside it to find their binary and re-run themselves
+# inside one, then inside it to bring the loopback up.
+#
+# built_bin NAME GIVEN PATH CARGO_ARGS...: prints GIVEN (a binary named by the caller's
+# environment) if it is set, else builds `cargo build --quiet CARGO_ARGS...` in the repository
+# and prints PATH (relative to it); fails, naming NAME, when that is not an executable.
+built_bin() {
+  local name="$1" bin="$2" path="$3"
+  shift 3
+  local repo
+  repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+  if [ -z "$bin" ]; then
+    (cd "$repo" && source scripts/torch-env.sh && cargo build --quiet "$@") >&2
+    bin="$repo/$path"
+  fi
+  [ -x "$bin" ] || { echo "$name: no binary at $bin" >&2; return 2; }
+  echo "$bin"
+}
+
+# netns_reexec NAME=VALUE... -- ARG...: runs this script ($0) again with ARGs and those variables
+# in a new private network namespace (`unshare -n` as root, else inside a user namespace too:
+# `unshare -rn`) and returns its exit status.
+netns_reexec() {
+  local vars=() ns
+  while [ "$1" != -- ]; do vars+=("$1"); shift; done
+  shift
+  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
+  env "${vars[@]}" "${ns[@]}" "$0" "$@"
+}
+
 #
 # netns_up NAME: brings the namespace's loopback up with multicast (and 224.0.0.0/4 routed to it)
 # for DDS discovery, refuses to run if the namespace has any other interface (no DDS traffic may

@@ -27,18 +27,14 @@ if [ "${GSG_RCLPY_IN_NETNS:-}" != 1 ] && [ "${GSG_RCLPY_ATTEMPT:-}" = "" ]; then
   exec env GSG_RCLPY_ATTEMPT=2 "$0" "$episodes"
 fi
 
+source "$here/netns.sh"
 if [ "${GSG_RCLPY_IN_NETNS:-}" != 1 ]; then
   envfile="$("$root/scripts/setup-ros-jazzy.sh")"
-  if [ -z "${GSG_BIN:-}" ]; then
-    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg)
-    GSG_BIN="$root/target/debug/gsg"
-  fi
-  [ -x "$GSG_BIN" ] || { echo "rclpy_graph: no gsg binary at $GSG_BIN" >&2; exit 2; }
-  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
-  exec env GSG_RCLPY_IN_NETNS=1 GSG_ROS_ENV="$envfile" GSG_BIN="$GSG_BIN" "${ns[@]}" "$0" "$episodes"
+  GSG_BIN="$(built_bin rclpy_graph "${GSG_BIN:-}" target/debug/gsg -p gsg)"
+  netns_reexec GSG_RCLPY_IN_NETNS=1 GSG_ROS_ENV="$envfile" GSG_BIN="$GSG_BIN" -- "$episodes"
+  exit $?
 fi
 
-source "$here/netns.sh"
 netns_up rclpy_graph
 # shellcheck disable=SC1090
 source "$GSG_ROS_ENV"

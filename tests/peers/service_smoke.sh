@@ -8,20 +8,16 @@
 #   DEPLOYMENT_BIN=path  use this binary instead of building it
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-root="$(cd "$here/../.." && pwd)"
 seconds="${1:-10}"
 
+source "$here/netns.sh"
 if [ "${GSG_SERVICE_SMOKE_IN_NETNS:-}" != 1 ]; then
-  if [ -z "${DEPLOYMENT_BIN:-}" ]; then
-    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg-msgs --example deployment)
-    DEPLOYMENT_BIN="$root/target/debug/examples/deployment"
-  fi
-  [ -x "$DEPLOYMENT_BIN" ] || { echo "service_smoke: no binary at $DEPLOYMENT_BIN" >&2; exit 2; }
-  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
-  exec env GSG_SERVICE_SMOKE_IN_NETNS=1 DEPLOYMENT_BIN="$DEPLOYMENT_BIN" "${ns[@]}" "$0" "$seconds"
+  DEPLOYMENT_BIN="$(built_bin service_smoke "${DEPLOYMENT_BIN:-}" target/debug/examples/deployment \
+    -p gsg-msgs --example deployment)"
+  netns_reexec GSG_SERVICE_SMOKE_IN_NETNS=1 DEPLOYMENT_BIN="$DEPLOYMENT_BIN" -- "$seconds"
+  exit $?
 fi
 
-source "$here/netns.sh"
 netns_up service_smoke
 "$DEPLOYMENT_BIN" server "$seconds" &
 server_pid=$!

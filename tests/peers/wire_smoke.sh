@@ -10,24 +10,18 @@
 #   PING_BIN=path  use this ping binary instead of building it (cargo build -p gsg-msgs --example ping)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-root="$(cd "$here/../.." && pwd)"
 seconds="${1:-10}"
 
+source "$here/netns.sh"
 if [ "${GSG_WIRE_SMOKE_IN_NETNS:-}" != 1 ]; then
   py="$("$here/setup.sh")"
-  if [ -z "${PING_BIN:-}" ]; then
-    (cd "$root" && source scripts/torch-env.sh && cargo build --quiet -p gsg-msgs --example ping)
-    PING_BIN="$root/target/debug/examples/ping"
-  fi
-  [ -x "$PING_BIN" ] || { echo "wire_smoke: no ping binary at $PING_BIN" >&2; exit 2; }
-  # A private network namespace: `unshare -n` as root, else with a user namespace (`-rn`).
-  if [ "$(id -u)" = 0 ]; then ns=(unshare -n); else ns=(unshare -rn); fi
-  exec env GSG_WIRE_SMOKE_IN_NETNS=1 PY="$py" PING_BIN="$PING_BIN" "${ns[@]}" "$0" "$seconds"
+  PING_BIN="$(built_bin wire_smoke "${PING_BIN:-}" target/debug/examples/ping -p gsg-msgs --example ping)"
+  netns_reexec GSG_WIRE_SMOKE_IN_NETNS=1 PY="$py" PING_BIN="$PING_BIN" -- "$seconds"
+  exit $?
 fi
 
 # Inside the namespace: only a loopback, which we bring up and let carry DDS's multicast
 # discovery (SPDP on 239.255.0.1).
-source "$here/netns.sh"
 netns_up wire_smoke
 logs="$(mktemp -d)"
 trap 'rm -rf "$logs"' EXIT

@@ -262,13 +262,7 @@ impl World {
             let mut hit = false;
             for j in 0..na {
                 if self.status[j].is_present() && self.attackers[j] == self.drones[d] {
-                    let key = RngKey::new(
-                        seed,
-                        episode,
-                        t as u64,
-                        Some(AgentId::drone(d)),
-                        Purpose::Detection { attacker: j as u32 },
-                    );
+                    let key = drone_key(seed, episode, t, d, Purpose::Detection { attacker: j as u32 });
                     hit |= key.uniform() < p_detect;
                 }
             }
@@ -289,13 +283,7 @@ impl World {
             }
             for j in 0..na {
                 if self.active_before_signal[j] && self.attackers[j] == self.drones[d] {
-                    let key = RngKey::new(
-                        seed,
-                        episode,
-                        t as u64,
-                        Some(AgentId::drone(d)),
-                        Purpose::Signal { attacker: j as u32 },
-                    );
+                    let key = drone_key(seed, episode, t, d, Purpose::Signal { attacker: j as u32 });
                     if key.uniform() < p_see {
                         o.signal_seen[j] = true;
                     }
@@ -443,6 +431,11 @@ impl World {
             }
         }
     }
+}
+
+/// The keyed draw of drone `d` at step `t` for `purpose` (detection and signal observation).
+fn drone_key(seed: u64, episode: u64, t: usize, d: usize, purpose: Purpose) -> RngKey {
+    RngKey::new(seed, episode, t as u64, Some(AgentId::drone(d)), purpose)
 }
 
 /// Channels of `World::write_state`.

@@ -18,6 +18,7 @@
 //! ([`msg::Deployment`], transient local); service
 //! `allocator/get_deployment` ([`srv::GetDeployment`]). [`topics`] names them.
 
+pub mod examples;
 pub mod idl;
 pub mod rihs01;
 pub mod std_types;

@@ -122,13 +122,24 @@ where
     (topics, schemas, messages, None)
 }
 
+/// The messages of an MCAP stream of `len` bytes, in file order. No record is longer than the
+/// file, so a damaged length field is an error, not an allocation of what it claims (mcap's
+/// in-memory `MessageStream` sets no such limit: tests/fuzz.rs made it ask for 8e18 bytes).
+fn message_reader<R: std::io::Read>(r: R, len: u64, skip_end_magic: bool) -> mcap::io::MessageReader<R> {
+    mcap::io::MessageReader::new_with_options(
+        r,
+        mcap::sans_io::LinearReaderOptions::default()
+            .with_skip_end_magic(skip_end_magic)
+            .with_record_length_limit(usize::try_from(len).unwrap_or(usize::MAX)),
+    )
+}
+
 /// Reads every message of a bag (folder or `.mcap`). A file that does not end properly (its
 /// recorder was killed) is an error that says to repair it.
 pub fn read_bag(bag: &Path) -> Result<BagContents, BagError> {
     let path = mcap_file(bag)?;
     let buf = read_file(&path)?;
-    let stream = mcap::MessageStream::new(&buf).map_err(|e| BagError::mcap(&path, e))?;
-    let (mut topics, _, messages, err) = collect(stream);
+    let (mut topics, _, messages, err) = collect(message_reader(&buf[..], buf.len() as u64, false));
     if let Some(e) = err {
         return Err(BagError::invalid(
             &path,
@@ -263,11 +274,8 @@ pub fn repair(bag: &Path) -> Result<RepairReport, BagError> {
         }
     }
     let file = std::fs::File::open(&path).map_err(|e| BagError::io(&path, e))?;
-    let reader = mcap::io::MessageReader::new_with_options(
-        std::io::BufReader::new(file),
-        mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true),
-    );
-    let (topics, schemas, messages, err) = collect(reader);
+    let file_len = file.metadata().map_err(|e| BagError::io(&path, e))?.len();
+    let (topics, schemas, messages, err) = collect(message_reader(std::io::BufReader::new(file), file_len, true));
     let mut damaged = dir.join(format!("{file_name}.damaged"));
     let mut k = 1;
     while damaged.exists() {

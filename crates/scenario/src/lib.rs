@@ -123,7 +123,7 @@ pub fn load_density_file(path: &Path, n: usize) -> Result<DensityMap, LoadError>
     let bytes = std::fs::read(path).map_err(|cause| LoadError::Io { path: path.to_path_buf(), cause })?;
     let is_png = bytes.starts_with(b"\x89PNG");
     let rows = if is_png {
-        png_rows(&bytes).map_err(|message| LoadError::DensityFormat { path: path.to_path_buf(), message })?
+        png_rows(&bytes, n).map_err(|message| LoadError::DensityFormat { path: path.to_path_buf(), message })?
     } else {
         let text = String::from_utf8(bytes).map_err(|_| LoadError::DensityFormat {
             path: path.to_path_buf(),
@@ -151,10 +151,15 @@ fn csv_rows(text: &str) -> Result<Vec<Vec<f64>>, String> {
     Ok(rows)
 }
 
-fn png_rows(bytes: &[u8]) -> Result<Vec<Vec<f64>>, String> {
+fn png_rows(bytes: &[u8], n: usize) -> Result<Vec<Vec<f64>>, String> {
     let mut decoder = png::Decoder::new(std::io::Cursor::new(bytes));
     decoder.set_transformations(png::Transformations::normalize_to_color8());
     let mut reader = decoder.read_info().map_err(|e| format!("bad PNG: {e}"))?;
+    // Refused before the pixel buffer is allocated: a header may claim any size.
+    let (w, h) = (reader.info().width as usize, reader.info().height as usize);
+    if (w, h) != (n, n) {
+        return Err(format!("the image is {w}x{h} pixels ({h} rows), the park is {n}x{n}"));
+    }
     let size = reader.output_buffer_size().ok_or("PNG too large")?;
     let mut buf = vec![0; size];
     let info = reader.next_frame(&mut buf).map_err(|e| format!("bad PNG: {e}"))?;
@@ -248,6 +253,29 @@ mod tests {
         assert!((d.values()[0] - 0.2).abs() < 1e-12);
         let e = load_density_file(&path, 6).unwrap_err().to_string();
         assert!(e.contains("park.png") && e.contains("5 rows"), "{e}");
+
+        // The 5x5 image with a header claiming 60000 x 60000 pixels (its CRC made good) is refused
+        // before 3.6 GB are allocated for the pixels.
+        let mut huge = png_bytes.clone();
+        huge[16..20].copy_from_slice(&60_000u32.to_be_bytes());
+        huge[20..24].copy_from_slice(&60_000u32.to_be_bytes());
+        let crc = crc32(&huge[12..29]);
+        huge[29..33].copy_from_slice(&crc.to_be_bytes());
+        let path = tmp("huge.png", &huge);
+        let e = load_density_file(&path, 5).unwrap_err().to_string();
+        assert!(e.contains("huge.png") && e.contains("60000x60000") && e.contains("the park is 5x5"), "{e}");
+    }
+
+    /// CRC-32 (ISO 3309) as PNG chunks use it.
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = 0xffff_ffffu32;
+        for &b in bytes {
+            c ^= b as u32;
+            for _ in 0..8 {
+                c = if c & 1 == 1 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
     }
 
     #[test]

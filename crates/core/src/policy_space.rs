@@ -162,42 +162,65 @@ pub fn decode_cells(n: usize, e: &[f32]) -> SideCells {
 }
 
 /// The index of the code nearest `query` in Euclidean distance among `m` codes stored
-/// dimension-major (`codes[o * m + i]` is dimension `o` of code `i`): each distance summed
+/// dimension-major (`codes[o * m + i]` is dimension `o` of code `i`): the distance summed
 /// exactly in `f64` in dimension order, the lowest index on a tie, so every process gets the
-/// same answer on every machine. Codes are scanned eight at a time (independent sums the
-/// compiler vectorises; each code's sum is still in dimension order).
+/// same answer on every machine. A first pass sums every code's distance in `f32` (sixteen codes
+/// at a time: independent sums the compiler vectorises) and keeps the least; only the codes
+/// whose `f32` distance could still be the exact least (within [`slack`] of it) are summed
+/// again in `f64`, so the answer is the exact scan's.
 pub fn nearest(codes: &[f32], m: usize, query: &[f32]) -> usize {
-    const L: usize = 8;
+    const L: usize = 16;
     debug_assert_eq!(codes.len(), m * query.len());
-    let mut best = (f64::INFINITY, 0);
+    let mut d32 = vec![0.0f32; m];
     let full = m / L * L;
     for start in (0..full).step_by(L) {
-        let mut acc = [0.0f64; L];
+        let mut acc = [0.0f32; L];
         for (o, &q) in query.iter().enumerate() {
             let row: &[f32; L] = codes[o * m + start..o * m + start + L].try_into().expect("a block of L codes");
-            let q = q as f64;
             for l in 0..L {
-                let x = row[l] as f64 - q;
+                let x = row[l] - q;
                 acc[l] += x * x;
             }
         }
-        for (l, &d) in acc.iter().enumerate() {
-            if d < best.0 {
-                best = (d, start + l);
+        d32[start..start + L].copy_from_slice(&acc);
+    }
+    for (i, d) in d32.iter_mut().enumerate().skip(full) {
+        *d = query.iter().enumerate().map(|(o, &q)| (codes[o * m + i] - q) * (codes[o * m + i] - q)).sum();
+    }
+    let least = d32.iter().copied().fold(f32::INFINITY, f32::min);
+    let bound = least as f64 * (1.0 + slack(query.len())) + tiny(query.len());
+    let mut best = (f64::INFINITY, 0);
+    for (i, &d) in d32.iter().enumerate() {
+        if (d as f64) <= bound {
+            let exact = distance_f64(codes, m, query, i);
+            if exact < best.0 {
+                best = (exact, i);
             }
         }
     }
-    for i in full..m {
-        let mut d = 0.0f64;
-        for (o, &q) in query.iter().enumerate() {
-            let x = codes[o * m + i] as f64 - q as f64;
-            d += x * x;
-        }
-        if d < best.0 {
-            best = (d, i);
-        }
-    }
     best.1
+}
+
+/// A safe relative bound on how far an `f32` sum of `k` squared `f32` differences may be from
+/// the exact distance, both ways, doubled: `(k + 3) u` per side with `u = 2^-24` (each
+/// difference, square and addition rounds once; every term is non-negative), times four.
+fn slack(k: usize) -> f64 {
+    4.0 * 2.0 * (k as f64 + 3.0) * f32::EPSILON as f64 / 2.0
+}
+
+/// The absolute part of the bound: `f32` rounding near zero is in steps of the least subnormal.
+fn tiny(k: usize) -> f64 {
+    8.0 * (k as f64 + 3.0) * 1.401_298_464_324_817e-45
+}
+
+/// Code `i`'s squared distance to `query`, summed in `f64` in dimension order.
+fn distance_f64(codes: &[f32], m: usize, query: &[f32], i: usize) -> f64 {
+    let mut d = 0.0f64;
+    for (o, &q) in query.iter().enumerate() {
+        let x = codes[o * m + i] as f64 - q as f64;
+        d += x * x;
+    }
+    d
 }
 
 /// Codes stored code-major (`[M][k]`) rearranged dimension-major, as [`nearest`] reads them.
@@ -215,6 +238,37 @@ pub fn dimension_major(codes: &[f32], k: usize) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Codes a few f32 steps apart, so their f32 distances tie or change order where the f64
+    /// ones do not: the f32 first pass must keep every code that may be the exact nearest.
+    #[test]
+    fn nearest_agrees_with_the_f64_scan_on_near_ties() {
+        let mut s = RngKey::new(5, 0, 0, None, Purpose::Exploration).stream();
+        for (m, k, scale) in [(15, 3, 1.0f32), (16, 50, 1.0), (17, 50, 1e3), (33, 7, 1e-3), (1000, 50, 1.0)] {
+            let base: Vec<f32> = (0..k).map(|_| (s.next_f64() as f32 * 2.0 - 1.0) * scale).collect();
+            let rows: Vec<f32> = (0..m * k)
+                .map(|j| {
+                    let steps = s.below(5) as i32 - 2;
+                    let b = base[j % k];
+                    f32::from_bits((b.to_bits() as i32 + steps) as u32)
+                })
+                .collect();
+            let t = dimension_major(&rows, k);
+            for _ in 0..50 {
+                // Far from the codes: each difference and square rounds, and the codes' exact
+                // distances differ by about as much as f32 rounding moves them.
+                let q: Vec<f32> = (0..k).map(|_| (s.next_f64() as f32 * 2.0 - 1.0) * scale).collect();
+                let d = |c: &[f32]| c.iter().zip(&q).map(|(a, b)| (*a as f64 - *b as f64).powi(2)).sum::<f64>();
+                let mut want = (f64::INFINITY, 0);
+                for (i, c) in rows.chunks(k).enumerate() {
+                    if d(c) < want.0 {
+                        want = (d(c), i);
+                    }
+                }
+                assert_eq!(nearest(&t, m, &q), want.1, "m {m}, k {k}, scale {scale}");
+            }
+        }
+    }
 
     #[test]
     fn nearest_is_exact_and_takes_the_lowest_index_on_a_tie() {

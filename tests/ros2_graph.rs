@@ -58,21 +58,7 @@ fn launch_equals_in_process_with_a_learned_policy() {
     let pol = d.join("policy");
     let p = pol.display().to_string();
     ok(
-        &run(&[
-            "train",
-            "patrol",
-            "--scenario",
-            "ss-10",
-            "--steps",
-            "800",
-            "--parallel",
-            "4",
-            "--eval-episodes",
-            "0",
-            "--out",
-            &p,
-            "--quiet",
-        ]),
+        &run_words("train patrol --scenario ss-10 --steps 800 --parallel 4 --eval-episodes 0 --out", &[&p, "--quiet"]),
         "gsg train patrol",
     );
     let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
@@ -100,20 +86,10 @@ fn launch_equals_in_process_with_random_patrol_two_attackers() {
     let d = tmpdir("equivalence-random");
     let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
     let t = dds.display().to_string();
-    let o = run(&[
-        "launch",
-        "--host-network",
-        "--scenario",
-        "mr-10",
-        "--episodes",
-        "3",
-        "--seed",
-        "4",
-        "--trace",
-        &t,
-        "--step-timeout-ms",
-        "20000",
-    ]);
+    let o = run_words(
+        "launch --host-network --scenario mr-10 --episodes 3 --seed 4 --trace",
+        &[&t, "--step-timeout-ms", "20000"],
+    );
     ok(&o, "gsg launch");
     simulate(&["--scenario", "mr-10", "--episodes", "3", "--seed", "4", "--defender", "random"], &sim);
     assert_same_trace(&dds, &sim);

@@ -96,6 +96,25 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// How the cost grows with the park and the number of agents: for each grid size and agent
+    /// count, random-patrol episodes in-process and over the `gsg launch` graph (one process per
+    /// agent), side by side, with the graph's UDP datagrams per step. Agents are split as the
+    /// 8/5/4 park splits its 17 (drones, rangers, attackers: at least 1 ranger and 1 attacker).
+    /// Prints a Markdown table; with `--out DIR` also writes scale.md, scale.json and scale.png
+    /// (steps/s against agents, one line per grid and transport).
+    Scale {
+        #[arg(long, value_delimiter = ',', default_value = "10,15,25,50")]
+        grids: Vec<usize>,
+        #[arg(long, value_delimiter = ',', default_value = "5,10,17,30")]
+        agents: Vec<usize>,
+        /// Episodes per configuration (episode 0 is the warm-up on both sides).
+        #[arg(long, default_value_t = 4)]
+        episodes: u64,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
     /// The nearest-allocation lookup of an embedding (the defender's decoding): time per query,
     /// one query at a time and in batches, with its agreement with a brute-force scan. One
     /// thread.
@@ -123,6 +142,7 @@ pub fn run(a: Command) -> Result<()> {
         Command::Dds { scenario, episodes, seed, policy, record, phases, json } => {
             bench_dds(&scenario, episodes, seed, policy, record, phases, json)
         }
+        Command::Scale { grids, agents, episodes, out, json } => bench_scale(&grids, &agents, episodes, out, json),
     }
 }
 
@@ -504,11 +524,170 @@ pub fn bench_dds(
     phases: bool,
     json: bool,
 ) -> Result<()> {
+    let l = super::common::load_scenario(scenario, None, None)?;
+    let policy = policy.or_else(|| gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario));
+    let v = measure_dds(scenario, episodes, seed, policy, record, phases)?;
+    if json {
+        println!("{v}");
+        return Ok(());
+    }
+    let rate = |k: &str| v[k]["steps_per_s"].as_f64().unwrap_or(0.0);
+    println!(
+        "{} · policy {} · in-process {:.0} steps/s · DDS graph {:.1} steps/s ({:.0}x slower)",
+        l.origin,
+        v["policy"].as_str().unwrap_or(""),
+        rate("in_process"),
+        rate("dds"),
+        v["slowdown"].as_f64().unwrap_or(0.0)
+    );
+    if let Some(p) = v.get("phases") {
+        println!("where a step's time goes ({} steps; µs from the world's step start):", p["steps"]);
+        println!("  {:<13} {:>8} {:>8}", "phase", "median", "p90");
+        for k in gsg_nodes::timing::PHASES {
+            if let Some(x) = p["us_from_step_start"].get(k) {
+                let f = |q: &str| x[q].as_f64().unwrap_or(0.0);
+                println!("  {k:<13} {:>8.0} {:>8.0}", f("median"), f("p90"));
+            }
+        }
+        if let Some(d) = p["udp_datagrams_per_step"].as_object() {
+            let f = |q: &str| d.get(q).and_then(|x| x.as_f64()).unwrap_or(0.0);
+            println!(
+                "UDP datagrams per step in the graph's namespace: {:.1} sent, {:.1} received",
+                f("sent"),
+                f("received")
+            );
+        }
+    }
+    if let Some(log) = v["dds"]["log"].as_str() {
+        println!(
+            "warning: {} actions timed out (each costs a step timeout): the rate is not the protocol's; the graph's log is {log}",
+            v["dds"]["missing_actions"]
+        );
+    }
+    if let Some(r) = v.get("recording") {
+        println!(
+            "recorder: {} messages published, {} recorded, {} missing",
+            r["published"], r["recorded"], r["missing"]
+        );
+        for t in r["topics"].as_array().into_iter().flatten() {
+            println!(
+                "  {:<28} published {:>6}  recorded {:>6}",
+                t["topic"].as_str().unwrap_or(""),
+                t["published"],
+                t["recorded"]
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `n` agents as drones, rangers and attackers in the 8/5/4 proportions of 17 (each role at least
+/// one; 5 -> 3/1/1, 10 -> 5/3/2, 17 -> 8/5/4, 30 -> 14/9/7).
+fn agent_split(n: usize) -> Result<(usize, usize, usize)> {
+    if n < 3 {
+        bail!("{n} agents: a park needs at least a drone, a ranger and an attacker");
+    }
+    let share = |k: f64| ((n as f64 * k / 17.0).round() as usize).max(1);
+    let (rangers, attackers) = (share(5.0), share(4.0));
+    Ok((n - rangers - attackers, rangers, attackers))
+}
+
+fn bench_scale(grids: &[usize], agents: &[usize], episodes: u64, out: Option<PathBuf>, json: bool) -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("gsg-bench-scale-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut rows = Vec::new();
+    for &grid in grids {
+        for &n in agents {
+            let (drones, rangers, attackers) = agent_split(n)?;
+            let mut sc = gsg_core::Scenario::preset("ms-10").context("the ms-10 preset")?;
+            sc.name = format!("scale-{grid}-{n}");
+            sc.park.grid = grid;
+            (sc.agents.drones, sc.agents.rangers, sc.agents.attackers) = (drones, rangers, attackers);
+            sc.validate().with_context(|| format!("grid {grid}, {n} agents"))?;
+            let path = dir.join(format!("{}.toml", sc.name));
+            std::fs::write(&path, toml::to_string(&sc)?).with_context(|| format!("writing {}", path.display()))?;
+            eprintln!("bench scale: grid {grid}, {drones}/{rangers}/{attackers} agents ...");
+            let v = measure_dds(&path.display().to_string(), episodes, 0, None, false, true)?;
+            let rate = |k: &str| v[k]["steps_per_s"].as_f64().unwrap_or(0.0);
+            let sent = v["phases"]["udp_datagrams_per_step"]["sent"].as_f64();
+            rows.push(serde_json::json!({
+                "grid": grid, "agents": n, "drones": drones, "rangers": rangers, "attackers": attackers,
+                "processes": v["graph"]["processes"], "in_process_steps_per_s": rate("in_process"),
+                "dds_steps_per_s": rate("dds"), "datagrams_sent_per_step": sent,
+                "missing_actions": v["dds"]["missing_actions"],
+            }));
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut md = String::from(
+        "| grid | agents (drones/rangers/attackers) | processes | in-process steps/s | DDS graph steps/s | in-process / DDS | UDP datagrams sent per step | missing actions |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in &rows {
+        let (a, b) =
+            (r["in_process_steps_per_s"].as_f64().unwrap_or(0.0), r["dds_steps_per_s"].as_f64().unwrap_or(0.0));
+        let sent = r["datagrams_sent_per_step"].as_f64().map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
+        md.push_str(&format!(
+            "| {} | {} ({}/{}/{}) | {} | {a:.0} | {b:.1} | {:.0}x | {sent} | {} |\n",
+            r["grid"],
+            r["agents"],
+            r["drones"],
+            r["rangers"],
+            r["attackers"],
+            r["processes"],
+            a / b.max(1e-9),
+            r["missing_actions"]
+        ));
+    }
+    let report = serde_json::json!({
+        "episodes": episodes, "seed": 0, "patrol": "random", "base": "ms-10 (rules, rewards, density kind)",
+        "rows": rows,
+    });
+    if let Some(out) = &out {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        std::fs::write(out.join("scale.md"), &md).with_context(|| format!("writing {}", out.display()))?;
+        std::fs::write(out.join("scale.json"), serde_json::to_string_pretty(&report)?)?;
+        let mut series = Vec::new();
+        for &grid in grids {
+            for (label, key) in [("in-process", "in_process_steps_per_s"), ("DDS", "dds_steps_per_s")] {
+                let pts: Vec<(f64, f64)> = rows
+                    .iter()
+                    .filter(|r| r["grid"] == grid)
+                    .map(|r| (r["agents"].as_f64().unwrap_or(0.0), r[key].as_f64().unwrap_or(0.0).max(1e-3).log10()))
+                    .collect();
+                series.push((format!("{grid}x{grid} {label}"), pts));
+            }
+        }
+        crate::plot::curves(
+            &out.join("scale.png"),
+            "Cost growth: steps per second (log10)",
+            "agents",
+            "log10 steps/s",
+            &series,
+            1,
+        )?;
+    }
+    if json {
+        println!("{report}");
+    } else {
+        print!("{md}");
+    }
+    Ok(())
+}
+
+/// One side-by-side run: `episodes` of `scenario` in-process and as the `gsg launch` graph,
+/// with patrol `policy` (`None`: the random patrol); the report as JSON (`gsg bench dds --json`).
+fn measure_dds(
+    scenario: &str,
+    episodes: u64,
+    seed: u64,
+    policy: Option<PathBuf>,
+    record: bool,
+    phases: bool,
+) -> Result<serde_json::Value> {
     use std::io::BufRead;
     use std::process::Command;
     use std::time::Instant;
     let l = super::common::load_scenario(scenario, None, None)?;
-    let policy = policy.or_else(|| gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario));
     let episodes = episodes.max(2);
     // In-process (one libtorch thread, as every agent node). Episode 0 is the warm-up on both sides.
     let mut env = gsg_core::Env::new(l.game.clone(), seed);
@@ -642,46 +821,20 @@ pub fn bench_dds(
             "stamps": "GSG_STEP_TIMING=1: world step/actions; agents sensor, team, decided, acted"
         });
     }
-    if json {
-        println!("{v}");
-    } else {
-        println!(
-            "{} · policy {policy_name} · in-process {rate_in:.0} steps/s · DDS graph {rate_dds:.1} steps/s ({:.0}x slower)",
-            l.origin,
-            rate_in / rate_dds.max(1e-9)
-        );
-        if let Some(p) = &step_phases {
-            println!("where a step's time goes ({} steps; µs from the world's step start):", p.steps);
-            println!("  {:<13} {:>8} {:>8}", "phase", "median", "p90");
-            for k in gsg_nodes::timing::PHASES {
-                if let Some((m, q)) = p.us.get(k) {
-                    println!("  {k:<13} {m:>8.0} {q:>8.0}");
-                }
-            }
-            if let Some((rx, tx)) = p.datagrams_per_step {
-                println!("UDP datagrams per step in the graph's namespace: {tx:.1} sent, {rx:.1} received");
-            }
-        }
-        if let Some(log) = &kept_log {
-            println!(
-                "warning: {missing_actions} actions timed out (each costs a step timeout): the rate is not the \
-                 protocol's; the graph's log is {log}"
-            );
-        }
-        if let Some(r) = &recording {
-            println!(
-                "recorder: {} messages published, {} recorded, {} missing",
-                r["published"], r["recorded"], r["missing"]
-            );
-            for t in r["topics"].as_array().into_iter().flatten() {
-                println!(
-                    "  {:<28} published {:>6}  recorded {:>6}",
-                    t["topic"].as_str().unwrap_or(""),
-                    t["published"],
-                    t["recorded"]
-                );
-            }
-        }
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::agent_split;
+
+    #[test]
+    fn agents_are_split_as_the_8_5_4_park() {
+        assert_eq!(agent_split(17).unwrap(), (8, 5, 4));
+        assert_eq!(agent_split(5).unwrap(), (3, 1, 1));
+        assert_eq!(agent_split(10).unwrap(), (5, 3, 2));
+        assert_eq!(agent_split(30).unwrap(), (14, 9, 7));
+        assert_eq!(agent_split(3).unwrap(), (1, 1, 1));
+        assert!(agent_split(2).unwrap_err().to_string().contains("2 agents"));
     }
-    Ok(())
 }

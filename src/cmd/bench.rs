@@ -140,7 +140,7 @@ pub fn run(a: Command) -> Result<()> {
         Command::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
         Command::Nearest { embedding, scenario, queries, json } => bench_nearest(&embedding, &scenario, queries, json),
         Command::Dds { scenario, episodes, seed, policy, record, phases, json } => {
-            bench_dds(&scenario, episodes, seed, policy, record, phases, json)
+            bench_dds(DdsRun { scenario: &scenario, episodes, seed, policy, record, phases }, json)
         }
         Command::Scale { grids, agents, episodes, out, json } => bench_scale(&grids, &agents, episodes, out, json),
     }
@@ -515,18 +515,11 @@ fn bench_nodes(scenario: &str, episodes: u64, rounds: usize, json: bool) -> Resu
 /// The graph's rate is timed between the first and the last episode summary the world prints,
 /// so startup (discovery) and episode 0 are left out; the in-process rate (episodes 1.. too)
 /// decides agent by agent (batch 1) on one libtorch thread, as the agents do.
-pub fn bench_dds(
-    scenario: &str,
-    episodes: u64,
-    seed: u64,
-    policy: Option<PathBuf>,
-    record: bool,
-    phases: bool,
-    json: bool,
-) -> Result<()> {
-    let l = super::common::load_scenario(scenario, None, None)?;
-    let policy = policy.or_else(|| gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario));
-    let v = measure_dds(scenario, episodes, seed, policy, record, phases)?;
+fn bench_dds(mut run: DdsRun<'_>, json: bool) -> Result<()> {
+    let l = super::common::load_scenario(run.scenario, None, None)?;
+    run.policy =
+        run.policy.or_else(|| gsg_learn::shipped::shipped_patrol(std::path::Path::new("policies"), &l.scenario));
+    let v = measure_dds(run)?;
     if json {
         println!("{v}");
         return Ok(());
@@ -607,7 +600,15 @@ fn bench_scale(grids: &[usize], agents: &[usize], episodes: u64, out: Option<Pat
             let path = dir.join(format!("{}.toml", sc.name));
             std::fs::write(&path, toml::to_string(&sc)?).with_context(|| format!("writing {}", path.display()))?;
             eprintln!("bench scale: grid {grid}, {drones}/{rangers}/{attackers} agents ...");
-            let v = measure_dds(&path.display().to_string(), episodes, 0, None, false, true)?;
+            let scenario = path.display().to_string();
+            let v = measure_dds(DdsRun {
+                scenario: &scenario,
+                episodes,
+                seed: 0,
+                policy: None,
+                record: false,
+                phases: true,
+            })?;
             let rate = |k: &str| v[k]["steps_per_s"].as_f64().unwrap_or(0.0);
             let sent = v["phases"]["udp_datagrams_per_step"]["sent"].as_f64();
             rows.push(serde_json::json!({
@@ -657,14 +658,8 @@ fn bench_scale(grids: &[usize], agents: &[usize], episodes: u64, out: Option<Pat
                 series.push((format!("{grid}x{grid} {label}"), pts));
             }
         }
-        crate::plot::curves(
-            &out.join("scale.png"),
-            "Cost growth: steps per second (log10)",
-            "agents",
-            "log10 steps/s",
-            &series,
-            1,
-        )?;
+        let title = "Cost growth: steps per second (log10)";
+        crate::plot::curves(&out.join("scale.png"), title, "agents", "log10 steps/s", &series, 1)?;
     }
     if json {
         println!("{report}");
@@ -674,16 +669,21 @@ fn bench_scale(grids: &[usize], agents: &[usize], episodes: u64, out: Option<Pat
     Ok(())
 }
 
-/// One side-by-side run: `episodes` of `scenario` in-process and as the `gsg launch` graph,
-/// with patrol `policy` (`None`: the random patrol); the report as JSON (`gsg bench dds --json`).
-fn measure_dds(
-    scenario: &str,
+/// One side-by-side run: `episodes` of `scenario` (run seed `seed`) in-process and as the
+/// `gsg launch` graph, with patrol `policy` (`None`: the random patrol), optionally recorded
+/// and with the step phases stamped.
+struct DdsRun<'a> {
+    scenario: &'a str,
     episodes: u64,
     seed: u64,
     policy: Option<PathBuf>,
     record: bool,
     phases: bool,
-) -> Result<serde_json::Value> {
+}
+
+/// Plays `run`; the report as JSON (`gsg bench dds --json`).
+fn measure_dds(run: DdsRun<'_>) -> Result<serde_json::Value> {
+    let DdsRun { scenario, episodes, seed, policy, record, phases } = run;
     use std::io::BufRead;
     use std::process::Command;
     use std::time::Instant;

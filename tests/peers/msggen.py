@@ -13,8 +13,9 @@ peer built from it checks the Rust side on the wire.
 Each class is a cyclonedds.idl.IdlStruct dataclass named with its ROS 2 DDS type name
 (`gsg_msgs::msg::dds_::WorldState_`); every field has a default (zero, empty string, empty list,
 default nested message), and the constants of a .msg are class attributes
-(`m.AgentSensor.STATUS_FLED == 3`). std_msgs/Header and builtin_interfaces/Time are built from
-msgs/ros_deps/ (ROS names `std_msgs::msg::dds_::Header_`, `builtin_interfaces::msg::dds_::Time_`).
+(`m.AgentSensor.STATUS_FLED == 3`). The standard types (std_msgs/Header, builtin_interfaces/Time,
+nav_msgs/OccupancyGrid, visualization_msgs/MarkerArray, rosgraph_msgs/Clock and what they contain)
+are built from msgs/ros_deps/ (ROS names `std_msgs::msg::dds_::Header_`, ...).
 """
 
 from __future__ import annotations
@@ -226,9 +227,11 @@ def load(msgs_dir: Optional[Path] = None) -> Interfaces:
     """Parses every definition and builds its class."""
     root = Path(msgs_dir) if msgs_dir else MSGS
     defs: List[MsgDef] = []
-    for pkg, name in (("builtin_interfaces", "Time"), ("std_msgs", "Header")):
-        path = root / "ros_deps" / pkg / "msg" / f"{name}.msg"
-        defs.append(parse_msg(pkg, name, path.read_text(), "msg", str(path)))
+    # The standard definitions gsg_msgs depends on and the standard types the graph publishes
+    # (map, markers, clock): every msgs/ros_deps/<package>/msg/*.msg, as the Rust build reads them.
+    for pkg_dir in sorted(p for p in (root / "ros_deps").iterdir() if p.is_dir()):
+        for path in sorted((pkg_dir / "msg").glob("*.msg")):
+            defs.append(parse_msg(pkg_dir.name, path.stem, path.read_text(), "msg", str(path)))
     for path in sorted((root / "msg").glob("*.msg")):
         defs.append(parse_msg(PACKAGE, path.stem, path.read_text(), "msg", str(path)))
     for path in sorted((root / "srv").glob("*.srv")):

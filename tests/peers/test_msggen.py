@@ -157,8 +157,22 @@ class MsgGenTest(unittest.TestCase):
         files = {f"gsg_msgs/msg/{p.stem}" for p in (msggen.MSGS / "msg").glob("*.msg")}
         for p in (msggen.MSGS / "srv").glob("*.srv"):
             files |= {f"gsg_msgs/srv/{p.stem}_Request", f"gsg_msgs/srv/{p.stem}_Response"}
-        self.assertEqual(files | {"std_msgs/msg/Header", "builtin_interfaces/msg/Time"}, set(self.m.by_ros_name))
-        self.assertEqual(set(EXPECTED), set(self.m.by_ros_name))
+        deps = {f"{p.parent.parent.name}/msg/{p.stem}" for p in (msggen.MSGS / "ros_deps").glob("*/msg/*.msg")}
+        self.assertEqual(files | deps, set(self.m.by_ros_name))
+        # gsg_msgs and the two standard types it contains, field by field below.
+        own = {n for n in self.m.by_ros_name if n.startswith("gsg_msgs/")}
+        self.assertEqual(set(EXPECTED), own | {"std_msgs/msg/Header", "builtin_interfaces/msg/Time"})
+
+    def test_the_standard_types_the_graph_publishes(self):
+        fields = lambda n: [f.name for f in self.m.defs[n].fields]  # noqa: E731
+        self.assertEqual(fields("nav_msgs/msg/OccupancyGrid"), ["header", "info", "data"])
+        self.assertEqual(fields("rosgraph_msgs/msg/Clock"), ["clock"])
+        self.assertEqual(fields("visualization_msgs/msg/MarkerArray"), ["markers"])
+        self.assertEqual(fields("geometry_msgs/msg/Quaternion"), ["x", "y", "z", "w"])
+        self.assertEqual(self.m.Marker.DDS_TYPE_NAME, "visualization_msgs::msg::dds_::Marker_")
+        grid = self.m.OccupancyGrid(data=[1, -1, 100])
+        grid.info.width = 10
+        self.assertEqual(self.m.OccupancyGrid.deserialize(grid.serialize(use_version_2=False)), grid)
 
     def test_fields_in_order(self):
         for ros_name, expected in EXPECTED.items():

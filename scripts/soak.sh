@@ -3,8 +3,9 @@
 # patrol for SECONDS in a private network namespace (loopback only), every node's RSS and open
 # file descriptors sampled from /proc every INTERVAL seconds, the steps played counted from the
 # world's summaries. Prints per node the first and last RSS, the least-squares slope of RSS
-# against steps (MB per 100k steps) and against time (MB/min), and the fd range; the step rate
-# per window; writes the samples as CSV and the report as JSON under OUT.
+# against steps (MB per 100k steps; also over the second half alone) and against time (MB/min),
+# and the fd range; the step rate per window; writes the samples as CSV and the report as JSON
+# under OUT.
 # Usage: scripts/soak.sh [SECONDS (300)] [SCENARIO (ms-10)] [OUT (runs/soak)]
 #   GSG_SOAK_INTERVAL (10), GSG_BIN (target/release/gsg).
 # Not part of the test command (it runs for minutes); a short run is `scripts/soak.sh 60`.
@@ -93,19 +94,23 @@ with open(os.path.join(out, "samples.csv"), "w") as f:
         f.write(f"{r[0]:.1f},{r[1]},{r[2]},{r[3]},{r[4]:.2f},{r[5]}\n")
 report = {"scenario": scenario, "seconds": seconds, "steps": steps[0], "nodes": {}}
 print(f"\n{scenario}: {steps[0]} steps in {seconds:.0f} s\n")
-print("| node | RSS first (MB) | RSS last (MB) | MB per 100k steps | MB/min | fds min-max |")
-print("|---|---|---|---|---|---|")
+print("| node | RSS first (MB) | RSS last (MB) | MB per 100k steps | second half: MB per 100k steps | MB/min | fds min-max |")
+print("|---|---|---|---|---|---|---|")
 # Skip the first sample of each node (start-up).
 for name in sorted({r[2] for r in rows}):
     rs = [r for r in rows if r[2] == name][1:]
     if len(rs) < 2:
         continue
     per_step = slope([r[1] for r in rs], [r[4] for r in rs]) * 1e5
+    # The second half alone: a warm-up that levels off (buffers, caches) against a steady leak.
+    late = rs[len(rs) // 2:]
+    late_step = slope([r[1] for r in late], [r[4] for r in late]) * 1e5
     per_min = slope([r[0] for r in rs], [r[4] for r in rs]) * 60
     fds = [r[5] for r in rs]
     report["nodes"][name] = {"rss_first_mb": rs[0][4], "rss_last_mb": rs[-1][4], "mb_per_100k_steps": per_step,
-                             "mb_per_min": per_min, "fds_min": min(fds), "fds_max": max(fds)}
-    print(f"| {name} | {rs[0][4]:.1f} | {rs[-1][4]:.1f} | {per_step:+.3f} | {per_min:+.3f} | {min(fds)}-{max(fds)} |")
+                             "second_half_mb_per_100k_steps": late_step, "mb_per_min": per_min,
+                             "fds_min": min(fds), "fds_max": max(fds)}
+    print(f"| {name} | {rs[0][4]:.1f} | {rs[-1][4]:.1f} | {per_step:+.3f} | {late_step:+.3f} | {per_min:+.3f} | {min(fds)}-{max(fds)} |")
 windows = sorted({(r[0], r[1]) for r in rows})
 rates = [(b[1] - a[1]) / (b[0] - a[0]) for a, b in zip(windows, windows[1:]) if b[0] > a[0]]
 if rates:

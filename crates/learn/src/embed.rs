@@ -334,9 +334,18 @@ impl AllocationSpace {
     pub fn self_recovery(&self, n: usize) -> f64 {
         let Some(ae) = &self.ae else { return 1.0 };
         let n = n.min(ae.allocations.len());
-        let q = ae.codes.narrow(0, 0, n as i64);
-        let hits =
-            self.nearest(&q).iter().enumerate().filter(|(i, j)| ae.allocations[*i] == ae.allocations[**j]).count();
+        // 200 queries at a time: a lookup's distance matrix is [queries, dataset] (2000 x 100,000
+        // floats would be 0.8 GB, twice over while it is formed).
+        let mut hits = 0;
+        for st in (0..n).step_by(200) {
+            let q = ae.codes.narrow(0, st as i64, (n - st).min(200) as i64);
+            hits += self
+                .nearest(&q)
+                .iter()
+                .enumerate()
+                .filter(|(i, j)| ae.allocations[st + *i] == ae.allocations[**j])
+                .count();
+        }
         hits as f64 / n.max(1) as f64
     }
 

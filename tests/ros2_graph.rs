@@ -627,10 +627,12 @@ fn a_paced_launch_keeps_its_rate_and_its_trace() {
     let st = child.wait().unwrap();
     assert!(st.success(), "gsg launch --rate failed ({st}):\n{out}");
     assert_eq!(at.len(), 3, "one summary per episode:\n{out}");
-    // Episodes 2 and 3 ran between the first summary and the last.
+    // Episodes 2 and 3 ran between the first summary and the last, each step a period after the
+    // one before; two periods are left for when this test reads the lines (unpaced, these
+    // steps take a tenth of the floor).
     let steps: u64 = at[1..].iter().map(|(_, n)| n).sum();
     let took = at[2].0 - at[0].0;
-    let floor = Duration::from_secs_f64((steps as f64 - 1.0) / hz);
+    let floor = Duration::from_secs_f64((steps as f64 - 2.0) / hz);
     assert!(took >= floor, "{steps} steps in {took:?}: faster than {hz} steps/s (at least {floor:?})");
     simulate(&["--scenario", "ss-10", "--episodes", "3", "--seed", "5", "--defender", "random"], &sim);
     assert_same_trace(&dds, &sim);

@@ -1,7 +1,8 @@
-//! Paced mode (`gsg launch --rate HZ`): the world starts step `k` of the run (counting every
-//! step of every episode from 0) no earlier than `k / HZ` seconds after the first, for live
-//! viewing and hardware in the loop. Pacing only delays the sensors; it never changes what an
-//! agent sees or does, so a paced run's trace equals an unpaced one's.
+//! Paced mode (`gsg launch --rate HZ`): the world starts each step of the run (every step of
+//! every episode) no earlier than `1 / HZ` seconds after the previous one started, for live
+//! viewing and hardware in the loop: never more than HZ steps in any second, and no burst to
+//! catch up after a slow step. Pacing only delays the sensors; it never changes what an agent
+//! sees or does, so a paced run's trace equals an unpaced one's.
 
 use std::time::{Duration, Instant};
 
@@ -18,21 +19,24 @@ pub fn parse_rate(s: &str) -> Result<f64, String> {
 #[derive(Clone, Debug)]
 pub struct Pace {
     hz: f64,
-    first: Option<Instant>,
-    steps: u64,
+    /// When the previous step started.
+    last: Option<Instant>,
 }
 
 impl Pace {
     pub fn new(hz: f64) -> Pace {
-        Pace { hz, first: None, steps: 0 }
+        Pace { hz, last: None }
     }
 
-    /// When the next step may start: `first + k / hz` for the run's `k`-th step (the first
-    /// step starts at once, at `now`). Counts the step.
+    /// When the next step may start: `1 / hz` after the previous one started (the first starts
+    /// at once); a step asked for later than that starts when asked. Counts the step as started
+    /// then.
     pub fn next_start(&mut self, now: Instant) -> Instant {
-        let first = *self.first.get_or_insert(now);
-        let at = first + Duration::from_secs_f64(self.steps as f64 / self.hz);
-        self.steps += 1;
+        let at = match self.last {
+            Some(last) => (last + Duration::from_secs_f64(1.0 / self.hz)).max(now),
+            None => now,
+        };
+        self.last = Some(at);
         at
     }
 
@@ -55,13 +59,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn step_k_starts_k_over_hz_after_the_first() {
+    fn each_step_starts_a_period_after_the_previous_and_never_catches_up() {
         let t0 = Instant::now();
+        let ms = Duration::from_millis;
         let mut p = Pace::new(4.0);
         assert_eq!(p.next_start(t0), t0);
-        // However late the caller asks, the schedule is anchored at the first step.
-        assert_eq!(p.next_start(t0 + Duration::from_secs(3)), t0 + Duration::from_millis(250));
-        assert_eq!(p.next_start(t0), t0 + Duration::from_millis(500));
+        // Asked early: a period after the previous start.
+        assert_eq!(p.next_start(t0), t0 + ms(250));
+        // Asked late (a slow step): at once, and the next a full period after that, not sooner.
+        assert_eq!(p.next_start(t0 + ms(3000)), t0 + ms(3000));
+        assert_eq!(p.next_start(t0 + ms(3000)), t0 + ms(3250));
+        assert_eq!(p.next_start(t0 + ms(3100)), t0 + ms(3500));
     }
 
     #[test]

@@ -201,16 +201,19 @@ pub fn nearest(codes: &[f32], m: usize, query: &[f32]) -> usize {
     best.1
 }
 
+/// The unit roundoff of `f32`, `2^-24`.
+const U: f64 = f32::EPSILON as f64 / 2.0;
+
 /// A safe relative bound on how far an `f32` sum of `k` squared `f32` differences may be from
-/// the exact distance, both ways, doubled: `(k + 3) u` per side with `u = 2^-24` (each
-/// difference, square and addition rounds once; every term is non-negative), times four.
+/// the exact distance: `(k + 3) u` either way (each difference, square and addition rounds once;
+/// every term is non-negative), doubled for the two codes compared, and four times that margin.
 fn slack(k: usize) -> f64 {
-    4.0 * 2.0 * (k as f64 + 3.0) * f32::EPSILON as f64 / 2.0
+    8.0 * (k as f64 + 3.0) * U
 }
 
 /// The absolute part of the bound: `f32` rounding near zero is in steps of the least subnormal.
 fn tiny(k: usize) -> f64 {
-    8.0 * (k as f64 + 3.0) * 1.401_298_464_324_817e-45
+    8.0 * (k as f64 + 3.0) * f64::from(f32::from_bits(1))
 }
 
 /// Code `i`'s squared distance to `query`, summed in `f64` in dimension order.

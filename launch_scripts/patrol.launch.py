@@ -50,6 +50,7 @@ OPTIONS = [
     ("without", "--without", "comma-separated nodes not to start (e.g. ranger_1, to tele-operate it)"),
     ("service_mapping", "--service-mapping", "the allocator service's DDS mapping: enhanced (Fast DDS) or cyclone"),
     ("rate", "--rate", "paced mode: at most this many steps per wall-clock second ('' = as fast as the lockstep allows)"),
+    ("secure", "--secure", "a DDS Security keystore (gsg security keystore DIR): every node on its enclave"),
 ]
 FLAGS = [("no_clock", "--no-clock", "true: no /clock node")]
 
@@ -103,6 +104,7 @@ def launch_nodes(context, *_args, **_kwargs):
         proc = ExecuteProcess(
             cmd=node["cmd"],
             name=node["name"],
+            additional_env=node.get("env") or None,
             output="screen",
             respawn=respawn and node["respawn"],
             respawn_delay=1.0,

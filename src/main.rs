@@ -43,6 +43,9 @@ enum Command {
     /// What a patrol does (signal or notify by the distance to the rangers, group structure,
     /// outcomes), for the learned policy beside random patrol and the sweep heuristic, or of traces.
     Analyze(cmd::analyze::Args),
+    /// DDS Security: `keystore DIR` makes the keystore `gsg launch --secure DIR` runs on.
+    #[command(subcommand)]
+    Security(cmd::security::Command),
     /// Print the libtorch this binary is linked with.
     Doctor,
 }
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
         Command::Bag(a) => cmd::bag::run(a),
         Command::Render(a) => cmd::bag::render(a),
         Command::Analyze(a) => cmd::analyze::run(a),
+        Command::Security(a) => cmd::security::run(a),
         Command::Doctor => cmd::doctor(),
     };
     gsg_nodes::cli::exit_code(result)

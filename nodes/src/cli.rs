@@ -150,6 +150,24 @@ enum Node {
     /// A misbehaving peer (tests): one malformed sample per world step on a topic, under its type.
     #[command(hide = true)]
     Garble(GarbleArgs),
+    /// An eavesdropper (tests): subscribes to topics for a while, prints what it heard (JSON lines).
+    #[command(hide = true)]
+    Listen(ListenArgs),
+}
+
+#[derive(ClapArgs)]
+pub struct ListenArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// The node's name (`/gsg/<name>`; with DDS Security, the enclave it uses by default).
+    #[arg(long, default_value = "listener")]
+    name: String,
+    /// A topic to listen to (absolute; repeatable); default: every topic the graph records.
+    #[arg(long)]
+    topic: Vec<String>,
+    /// How long to listen.
+    #[arg(long, default_value_t = 5.0)]
+    seconds: f64,
 }
 
 #[derive(ClapArgs)]
@@ -186,6 +204,12 @@ pub struct InjectArgs {
     /// The agent whose action topic gets the bad messages.
     #[arg(long, default_value = "drone_0")]
     target: String,
+    /// The injector's node name (a secured test poses as the node whose enclave it has).
+    #[arg(long, default_value = "injector")]
+    name: String,
+    /// Read no world state: send one bad action every 50 ms.
+    #[arg(long)]
+    blind: bool,
     #[arg(long, value_enum)]
     fault: FaultArg,
     #[arg(long, default_value_t = 3)]
@@ -418,8 +442,19 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 FaultArg::PastStep => Fault::PastStep,
                 FaultArg::BadIndex => Fault::BadIndex,
             };
-            let sent = crate::inject::run(&i.target, fault, i.count, Duration::from_secs(i.timeout_s))?;
+            let sent =
+                crate::inject::run(&i.name, &i.target, fault, i.count, Duration::from_secs(i.timeout_s), i.blind)?;
             println!("injected {sent}");
+            Ok(())
+        }
+        Node::Listen(a) => {
+            let l = a.scenario.load()?;
+            anyhow::ensure!(
+                a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0,
+                "--seconds {}: in (0, 3600]",
+                a.seconds
+            );
+            crate::inject::listen(&a.name, &l.game, &a.topic, Duration::from_secs_f64(a.seconds))?;
             Ok(())
         }
         Node::Garble(g) => {

@@ -19,7 +19,7 @@ use crate::common::{log, set_label, stopping};
 
 pub fn run() -> Result<()> {
     set_label("clock");
-    let context = crate::common::new_context()?;
+    let context = crate::common::new_context("clock")?;
     let mut node = context
         .new_node(NodeName::new(topics::NAMESPACE, "clock").map_err(|e| anyhow!("{e}"))?, NodeOptions::new())
         .map_err(|e| anyhow!("creating node clock: {e}"))?;

@@ -37,16 +37,31 @@ pub fn domain_id() -> Result<u16> {
     }
 }
 
-/// The DDS context (one participant) of a node, on the domain of `ROS_DOMAIN_ID`. RustDDS gives
+/// The DDS context (one participant) of node `/gsg/<node>`, on the domain of `ROS_DOMAIN_ID`,
+/// secured by DDS Security when ROS 2's variables ask for it (`ROS_SECURITY_ENABLE=true`: the
+/// node's enclave in `ROS_SECURITY_KEYSTORE`, [`crate::security::enclave_from_env`]). RustDDS gives
 /// its discovery thread 10 s to start; on a starved machine (a cold debug build, many nodes
 /// starting at once on two cores) that can fail once, so this tries three times before giving
 /// up rather than leave the graph without the node.
-pub fn new_context() -> Result<Context> {
+pub fn new_context(node: &str) -> Result<Context> {
     let domain = domain_id()?;
+    let enclave = crate::security::enclave_from_env(node, |k| std::env::var(k).ok(), |p| p.is_file())?;
+    match &enclave {
+        Some(dir) => log(&format!("DDS Security on: enclave {}", dir.display())),
+        None if std::env::var("ROS_SECURITY_ENABLE").is_ok_and(|v| v.trim().eq_ignore_ascii_case("true")) => log(
+            "ROS_SECURITY_ENABLE=true but the enclave is incomplete and the strategy is not Enforce: running unsecured",
+        ),
+        None => {}
+    }
     let mut tries = 0;
     loop {
         tries += 1;
-        match Context::with_options(ContextOptions::new().domain_id(domain)) {
+        let mut options = ContextOptions::new().domain_id(domain);
+        if let Some(dir) = &enclave {
+            // gsg's keystore writes unencrypted PKCS#8 keys (RustDDS reads no encrypted one).
+            options = options.enable_security(dir, String::new());
+        }
+        match Context::with_options(options) {
             Ok(c) => return Ok(c),
             Err(e) if tries < 3 => log(&format!("creating the DDS context (domain {domain}) failed, retrying: {e}")),
             Err(e) => return Err(anyhow!("creating the DDS context (domain {domain}), {tries} tries: {e}")),
@@ -108,7 +123,7 @@ impl RosNode {
     /// through ros2-client's parameter services; a `set` is refused: the settings are fixed at
     /// start).
     pub fn start_with(name: &str, params: Params) -> Result<RosNode> {
-        let context = new_context()?;
+        let context = new_context(name)?;
         let node_name = NodeName::new(topics::NAMESPACE, name).map_err(|e| anyhow!("node name {name:?}: {e}"))?;
         // The validator also sees the declarations at creation: accept those, refuse later sets.
         let created = Arc::new(AtomicBool::new(false));

@@ -82,7 +82,7 @@ impl ServerListener for Latched {
 
 pub fn run(cfg: FoxgloveConfig) -> Result<()> {
     set_label("foxglove");
-    let context = crate::common::new_context()?;
+    let context = crate::common::new_context("foxglove")?;
     let node_name = NodeName::new(topics::NAMESPACE, "foxglove").map_err(|e| anyhow!("{e}"))?;
     let mut node =
         context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node foxglove: {e}"))?;

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use gsg_msgs::ros2_client::{Publisher, Subscription};
-use gsg_msgs::{Action, WorldState, topics};
+use gsg_msgs::{Action, Time, WorldState, topics};
 
 use crate::common::{RosNode, drain, header, log, nap, set_label, stopping};
 
@@ -48,12 +48,29 @@ fn once_per_step(
     sent
 }
 
-/// Sends `count` bad actions (one per world step), then returns how many it sent.
-pub fn run(target: &str, fault: Fault, count: u32, timeout: Duration) -> Result<u32> {
+/// Sends `count` bad actions (one per world step), then returns how many it sent. `name` is the
+/// node's name (`injector`; a secured test names the enclave it poses as). `blind`: no world
+/// state is read (a participant that may not read it): one action every 50 ms until `count`.
+pub fn run(name: &str, target: &str, fault: Fault, count: u32, timeout: Duration, blind: bool) -> Result<u32> {
     set_label("injector");
-    let mut rn = RosNode::start("injector")?;
-    let states: Subscription<WorldState> = rn.subscription(topics::WORLD_STATE)?;
+    let mut rn = RosNode::start(name)?;
     let out: Publisher<Action> = rn.publisher(&topics::action(target))?;
+    if blind {
+        let deadline = Instant::now() + timeout;
+        let mut sent = 0u32;
+        while sent < count && Instant::now() < deadline && !stopping() {
+            let msg =
+                Action { header: header(Time::default()), episode: 0, t: sent, agent_id: target.into(), action: 200 };
+            match out.publish(msg) {
+                Ok(()) => sent += 1,
+                Err(e) => log(&format!("publish failed: {e:?}")),
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        log(&format!("sent {sent} bad actions (blind) on /gsg/{target}/action"));
+        return Ok(sent);
+    }
+    let states: Subscription<WorldState> = rn.subscription(topics::WORLD_STATE)?;
     let sent = once_per_step(&states, count, timeout, |s| {
         let (episode, t, agent_id, action) = match fault {
             Fault::UnknownAgent => (s.episode, s.t, "drone_99".to_string(), 0),
@@ -180,4 +197,63 @@ pub fn garble(topic: &str, ros_type: &str, count: u32, timeout: Duration) -> Res
     log(&format!("sent {sent} malformed samples on {topic} ({ros_type})"));
     std::thread::sleep(Duration::from_millis(300));
     Ok(sent)
+}
+
+/// What an eavesdropper heard on one topic.
+#[derive(Debug, serde::Serialize)]
+pub struct Heard {
+    pub topic: String,
+    /// Samples taken.
+    pub samples: u64,
+    /// Writers of the topic in this participant's discovery.
+    pub writers_seen: usize,
+    /// Why its reader could not be made (DDS Security refused it locally, say).
+    pub refused: Option<String>,
+}
+
+/// An eavesdropper (tests of the secured graph): node `/gsg/<name>` subscribes to `wanted` (topics
+/// the scenario's graph records; all of them when empty) for `listen`, then prints one JSON line
+/// per topic ([`Heard`]). A reader DDS Security refuses is reported, not fatal.
+pub fn listen(name: &str, game: &gsg_core::Game, wanted: &[String], listen: Duration) -> Result<Vec<Heard>> {
+    set_label("listener");
+    let mut rn = RosNode::start(name)?;
+    let specs: Vec<gsg_bag::TopicSpec> = crate::recorder::recorded_topics(game)
+        .into_iter()
+        .filter(|s| wanted.is_empty() || wanted.iter().any(|w| w == &s.name))
+        .collect();
+    for w in wanted {
+        if !specs.iter().any(|s| &s.name == w) {
+            anyhow::bail!("--topic {w}: not a topic of this scenario's graph");
+        }
+    }
+    let mut taps = Vec::new();
+    let mut heard = Vec::new();
+    for spec in &specs {
+        match crate::tap::taps(&mut rn.node, std::slice::from_ref(spec), 100) {
+            Ok(mut t) => taps.push((spec.name.clone(), t.remove(0))),
+            Err(e) => heard.push(Heard {
+                topic: spec.name.clone(),
+                samples: 0,
+                writers_seen: 0,
+                refused: Some(format!("{e:#}")),
+            }),
+        }
+    }
+    let deadline = Instant::now() + listen;
+    let mut counts = vec![0u64; taps.len()];
+    while Instant::now() < deadline && !stopping() {
+        for (k, (_, tap)) in taps.iter_mut().enumerate() {
+            let (n, _) = tap.take(1000, &mut |_| Ok(()))?;
+            counts[k] += n as u64;
+        }
+        nap();
+    }
+    for ((topic, _), samples) in taps.iter().zip(counts) {
+        let writers_seen = rn.node.publisher_count(topic);
+        heard.push(Heard { topic: topic.clone(), samples, writers_seen, refused: None });
+    }
+    for h in &heard {
+        println!("heard {}", serde_json::to_string(h)?);
+    }
+    Ok(heard)
 }

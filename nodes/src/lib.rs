@@ -39,6 +39,7 @@ pub mod protocol;
 pub mod recorder;
 pub mod replay;
 pub mod ros_types;
+pub mod security;
 pub mod supervisor;
 pub mod tap;
 pub mod timing;

@@ -41,6 +41,9 @@ pub struct GraphOptions {
     pub lockstep: Lockstep,
     /// The world's resend period (ms; 0: never).
     pub resend_ms: u64,
+    /// Run every node with DDS Security on this keystore (`gsg security keystore`): each node
+    /// gets ROS 2's security variables for its enclave `/gsg/<name>` ([`crate::security::launch_env`]).
+    pub secure: Option<PathBuf>,
 }
 
 /// What the world does when an agent's action is late (docs/ros2.md, "Loss and partitions").
@@ -78,12 +81,14 @@ pub struct PlannedNode {
     /// A launcher restarts it when it fails: every node but the world (its exit ends the run)
     /// and the recorder (its bag is already open).
     pub respawn: bool,
+    /// Environment variables it is started with (DDS Security's, with `secure`).
+    pub env: Vec<(String, String)>,
 }
 
 fn node(name: impl Into<String>, kind: &'static str, network: bool) -> PlannedNode {
     let name = name.into();
     let respawn = name != "world" && name != "recorder";
-    PlannedNode { name, kind, args: Vec::new(), network, respawn }
+    PlannedNode { name, kind, args: Vec::new(), network, respawn, env: Vec::new() }
 }
 
 impl PlannedNode {
@@ -171,6 +176,11 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
         world.opt("--rate", hz.to_string());
     }
     nodes.push(world);
+    if let Some(keystore) = &o.secure {
+        for n in &mut nodes {
+            n.env = crate::security::launch_env(keystore, &n.name);
+        }
+    }
     nodes
 }
 

@@ -59,7 +59,7 @@ fn now_ns() -> u64 {
 
 pub fn run(cfg: RecorderConfig) -> Result<()> {
     set_label("recorder");
-    let context = crate::common::new_context()?;
+    let context = crate::common::new_context("recorder")?;
     let node_name = NodeName::new(topics::NAMESPACE, "recorder").map_err(|e| anyhow!("{e}"))?;
     let mut node =
         context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node recorder: {e}"))?;

@@ -55,7 +55,7 @@ pub fn run(cfg: ReplayConfig) -> Result<()> {
         bail!("--rate {} is out of range (0, 1000]", cfg.rate);
     }
     let bag = gsg_bag::read_bag(&cfg.bag).with_context(|| format!("reading bag {}", cfg.bag.display()))?;
-    let context = crate::common::new_context()?;
+    let context = crate::common::new_context("replay")?;
     let node_name = NodeName::new(topics::NAMESPACE, "replay").map_err(|e| anyhow!("{e}"))?;
     let mut node = context.new_node(node_name, NodeOptions::new()).map_err(|e| anyhow!("creating node replay: {e}"))?;
     let mut sends: Vec<Option<Send>> = Vec::new();

@@ -54,6 +54,10 @@ pub enum Command {
         /// The stamps cost a write per event, so the rate of such a run is a little lower.
         #[arg(long)]
         phases: bool,
+        /// Run the graph under DDS Security on this keystore (`gsg security keystore DIR
+        /// --scenario S`), as `gsg launch --secure`.
+        #[arg(long, value_name = "KEYSTORE")]
+        secure: Option<std::path::PathBuf>,
         #[arg(long)]
         json: bool,
     },
@@ -139,8 +143,8 @@ pub fn run(a: Command) -> Result<()> {
         Command::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
         Command::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
         Command::Nearest { embedding, scenario, queries, json } => bench_nearest(&embedding, &scenario, queries, json),
-        Command::Dds { scenario, episodes, seed, policy, record, phases, json } => {
-            bench_dds(DdsRun { scenario: &scenario, episodes, seed, policy, record, phases }, json)
+        Command::Dds { scenario, episodes, seed, policy, record, phases, secure, json } => {
+            bench_dds(DdsRun { scenario: &scenario, episodes, seed, policy, record, phases, secure }, json)
         }
         Command::Scale { grids, agents, episodes, out, json } => bench_scale(&grids, &agents, episodes, out, json),
     }
@@ -608,6 +612,7 @@ fn bench_scale(grids: &[usize], agents: &[usize], episodes: u64, out: Option<Pat
                 policy: None,
                 record: false,
                 phases: true,
+                secure: None,
             })?;
             let rate = |k: &str| v[k]["steps_per_s"].as_f64().unwrap_or(0.0);
             let sent = v["phases"]["udp_datagrams_per_step"]["sent"].as_f64();
@@ -679,11 +684,13 @@ struct DdsRun<'a> {
     policy: Option<PathBuf>,
     record: bool,
     phases: bool,
+    /// A DDS Security keystore (`gsg launch --secure`).
+    secure: Option<PathBuf>,
 }
 
 /// Plays `run`; the report as JSON (`gsg bench dds --json`).
 fn measure_dds(run: DdsRun<'_>) -> Result<serde_json::Value> {
-    let DdsRun { scenario, episodes, seed, policy, record, phases } = run;
+    let DdsRun { scenario, episodes, seed, policy, record, phases, secure } = run;
     use std::io::BufRead;
     use std::process::Command;
     use std::time::Instant;
@@ -718,6 +725,9 @@ fn measure_dds(run: DdsRun<'_>) -> Result<serde_json::Value> {
     cmd.args(["launch", "--scenario", scenario, "--episodes", &episodes.to_string(), "--seed", &seed.to_string()]);
     if let Some(d) = &policy {
         cmd.arg("--policy").arg(d);
+    }
+    if let Some(k) = &secure {
+        cmd.arg("--secure").arg(k);
     }
     let bag_dir = std::env::temp_dir().join(format!("gsg-bench-record-{}", std::process::id()));
     if record {
@@ -808,6 +818,7 @@ fn measure_dds(run: DdsRun<'_>) -> Result<serde_json::Value> {
                 "timed": "episodes 1.. (between the first and last episode summary)",
                 "missing_actions": missing_actions, "log": kept_log},
         "slowdown": rate_in / rate_dds.max(1e-9),
+        "secured": secure.is_some(),
     });
     if let Some(r) = &recording {
         v["recording"] = r.clone();

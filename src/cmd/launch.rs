@@ -95,6 +95,11 @@ pub struct Args {
     /// `gsg-node`: the layout before the light binary, kept for comparison.
     #[arg(long)]
     full_nodes: bool,
+    /// Run the graph with DDS Security on this keystore (`gsg security keystore DIR` makes it):
+    /// every node authenticates with its enclave `enclaves/gsg/<node>`, discovery and data are
+    /// encrypted, and each node may write and read only its own topics (docs/ros2.md, "Security").
+    #[arg(long, value_name = "KEYSTORE")]
+    secure: Option<PathBuf>,
     /// Print every node's command line as JSON (`{"nodes": [{"name", "cmd", "respawn"}]}`) and start
     /// nothing: the ROS 2 launch file `launch_scripts/patrol.launch.py` starts what this prints.
     #[arg(long)]
@@ -132,6 +137,7 @@ impl NodeBins {
             }
         };
         c.arg(n.kind).args(&n.args);
+        c.envs(n.env.iter().map(|(k, v)| (k, v)));
         c
     }
 }
@@ -164,6 +170,7 @@ pub fn run(mut a: Args) -> Result<()> {
     a.deployment = absolute(&a.deployment);
     a.trace = absolute(&a.trace);
     a.record = absolute(&a.record);
+    a.secure = absolute(&a.secure);
     let exe = std::env::current_exe().context("finding the gsg binary")?;
     if a.foxglove.is_some() && !a.plan && !a.host_network && !netns::inside() {
         bail!(
@@ -247,9 +254,25 @@ pub fn run(mut a: Args) -> Result<()> {
             LockstepArg::Exact => gsg_nodes::plan::Lockstep::Exact { hold_s: a.hold_limit_s.max(1) },
         },
         resend_ms: a.resend_ms,
+        secure: a.secure.clone(),
     };
     let nodes = gsg_nodes::plan::select(gsg_nodes::plan::graph(g, &options), &a.only, &a.without)
         .map_err(anyhow::Error::msg)?;
+    if let Some(keystore) = &a.secure {
+        // Every node's enclave complete before any starts (an error names the first missing file).
+        for n in &nodes {
+            let get = |k: &str| n.env.iter().find(|(name, _)| name == k).map(|(_, v)| v.clone());
+            gsg_nodes::security::enclave_from_env(&n.name, get, |p| p.is_file()).with_context(|| {
+                format!(
+                    "--secure {}: node {} (make the keystore for this scenario: gsg security keystore {} --scenario {})",
+                    keystore.display(),
+                    n.name,
+                    keystore.display(),
+                    a.run.scenario.scenario
+                )
+            })?;
+        }
+    }
     let bins = NodeBins::find(&exe, a.full_nodes);
     if a.plan {
         // The launcher keeps SIGPIPE ignored (nodes' sockets): a reader that closes the pipe
@@ -303,7 +326,9 @@ fn plan_json(bins: &NodeBins, nodes: &[PlannedNode]) -> Result<String> {
         for a in cmd.get_args() {
             words.push(text(a)?);
         }
-        out.push(serde_json::json!({ "name": n.name, "cmd": words, "respawn": n.respawn }));
+        let env: serde_json::Map<String, serde_json::Value> =
+            n.env.iter().map(|(k, v)| (k.clone(), serde_json::Value::String(v.clone()))).collect();
+        out.push(serde_json::json!({ "name": n.name, "cmd": words, "respawn": n.respawn, "env": env }));
     }
     Ok(serde_json::json!({ "nodes": out }).to_string())
 }

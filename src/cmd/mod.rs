@@ -11,6 +11,7 @@ pub mod launch;
 mod measure_cache;
 pub mod node;
 pub mod scenario;
+pub mod security;
 pub mod simulate;
 pub mod train;
 

@@ -1,0 +1,246 @@
+//! The graph under DDS Security (`gsg security keystore`, `gsg launch --secure`), in a private
+//! network namespace: the secured episodes equal in-process; a participant without credentials
+//! hears nothing; an attacker's own credentials cannot read notify or team state; a participant
+//! with an attacker's certificate and a grant signed by another CA is neither heard nor hears.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+mod common;
+
+use common::{GSG, in_netns, ok, run, run_words, tmpdir};
+
+fn summaries(stdout: &str) -> Vec<serde_json::Value> {
+    stdout.lines().filter_map(|l| l.strip_prefix("summary ")).map(|j| serde_json::from_str(j).unwrap()).collect()
+}
+
+/// `gsg node listen` lines: topic -> (samples, writers seen, refused).
+fn heard(stdout: &str) -> Vec<serde_json::Value> {
+    stdout.lines().filter_map(|l| l.strip_prefix("heard ")).map(|j| serde_json::from_str(j).unwrap()).collect()
+}
+
+fn topic<'a>(h: &'a [serde_json::Value], name: &str) -> &'a serde_json::Value {
+    h.iter().find(|x| x["topic"] == name).unwrap_or_else(|| panic!("no line for {name}: {h:?}"))
+}
+
+/// `gsg ARGS` in the background, with DDS Security on `keystore` as `enclave` (none: unsecured).
+fn spawn(args: &[&str], keystore: Option<(&Path, &str)>) -> Child {
+    let mut c = Command::new(GSG);
+    c.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
+    if let Some((k, enclave)) = keystore {
+        c.env("ROS_SECURITY_KEYSTORE", k)
+            .env("ROS_SECURITY_ENABLE", "true")
+            .env("ROS_SECURITY_STRATEGY", "Enforce")
+            .env("ROS_SECURITY_ENCLAVE_OVERRIDE", enclave);
+    }
+    c.spawn().expect("start gsg")
+}
+
+fn finish(c: Child, what: &str) -> String {
+    let o = c.wait_with_output().expect("wait");
+    ok(&o, what)
+}
+
+/// A keystore holding only attacker_0's enclave with its real certificate and key, but a grant
+/// of every topic signed by a permissions CA of its own (not the graph's).
+fn forged_attacker(keystore: &Path, out: &Path) {
+    let src = keystore.join("enclaves/gsg/attacker_0");
+    let dst = out.join("enclaves/gsg/attacker_0");
+    std::fs::create_dir_all(&dst).unwrap();
+    for f in std::fs::read_dir(&src).unwrap() {
+        let f = f.unwrap();
+        std::fs::copy(f.path(), dst.join(f.file_name())).unwrap();
+    }
+    let all = gsg_nodes::security::Access { publish: vec!["*".into()], subscribe: vec!["*".into()] };
+    let xml =
+        gsg_nodes::security::permissions_xml("/gsg/attacker_0", &all, "2000-01-01T00:00:00", "2100-01-01T00:00:00");
+    std::fs::write(dst.join("permissions.xml"), xml).unwrap();
+    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs() as i64;
+    gsg_nodes::security::resign_permissions(&dst, &out.join("rogue-ca"), now).unwrap();
+}
+
+#[test]
+fn a_secured_graph_equals_in_process_and_keeps_notify_from_attackers() {
+    if !in_netns("a_secured_graph_equals_in_process_and_keeps_notify_from_attackers") {
+        return;
+    }
+    let d = tmpdir("secured");
+    let ks = d.join("keystore");
+    let k = ks.display().to_string();
+    let made = ok(&run(&["security", "keystore", &k, "--scenario", "ss-10", "--days", "30"]), "gsg security keystore");
+    assert!(made.contains("attacker_0") && made.contains("world"), "{made}");
+    let forged = d.join("forged");
+    forged_attacker(&ks, &forged);
+
+    // A paced run (about 12 s) so the eavesdroppers, started after it, overlap most of it.
+    let trace = d.join("secured.jsonl");
+    let t = trace.display().to_string();
+    let launch = spawn(
+        &[
+            "launch",
+            "--host-network",
+            "--scenario",
+            "ss-10",
+            "--episodes",
+            "8",
+            "--seed",
+            "11",
+            "--policy",
+            "policies/ss-10",
+            "--trace",
+            &t,
+            "--step-timeout-ms",
+            "20000",
+            "--rate",
+            "15",
+            "--secure",
+            &k,
+        ],
+        None,
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    let listen = |name: &str, topics: &[&str], keystore: Option<(&Path, &str)>| {
+        let mut args = vec!["node", "listen", "--scenario", "ss-10", "--name", name, "--seconds", "10"];
+        for t in topics {
+            args.extend(["--topic", t]);
+        }
+        spawn(&args, keystore)
+    };
+    let plain = listen("listener", &[], None);
+    let own = listen(
+        "attacker_0",
+        &["/gsg/drones/notify", "/gsg/team/state", "/gsg/drones/signal"],
+        Some((&ks, "/gsg/attacker_0")),
+    );
+    let fake = listen(
+        "attacker_0",
+        &["/gsg/drones/notify", "/gsg/team/state", "/gsg/world/state"],
+        Some((&forged, "/gsg/attacker_0")),
+    );
+    let recorder = listen("recorder", &["/gsg/world/state", "/gsg/team/state"], Some((&ks, "/gsg/recorder")));
+    let inject = spawn(
+        &[
+            "node",
+            "inject",
+            "--name",
+            "attacker_0",
+            "--target",
+            "drone_0",
+            "--fault",
+            "bad-index",
+            "--blind",
+            "--count",
+            "150",
+            "--timeout-s",
+            "10",
+        ],
+        Some((&forged, "/gsg/attacker_0")),
+    );
+
+    let out = finish(launch, "gsg launch --secure");
+    let s = summaries(&out);
+    assert_eq!(s.len(), 8, "{out}");
+    for x in &s {
+        assert_eq!(x["missing_actions"], 0, "{x}");
+        // The forged actions never reached the world (it counts every one it refuses).
+        assert_eq!(x["rejected_messages"], 0, "{x}");
+    }
+    let sim = d.join("sim.jsonl");
+    ok(
+        &run_words(
+            "simulate --scenario ss-10 --episodes 8 --seed 11 --defender learned --policy policies/ss-10 --trace",
+            &[&sim.display().to_string()],
+        ),
+        "gsg simulate",
+    );
+    assert_eq!(
+        std::fs::read_to_string(&trace).unwrap(),
+        std::fs::read_to_string(&sim).unwrap(),
+        "secured trace != in-process"
+    );
+
+    // No credentials: no gsg writer discovered, no sample on any topic.
+    let p = heard(&finish(plain, "unsecured listener"));
+    assert!(p.len() > 10, "{p:?}");
+    for h in &p {
+        assert_eq!(h["samples"], 0, "an unsecured participant heard {h}");
+        assert_eq!(h["writers_seen"], 0, "an unsecured participant discovered {h}");
+    }
+    // The attacker's own enclave: notify and team state refused at once, the signal allowed.
+    let a = heard(&finish(own, "attacker listener"));
+    for t in ["/gsg/drones/notify", "/gsg/team/state"] {
+        let r = topic(&a, t)["refused"].as_str().unwrap_or_default().to_string();
+        assert!(r.contains("not allowed by security"), "{t}: {r}");
+    }
+    assert!(topic(&a, "/gsg/drones/signal")["refused"].is_null());
+    // The forged grant: its readers are made (its own CA says yes) but no writer delivers to it.
+    for h in heard(&finish(fake, "forged listener")) {
+        assert!(h["refused"].is_null(), "{h}");
+        assert_eq!(h["samples"], 0, "a forged grant heard {h}");
+    }
+    let injected = finish(inject, "forged injector");
+    assert!(injected.contains("injected "), "{injected}");
+    // The control: the recorder's real enclave hears the same run.
+    let r = heard(&finish(recorder, "recorder listener"));
+    assert!(topic(&r, "/gsg/world/state")["samples"].as_u64().unwrap() > 0, "{r:?}");
+    assert!(topic(&r, "/gsg/team/state")["samples"].as_u64().unwrap() > 0, "{r:?}");
+}
+
+#[test]
+fn an_action_from_a_real_enclave_reaches_the_world_and_a_missing_enclave_is_named() {
+    if !in_netns("an_action_from_a_real_enclave_reaches_the_world_and_a_missing_enclave_is_named") {
+        return;
+    }
+    let d = tmpdir("control");
+    let ks = d.join("keystore");
+    let k = ks.display().to_string();
+    ok(&run(&["security", "keystore", &k, "--scenario", "ss-10"]), "gsg security keystore");
+    // The injector test above can fail: drone_0's own credentials do get bad actions to the world.
+    let launch = spawn(
+        &[
+            "launch",
+            "--host-network",
+            "--scenario",
+            "ss-10",
+            "--episodes",
+            "4",
+            "--seed",
+            "2",
+            "--rate",
+            "15",
+            "--secure",
+            &k,
+        ],
+        None,
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    let inject = spawn(
+        &[
+            "node",
+            "inject",
+            "--name",
+            "drone_0",
+            "--target",
+            "drone_0",
+            "--fault",
+            "bad-index",
+            "--blind",
+            "--count",
+            "150",
+            "--timeout-s",
+            "7",
+        ],
+        Some((&ks, "/gsg/drone_0")),
+    );
+    let out = finish(launch, "gsg launch --secure");
+    finish(inject, "injector");
+    let rejected: u64 = summaries(&out).iter().map(|x| x["rejected_messages"].as_u64().unwrap()).sum();
+    assert!(rejected > 0, "drone_0's credentials should deliver its (bad) actions:\n{out}");
+    // A keystore made for another scenario lacks this one's agents: refused before any node starts.
+    std::fs::remove_dir_all(ks.join("enclaves/gsg/ranger_1")).unwrap();
+    let o = run(&["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--secure", &k]);
+    assert!(!o.status.success());
+    let e = common::stderr(&o);
+    assert!(e.contains("ranger_1") && e.contains("gsg security keystore"), "{e}");
+}

@@ -178,6 +178,17 @@ def main():
     check({p.kwargs["name"]: p.kwargs["respawn"] for p in procs2}.get("drone_0") is True
           and {p.kwargs["name"]: p.kwargs["respawn"] for p in procs2}.get("world") is False,
           "respawn:=true restarts agents, never the world")
+    # secure:=DIR: every process gets ROS 2's security variables for its own enclave.
+    with tempfile.TemporaryDirectory() as ks:
+        subprocess.run([gsg, "security", "keystore", ks, "--scenario", "ss-10"], check=True, capture_output=True)
+        procs3, _ = nodes_for(mod, desc, {"gsg": gsg, "scenario": "ss-10", "policy": "none", "alloc_policy": "none",
+                                          "secure": ks})
+        want3 = gsg_plan(gsg, "--scenario", "ss-10", "--secure", ks)
+        check([p.kwargs["additional_env"] for p in procs3] == [n["env"] for n in want3], "secure:=DIR passes each node's env")
+        check(all(p.kwargs["additional_env"]["ROS_SECURITY_ENCLAVE_OVERRIDE"] == "/gsg/" + p.kwargs["name"]
+                  and p.kwargs["additional_env"]["ROS_SECURITY_STRATEGY"] == "Enforce" for p in procs3),
+              "secure:=DIR: each node on its enclave /gsg/<name>, enforced")
+    check(all(p.kwargs.get("additional_env") is None for p in procs2), "no security variables without secure")
     try:
         nodes_for(mod, desc, {"gsg": gsg, "scenario": "no-such-scenario"})
         check(False, "a bad scenario is an error")

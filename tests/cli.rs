@@ -502,3 +502,32 @@ fn analyze_plays_the_allocation_policy_simulate_plays() {
     let md = std::fs::read_to_string(live.join("behaviour.md")).unwrap();
     assert!(md.contains("from the allocation policy"), "{md}");
 }
+
+#[test]
+fn a_keystore_is_made_for_a_scenario_and_launch_secure_checks_it_first() {
+    let d = tmpdir("keystore");
+    let ks = d.join("ks");
+    let k = ks.display().to_string();
+    let o = gsg(&["security", "keystore", &k, "--scenario", "no-such-scenario"]);
+    assert!(!o.status.success() && stderr(&o).contains("no-such-scenario"), "{}", stderr(&o));
+    let o = gsg(&["security", "keystore", &k, "--days", "0"]);
+    assert!(!o.status.success() && stderr(&o).contains("--days"), "{}", stderr(&o));
+    // Without a keystore: the first missing file, named, before anything starts.
+    let o = gsg(&["launch", "--scenario", "ss-10", "--plan", "--secure", &k]);
+    let e = stderr(&o);
+    assert!(!o.status.success() && e.contains("identity_ca.cert.pem") && e.contains("gsg security keystore"), "{e}");
+    let o = gsg(&["security", "keystore", &k, "--scenario", "ss-10"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(out.contains("created CA") && out.contains("11 enclaves"), "{out}");
+    // The plan carries each node's enclave; a second run keeps the CAs.
+    let o = gsg(&["launch", "--scenario", "ss-10", "--plan", "--secure", &k]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for n in plan["nodes"].as_array().unwrap() {
+        assert_eq!(n["env"]["ROS_SECURITY_ENCLAVE_OVERRIDE"], format!("/gsg/{}", n["name"].as_str().unwrap()));
+        assert_eq!(n["env"]["ROS_SECURITY_KEYSTORE"], k);
+    }
+    let again = gsg(&["security", "keystore", &k, "--scenario", "ss-10"]);
+    assert!(String::from_utf8_lossy(&again.stdout).contains("CAs kept"));
+}

@@ -29,8 +29,9 @@ use crate::plan::PlannedNode;
 pub const ENCLAVE_FILES: [&str; 6] =
     ["identity_ca.cert.pem", "cert.pem", "key.pem", "permissions_ca.cert.pem", "governance.p7s", "permissions.p7s"];
 
-/// The DDS domains a keystore's documents cover (ROS 2's valid `ROS_DOMAIN_ID`s).
-pub const DOMAINS: (u16, u16) = (0, 232);
+/// The DDS domains a keystore's documents cover: 0 to 230, as SROS2's templates (Cyclone DDS refuses a
+/// governance naming a domain above 230).
+pub const DOMAINS: (u16, u16) = (0, 230);
 
 /// The DDS topics one node may publish and subscribe (glob patterns as the permissions document's
 /// `<topic>` takes them: `*` matches any text, `/` included).

@@ -6,11 +6,7 @@
 # Usage: scripts/patrol_vs_sweep.sh [NAME ...]   (default: every policies/<name> with a manifest)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-GSG="${GSG:-target/release/gsg}"
-if [ "$GSG" = target/release/gsg ]; then
-  source scripts/torch-env.sh
-  cargo build --release --locked -q -p gsg
-fi
+source scripts/gsg-bin.sh
 names=("$@")
 if [ ${#names[@]} -eq 0 ]; then
   for d in policies/*/manifest.json; do names+=("$(basename "$(dirname "$d")")"); done

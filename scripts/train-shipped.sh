@@ -8,11 +8,7 @@
 # (policies/README.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-GSG="${GSG:-target/release/gsg}"
-if [ "$GSG" = target/release/gsg ]; then
-  source scripts/torch-env.sh
-  cargo build --release --locked -q -p gsg
-fi
+source scripts/gsg-bin.sh
 # name preset beta kappa steps parallel-episodes [seed [config]]
 RUNS="
 ss-15 ss-15 0 0 600000 4

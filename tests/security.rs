@@ -42,6 +42,36 @@ fn finish(c: Child, what: &str) -> String {
     ok(&o, what)
 }
 
+/// A fresh folder `name` with a keystore for ss-10 in it: (folder, keystore).
+fn keystore(name: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let d = tmpdir(name);
+    let ks = d.join("keystore");
+    let made = ok(
+        &run(&["security", "keystore", &ks.display().to_string(), "--scenario", "ss-10", "--days", "30"]),
+        "keystore",
+    );
+    assert!(made.contains("attacker_0") && made.contains("world"), "{made}");
+    (d, ks)
+}
+
+/// A paced secured ss-10 graph (15 steps/s, so listeners started after it overlap most of it).
+fn secured_launch(ks: &Path, episodes: &str, seed: &str, extra: &[&str]) -> Child {
+    let k = ks.display().to_string();
+    let mut args = vec!["launch", "--host-network", "--scenario", "ss-10", "--episodes", episodes, "--seed", seed];
+    args.extend(["--rate", "15", "--secure", &k]);
+    args.extend_from_slice(extra);
+    spawn(&args, None)
+}
+
+/// `gsg node inject` posing as node `name` with `enclave`: 150 bad actions on drone_0's action
+/// topic, one every 50 ms, within `seconds`, reading nothing.
+fn blind_injector(name: &str, seconds: u32, enclave: (&Path, &str)) -> Child {
+    let s = seconds.to_string();
+    let words = ["node", "inject", "--name", name, "--target", "drone_0", "--fault", "bad-index", "--blind"];
+    let args: Vec<&str> = words.into_iter().chain(["--count", "150", "--timeout-s", &s]).collect();
+    spawn(&args, Some(enclave))
+}
+
 /// A keystore holding only attacker_0's enclave with its real certificate and key, but a grant
 /// of every topic signed by a permissions CA of its own (not the graph's).
 fn forged_attacker(keystore: &Path, out: &Path) {
@@ -65,40 +95,13 @@ fn a_secured_graph_equals_in_process_and_keeps_notify_from_attackers() {
     if !in_netns("a_secured_graph_equals_in_process_and_keeps_notify_from_attackers") {
         return;
     }
-    let d = tmpdir("secured");
-    let ks = d.join("keystore");
-    let k = ks.display().to_string();
-    let made = ok(&run(&["security", "keystore", &k, "--scenario", "ss-10", "--days", "30"]), "gsg security keystore");
-    assert!(made.contains("attacker_0") && made.contains("world"), "{made}");
+    let (d, ks) = keystore("secured");
     let forged = d.join("forged");
     forged_attacker(&ks, &forged);
-
-    // A paced run (about 12 s) so the eavesdroppers, started after it, overlap most of it.
     let trace = d.join("secured.jsonl");
     let t = trace.display().to_string();
-    let launch = spawn(
-        &[
-            "launch",
-            "--host-network",
-            "--scenario",
-            "ss-10",
-            "--episodes",
-            "8",
-            "--seed",
-            "11",
-            "--policy",
-            "policies/ss-10",
-            "--trace",
-            &t,
-            "--step-timeout-ms",
-            "20000",
-            "--rate",
-            "15",
-            "--secure",
-            &k,
-        ],
-        None,
-    );
+    let policy = ["--policy", "policies/ss-10", "--trace", &t, "--step-timeout-ms", "20000"];
+    let launch = secured_launch(&ks, "8", "11", &policy);
     std::thread::sleep(Duration::from_secs(1));
     let listen = |name: &str, topics: &[&str], keystore: Option<(&Path, &str)>| {
         let mut args = vec!["node", "listen", "--scenario", "ss-10", "--name", name, "--seconds", "10"];
@@ -119,24 +122,7 @@ fn a_secured_graph_equals_in_process_and_keeps_notify_from_attackers() {
         Some((&forged, "/gsg/attacker_0")),
     );
     let recorder = listen("recorder", &["/gsg/world/state", "/gsg/team/state"], Some((&ks, "/gsg/recorder")));
-    let inject = spawn(
-        &[
-            "node",
-            "inject",
-            "--name",
-            "attacker_0",
-            "--target",
-            "drone_0",
-            "--fault",
-            "bad-index",
-            "--blind",
-            "--count",
-            "150",
-            "--timeout-s",
-            "10",
-        ],
-        Some((&forged, "/gsg/attacker_0")),
-    );
+    let inject = blind_injector("attacker_0", 10, (&forged, "/gsg/attacker_0"));
 
     let out = finish(launch, "gsg launch --secure");
     let s = summaries(&out);
@@ -192,47 +178,12 @@ fn an_action_from_a_real_enclave_reaches_the_world_and_a_missing_enclave_is_name
     if !in_netns("an_action_from_a_real_enclave_reaches_the_world_and_a_missing_enclave_is_named") {
         return;
     }
-    let d = tmpdir("control");
-    let ks = d.join("keystore");
+    let (_d, ks) = keystore("control");
     let k = ks.display().to_string();
-    ok(&run(&["security", "keystore", &k, "--scenario", "ss-10"]), "gsg security keystore");
     // The injector test above can fail: drone_0's own credentials do get bad actions to the world.
-    let launch = spawn(
-        &[
-            "launch",
-            "--host-network",
-            "--scenario",
-            "ss-10",
-            "--episodes",
-            "4",
-            "--seed",
-            "2",
-            "--rate",
-            "15",
-            "--secure",
-            &k,
-        ],
-        None,
-    );
+    let launch = secured_launch(&ks, "4", "2", &[]);
     std::thread::sleep(Duration::from_secs(1));
-    let inject = spawn(
-        &[
-            "node",
-            "inject",
-            "--name",
-            "drone_0",
-            "--target",
-            "drone_0",
-            "--fault",
-            "bad-index",
-            "--blind",
-            "--count",
-            "150",
-            "--timeout-s",
-            "7",
-        ],
-        Some((&ks, "/gsg/drone_0")),
-    );
+    let inject = blind_injector("drone_0", 7, (&ks, "/gsg/drone_0"));
     let out = finish(launch, "gsg launch --secure");
     finish(inject, "injector");
     let rejected: u64 = summaries(&out).iter().map(|x| x["rejected_messages"].as_u64().unwrap()).sum();

@@ -20,6 +20,18 @@ pub enum Command {
     /// Train one allocation embedding for a setting, to be shared by every algorithm
     /// (`gsg train alloc --embedding DIR`).
     Embed(super::alloc::EmbedCmd),
+    /// Draw a patrol training's learning curve from its `train_log.csv` (as `gsg train patrol`
+    /// does at its end), e.g. for a policy shipped from a checkpoint with its log cut there.
+    Curve {
+        /// The `train_log.csv`.
+        log: std::path::PathBuf,
+        /// The PNG to write.
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// The title's scenario name.
+        #[arg(long)]
+        name: String,
+    },
 }
 
 #[derive(ClapArgs)]
@@ -75,6 +87,7 @@ pub fn run(a: Command) -> Result<()> {
         Command::Patrol(p) => train_patrol(p),
         Command::Alloc(a) => super::alloc::run(a),
         Command::Embed(e) => super::alloc::run_embed(e),
+        Command::Curve { log, out, name } => plot_log(&log, &out, &name),
     }
 }
 

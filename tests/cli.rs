@@ -531,3 +531,38 @@ fn a_keystore_is_made_for_a_scenario_and_launch_secure_checks_it_first() {
     let again = gsg(&["security", "keystore", &k, "--scenario", "ss-10"]);
     assert!(String::from_utf8_lossy(&again.stdout).contains("CAs kept"));
 }
+
+#[test]
+fn kept_checkpoints_are_policy_folders_at_each_interval() {
+    let d = tmpdir("keep-checkpoints");
+    let out = d.join("run");
+    let o = gsg(&[
+        "train",
+        "patrol",
+        "--scenario",
+        "ss-10",
+        "--steps",
+        "800",
+        "--parallel",
+        "4",
+        "--eval-episodes",
+        "0",
+        "--checkpoint-every",
+        "400",
+        "--keep-checkpoints",
+        "--quiet",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for steps in ["400", "800"] {
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("checkpoints").join(steps).join("manifest.json")).unwrap())
+                .unwrap();
+        assert_eq!(m["training"]["env_steps"].to_string(), steps);
+        // Each is a policy folder: gsg eval patrol loads it.
+        let p = out.join("checkpoints").join(steps).display().to_string();
+        let e = gsg(&["eval", "patrol", "--scenario", "ss-10", "--policy", &p, "--episodes", "2", "--seeds", "1"]);
+        assert!(e.status.success(), "{}", stderr(&e));
+    }
+}

@@ -55,6 +55,10 @@ pub struct PatrolArgs {
     /// Save a checkpoint every this many environment steps.
     #[arg(long, default_value_t = 100_000)]
     checkpoint_every: u64,
+    /// Also keep every checkpoint as a policy folder `OUT/checkpoints/<env steps>` (to pick one on
+    /// validation seeds: `scripts/pick_checkpoint.sh`; docs/patrol.md, "Picking a checkpoint").
+    #[arg(long)]
+    keep_checkpoints: bool,
     /// Continue from OUT/checkpoint (weights and counters; the replay buffer refills and Adam's
     /// moments restart).
     #[arg(long)]
@@ -258,6 +262,10 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
             last_ckpt = trainer.env_steps;
             csv.flush()?;
             save_policy(&ckpt_dir, &trainer, info(&trainer, wall_before + start.elapsed().as_secs_f64(), &recent))?;
+            if a.keep_checkpoints {
+                let kept = a.out.join("checkpoints").join(trainer.env_steps.to_string());
+                save_policy(&kept, &trainer, info(&trainer, wall_before + start.elapsed().as_secs_f64(), &recent))?;
+            }
             if a.quiet {
                 let mean = recent.iter().sum::<f64>() / recent.len().max(1) as f64;
                 eprintln!(

@@ -565,4 +565,16 @@ fn kept_checkpoints_are_policy_folders_at_each_interval() {
         let e = gsg(&["eval", "patrol", "--scenario", "ss-10", "--policy", &p, "--episodes", "2", "--seeds", "1"]);
         assert!(e.status.success(), "{}", stderr(&e));
     }
+    // The run's log cut at a checkpoint draws again; a log without rows is an error naming it.
+    let log = out.join("train_log.csv");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let cut = d.join("cut.csv");
+    std::fs::write(&cut, text.lines().take(5).collect::<Vec<_>>().join("\n")).unwrap();
+    let png = d.join("curve.png");
+    let (c, p) = (cut.display().to_string(), png.display().to_string());
+    let o = gsg(&["train", "curve", &c, "--out", &p, "--name", "ss-10"]);
+    assert!(o.status.success() && std::fs::metadata(&png).unwrap().len() > 1000, "{}", stderr(&o));
+    std::fs::write(&cut, text.lines().next().unwrap()).unwrap();
+    let o = gsg(&["train", "curve", &c, "--out", &p, "--name", "ss-10"]);
+    assert!(!o.status.success() && stderr(&o).contains("no episode rows"), "{}", stderr(&o));
 }

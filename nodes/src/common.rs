@@ -48,7 +48,7 @@ pub fn new_context(node: &str) -> Result<Context> {
     let enclave = crate::security::enclave_from_env(node, |k| std::env::var(k).ok(), |p| p.is_file())?;
     match &enclave {
         Some(dir) => log(&format!("DDS Security on: enclave {}", dir.display())),
-        None if std::env::var("ROS_SECURITY_ENABLE").is_ok_and(|v| v.trim().eq_ignore_ascii_case("true")) => log(
+        None if crate::security::security_enabled(std::env::var("ROS_SECURITY_ENABLE").ok().as_deref()) => log(
             "ROS_SECURITY_ENABLE=true but the enclave is incomplete and the strategy is not Enforce: running unsecured",
         ),
         None => {}

@@ -429,6 +429,11 @@ pub fn resign_permissions(enclave_dir: &Path, ca_dir: &Path, now: i64) -> Result
     Ok(())
 }
 
+/// Whether `ROS_SECURITY_ENABLE`'s value turns DDS Security on (ROS 2: `true`, any case).
+pub fn security_enabled(value: Option<&str>) -> bool {
+    value.is_some_and(|v| v.trim().eq_ignore_ascii_case("true"))
+}
+
 /// Where a node's security settings come from: ROS 2's variables, read through `var`.
 /// `ROS_SECURITY_ENABLE=true` turns security on; the enclave is `ROS_SECURITY_ENCLAVE_OVERRIDE`
 /// or the node's own (`/gsg/<node>`), under `$ROS_SECURITY_KEYSTORE/enclaves`. With
@@ -439,8 +444,7 @@ pub fn enclave_from_env(
     var: impl Fn(&str) -> Option<String>,
     exists: impl Fn(&Path) -> bool,
 ) -> Result<Option<PathBuf>, SecurityError> {
-    let on = var("ROS_SECURITY_ENABLE").map(|v| v.trim().eq_ignore_ascii_case("true")).unwrap_or(false);
-    if !on {
+    if !security_enabled(var("ROS_SECURITY_ENABLE").as_deref()) {
         return Ok(None);
     }
     let enforce = var("ROS_SECURITY_STRATEGY").map(|v| v.trim() == "Enforce").unwrap_or(false);

@@ -91,7 +91,10 @@ pub fn run(a: Command) -> Result<()> {
         Command::Patrol(p) => train_patrol(p),
         Command::Alloc(a) => super::alloc::run(a),
         Command::Embed(e) => super::alloc::run_embed(e),
-        Command::Curve { log, out, name } => plot_log(&log, &out, &name),
+        Command::Curve { log, out, name } => {
+            anyhow::ensure!(plot_log(&log, &out, &name)?, "{}: no episode rows to draw", log.display());
+            Ok(())
+        }
     }
 }
 
@@ -261,11 +264,11 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
         if trainer.env_steps - last_ckpt >= a.checkpoint_every {
             last_ckpt = trainer.env_steps;
             csv.flush()?;
-            save_policy(&ckpt_dir, &trainer, info(&trainer, wall_before + start.elapsed().as_secs_f64(), &recent))?;
+            let at = info(&trainer, wall_before + start.elapsed().as_secs_f64(), &recent);
             if a.keep_checkpoints {
-                let kept = a.out.join("checkpoints").join(trainer.env_steps.to_string());
-                save_policy(&kept, &trainer, info(&trainer, wall_before + start.elapsed().as_secs_f64(), &recent))?;
+                save_policy(&a.out.join("checkpoints").join(trainer.env_steps.to_string()), &trainer, at.clone())?;
             }
+            save_policy(&ckpt_dir, &trainer, at)?;
             if a.quiet {
                 let mean = recent.iter().sum::<f64>() / recent.len().max(1) as f64;
                 eprintln!(
@@ -302,8 +305,8 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
     Ok(())
 }
 
-/// Draws the learning curve of a `train_log.csv`.
-pub fn plot_log(csv: &Path, png: &Path, name: &str) -> Result<()> {
+/// Draws the learning curve of a `train_log.csv`; `false` (nothing written) when it has no rows.
+pub fn plot_log(csv: &Path, png: &Path, name: &str) -> Result<bool> {
     let text = std::fs::read_to_string(csv).with_context(|| format!("reading {}", csv.display()))?;
     let pts: Vec<(f64, f64)> = text
         .lines()
@@ -314,7 +317,7 @@ pub fn plot_log(csv: &Path, png: &Path, name: &str) -> Result<()> {
         })
         .collect();
     if pts.is_empty() {
-        return Ok(());
+        return Ok(false);
     }
     crate::plot::learning_curve(
         png,
@@ -323,5 +326,6 @@ pub fn plot_log(csv: &Path, png: &Path, name: &str) -> Result<()> {
         "defender utility per episode",
         &pts,
         200,
-    )
+    )?;
+    Ok(true)
 }

@@ -42,6 +42,8 @@ stage "DDS peers: message classes generated from msgs/*.msg (Cyclone DDS, python
 stage "DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
 tests/peers/wire_smoke.sh 8
 tests/peers/service_smoke.sh 8
+stage "RTPS census: no periodic heartbeats to best-effort readers (the vendored RustDDS patch), counted on the graph's loopback"
+tests/peers/heartbeat_census.sh 8
 stage "ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service (both mappings)"
 tests/peers/graph_interop.sh 2
 stage "ROS 2 Jazzy (rclpy on Fast DDS, gsg_msgs built by colcon; cached venv): discovery with type hashes, every topic, parameters, the allocator service, a tele-operated drone and ranger, a visitor, the dashboard, trace = in-process"

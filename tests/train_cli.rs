@@ -192,3 +192,28 @@ fn a_dueling_policy_trains_saves_and_plays() {
     let text = ok(&o);
     assert!(text.lines().any(|l| l.contains("/duel ") && l.contains('(')), "{text}");
 }
+
+/// `--device cuda` trains on the GPU where libtorch sees one (the policy written from CPU
+/// copies loads and plays like any other); elsewhere it is refused up front with the count of
+/// devices libtorch sees, and a malformed device is refused by the parser.
+#[test]
+fn training_on_cuda_where_there_is_one_else_a_clear_error() {
+    let dir = tmpdir("cuda");
+    let out = dir.join("policy");
+    let o = run_words(
+        "train patrol --scenario ss-10 --steps 1200 --parallel 4 --eval-episodes 2 --eval-seeds 7 --quiet --device cuda --out",
+        &[out.to_str().unwrap()],
+    );
+    if o.status.success() {
+        let run: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        assert_eq!(run["device"], "Cuda(0)", "{run}");
+        ok(&gsg(&["eval", "patrol", "--scenario", "ss-10", "--policy", out.to_str().unwrap(), "--episodes", "2"]));
+    } else {
+        let e = common::stderr(&o);
+        assert!(e.contains("--device cuda:0: libtorch sees 0 CUDA device(s)"), "{e}");
+        assert!(!out.join("manifest.json").exists(), "nothing written before the refusal");
+    }
+    let e = common::stderr(&gsg(&["bench", "train", "--scenario", "ss-10", "--seconds", "0.1", "--device", "gpu"]));
+    assert!(e.contains("\"gpu\" is not a device: cpu, cuda or cuda:N"), "{e}");
+}

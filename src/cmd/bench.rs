@@ -29,6 +29,8 @@ pub enum Command {
         seconds: f64,
         #[arg(long, default_value_t = 8)]
         parallel: usize,
+        #[command(flatten)]
+        device: super::common::DeviceArg,
         #[arg(long)]
         json: bool,
     },
@@ -138,7 +140,9 @@ pub enum Command {
 pub fn run(a: Command) -> Result<()> {
     match a {
         Command::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
-        Command::Train { scenario, seconds, parallel, json } => bench_train(&scenario, seconds, parallel, json),
+        Command::Train { scenario, seconds, parallel, device, json } => {
+            bench_train(&scenario, seconds, parallel, device.checked()?, json)
+        }
         Command::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
         Command::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
         Command::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
@@ -150,11 +154,17 @@ pub fn run(a: Command) -> Result<()> {
     }
 }
 
-fn bench_train(scenario: &str, seconds: f64, parallel: usize, json: bool) -> Result<()> {
+fn bench_train(
+    scenario: &str,
+    seconds: f64,
+    parallel: usize,
+    device: gsg_learn::tch::Device,
+    json: bool,
+) -> Result<()> {
     use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
     let l = super::common::load_scenario(scenario, None, None)?;
     let cfg = DdqnConfig { parallel_episodes: parallel, learning_starts: 256, ..DdqnConfig::default() };
-    let mut t = PatrolTrainer::new(l.game.clone(), cfg, 0)?;
+    let mut t = PatrolTrainer::new_on(l.game.clone(), cfg, 0, device)?;
     // Fill past learning_starts so every measured step also updates both networks.
     while t.drones.replay.len() < 256 || t.rangers.replay.len() < 256 {
         t.step()?;
@@ -172,6 +182,7 @@ fn bench_train(scenario: &str, seconds: f64, parallel: usize, json: bool) -> Res
     let out = serde_json::json!({
         "scenario": l.origin,
         "parallel_episodes": parallel,
+        "device": format!("{device:?}"),
         "env_steps_per_s": (steps as f64 / secs).round(),
         "updates_per_s": (updates as f64 / secs).round(),
         "vectorised_steps_per_s": (iters as f64 / secs).round(),

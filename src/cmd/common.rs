@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use gsg_core::rollout::{self, Evaluation};
 use gsg_core::{PatrolPolicy, RandomPatrol, SweepPatrol};
 use gsg_learn::alloc_policy::{ALLOC_MANIFEST, AllocationPolicy};
@@ -78,6 +78,46 @@ pub struct ScenarioRequired {
 impl ScenarioRequired {
     pub fn load(&self) -> Result<gsg_scenario::Loaded> {
         load_scenario(&self.scenario, self.beta, self.kappa)
+    }
+}
+
+/// Where patrol training runs (declared once for `gsg train patrol` and `gsg bench train`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct DeviceArg {
+    /// `cpu`, or `cuda` / `cuda:N` where libtorch sees a GPU (CUDA runs are not bit-reproducible;
+    /// the weights start the same and the policy files are written from CPU copies).
+    #[arg(long, default_value = "cpu", value_parser = parse_device)]
+    pub device: gsg_learn::tch::Device,
+}
+
+impl DeviceArg {
+    /// The device, after checking libtorch can use it.
+    pub fn checked(&self) -> Result<gsg_learn::tch::Device> {
+        use gsg_learn::tch::{Cuda, Device};
+        if let Device::Cuda(i) = self.device {
+            let n = Cuda::device_count();
+            if !Cuda::is_available() || (i as i64) >= n {
+                bail!(
+                    "--device cuda:{i}: libtorch sees {n} CUDA device(s) here (no GPU, no driver, or a CPU-only \
+                     libtorch); use --device cpu"
+                );
+            }
+        }
+        Ok(self.device)
+    }
+}
+
+/// `cpu`, `cuda` or `cuda:N`.
+pub fn parse_device(s: &str) -> std::result::Result<gsg_learn::tch::Device, String> {
+    use gsg_learn::tch::Device;
+    match s.trim() {
+        "cpu" => Ok(Device::Cpu),
+        "cuda" => Ok(Device::Cuda(0)),
+        other => other
+            .strip_prefix("cuda:")
+            .and_then(|n| n.parse::<usize>().ok())
+            .map(Device::Cuda)
+            .ok_or_else(|| format!("{other:?} is not a device: cpu, cuda or cuda:N")),
     }
 }
 

@@ -9,6 +9,7 @@ use gsg_core::Role;
 use gsg_learn::alloc_policy::{AllocationPolicy, Deployments, SideSource};
 use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
 use gsg_learn::policy::{self, FineTune, LearnedPatrol, PolicyManifest, TrainingInfo};
+use gsg_learn::tch;
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Subcommand)]
@@ -84,6 +85,8 @@ pub struct PatrolArgs {
     /// No progress bar (logs a line per checkpoint instead).
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    device: super::common::DeviceArg,
 }
 
 pub fn run(a: Command) -> Result<()> {
@@ -102,10 +105,15 @@ const CSV_HEADER: &str = "episode,env_steps,utility,captures,fled,td_loss,epsilo
 
 fn save_policy(dir: &Path, t: &PatrolTrainer, info: TrainingInfo) -> Result<PolicyManifest> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let networks = vec![
-        policy::save_role(dir, Role::Drone, &t.drones.vs, &t.drones.net)?,
-        policy::save_role(dir, Role::Ranger, &t.rangers.vs, &t.rangers.net)?,
-    ];
+    let save = |role: Role, l: &gsg_learn::ddqn::RoleLearner| -> Result<policy::NetworkFile> {
+        if l.device() == tch::Device::Cpu {
+            Ok(policy::save_role(dir, role, &l.vs, &l.net)?)
+        } else {
+            let (vs, net) = l.cpu_weights()?;
+            Ok(policy::save_role(dir, role, &vs, &net)?)
+        }
+    };
+    let networks = vec![save(Role::Drone, &t.drones)?, save(Role::Ranger, &t.rangers)?];
     let m = PolicyManifest {
         format: policy::FORMAT.into(),
         format_version: policy::FORMAT_VERSION,
@@ -141,7 +149,8 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
     if !(0.0..=1.0).contains(&a.uniform_attacker) {
         bail!("--uniform-attacker {} is not a share in [0, 1]", a.uniform_attacker);
     }
-    let mut trainer = PatrolTrainer::new(l.game.clone(), config.clone(), a.seed)?;
+    let device = a.device.checked()?;
+    let mut trainer = PatrolTrainer::new_on(l.game.clone(), config.clone(), a.seed, device)?;
     if let Some(dir) = &a.alloc_policy {
         let (policy, notes) = AllocationPolicy::load(dir, &l.game)
             .with_context(|| format!("loading the allocation policy {}", dir.display()))?;
@@ -202,6 +211,7 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
             "config": config,
             "seed": a.seed,
             "steps": a.steps,
+            "device": format!("{device:?}"),
             "fine_tuned": fine_tuned,
             "code_version": super::common::code_version(),
         }))?,

@@ -165,6 +165,8 @@ pub struct RoleLearner {
     pub updates: u64,
     target_every: u64,
     role_code: u32,
+    /// Where the networks live and train (batches are built on the CPU and moved there).
+    device: Device,
 }
 
 impl RoleLearner {
@@ -174,10 +176,14 @@ impl RoleLearner {
         capacity: usize,
         target_every: u64,
         role_code: u32,
+        device: Device,
     ) -> Result<Self, TrainError> {
-        let vs = nn::VarStore::new(Device::Cpu);
+        // Initialised on the CPU (its generator, so a run starts from the same weights on every
+        // device), then moved.
+        let mut vs = nn::VarStore::new(Device::Cpu);
         let net = QNetwork::new(&vs.root(), qcfg)?;
-        let mut target_vs = nn::VarStore::new(Device::Cpu);
+        vs.set_device(device);
+        let mut target_vs = nn::VarStore::new(device);
         let target = QNetwork::new(&target_vs.root(), qcfg)?;
         target_vs.copy(&vs)?;
         let opt = nn::Adam { beta1: cfg.adam_betas.0, beta2: cfg.adam_betas.1, wd: 0.0, eps: 1e-8, amsgrad: false }
@@ -193,14 +199,34 @@ impl RoleLearner {
             updates: 0,
             target_every,
             role_code,
+            device,
         })
+    }
+
+    /// `t` on this learner's device.
+    fn on(&self, t: Tensor) -> Tensor {
+        if self.device == Device::Cpu { t } else { t.to_device(self.device) }
+    }
+
+    pub fn device(&self) -> Device {
+        self.device
+    }
+
+    /// The online network's weights in a CPU var store (what policy files are written from when
+    /// training runs elsewhere).
+    pub fn cpu_weights(&self) -> Result<(nn::VarStore, QNetwork), TrainError> {
+        let mut vs = nn::VarStore::new(Device::Cpu);
+        let net = QNetwork::new(&vs.root(), self.net.config())?;
+        vs.copy(&self.vs)?;
+        Ok((vs, net))
     }
 
     /// Greedy actions for a batch `[B, 9, N, N]`.
     fn greedy(&self, obs: &[f32], grid: i64) -> Vec<i64> {
         let b = (obs.len() / (CHANNELS * (grid * grid) as usize)) as i64;
-        let q = tch::no_grad(|| self.net.forward(&Tensor::from_slice(obs).view([b, CHANNELS as i64, grid, grid])));
-        Vec::<i64>::try_from(q.argmax(1, false)).unwrap_or_default()
+        let x = self.on(Tensor::from_slice(obs).view([b, CHANNELS as i64, grid, grid]));
+        let q = tch::no_grad(|| self.net.forward(&x));
+        Vec::<i64>::try_from(q.argmax(1, false).to_device(Device::Cpu)).unwrap_or_default()
     }
 
     /// One gradient step on a uniform sample; returns the TD loss.
@@ -210,6 +236,7 @@ impl RoleLearner {
         let idx: Vec<usize> = (0..cfg.batch_size).map(|_| s.below(self.replay.len())).collect();
         let (q, y) = if cfg.n_step == 1 {
             let (obs, actions, rewards, next_obs, dones) = self.replay.batch(&idx, grid);
+            let [obs, actions, rewards, next_obs, dones] = [obs, actions, rewards, next_obs, dones].map(|t| self.on(t));
             let q = self.net.forward(&obs).gather(1, &actions.unsqueeze(1), false).squeeze_dim(1);
             let y = tch::no_grad(|| {
                 let q_next_online = self.net.forward(&next_obs);
@@ -219,6 +246,8 @@ impl RoleLearner {
             (q, y)
         } else {
             let (obs, actions, returns, later, discounts) = self.replay.batch_n_step(&idx, grid, cfg.n_step, cfg.gamma);
+            let [obs, actions, returns, later, discounts] =
+                [obs, actions, returns, later, discounts].map(|t| self.on(t));
             let q = self.net.forward(&obs).gather(1, &actions.unsqueeze(1), false).squeeze_dim(1);
             let y = tch::no_grad(|| {
                 let best = self.net.forward(&later).argmax(1, true);
@@ -301,7 +330,22 @@ pub type EpisodeAllocations = Box<dyn Fn(u64, u64) -> gsg_core::Allocation>;
 
 impl PatrolTrainer {
     pub fn new(game: Arc<Game>, config: DdqnConfig, seed: u64) -> Result<Self, TrainError> {
+        Self::new_on(game, config, seed, Device::Cpu)
+    }
+
+    /// The trainer with both roles' networks on `device` (`Device::Cuda(i)` where libtorch sees
+    /// a GPU). Weights start the same on every device; CUDA's kernels are not bit-reproducible,
+    /// so only CPU runs repeat exactly.
+    pub fn new_on(game: Arc<Game>, config: DdqnConfig, seed: u64, device: Device) -> Result<Self, TrainError> {
         config.validate().map_err(TrainError::Config)?;
+        if let Device::Cuda(i) = device
+            && (i as i64) >= tch::Cuda::device_count()
+        {
+            return Err(TrainError::Config(format!(
+                "device cuda:{i}: libtorch sees {} CUDA device(s)",
+                tch::Cuda::device_count()
+            )));
+        }
         for (role, field, agents) in [
             (gsg_core::Role::Drone, "replay_drone", game.n_drones()),
             (gsg_core::Role::Ranger, "replay_ranger", game.n_rangers()),
@@ -324,6 +368,7 @@ impl PatrolTrainer {
             config.replay_capacity(gsg_core::Role::Drone, n),
             config.target_update_drone,
             1,
+            device,
         )?;
         let rangers = RoleLearner::new(
             &config,
@@ -331,6 +376,7 @@ impl PatrolTrainer {
             config.replay_capacity(gsg_core::Role::Ranger, n),
             config.target_update_ranger,
             2,
+            device,
         )?;
         let e = config.parallel_episodes;
         let venv = VecEnv::new(Arc::clone(&game), seed, e);

@@ -95,6 +95,14 @@ impl DeviceArg {
     pub fn checked(&self) -> Result<gsg_learn::tch::Device> {
         use gsg_learn::tch::{Cuda, Device};
         if let Device::Cuda(i) = self.device {
+            // libtorch registers CUDA only once its CUDA library is loaded (crates/learn/src/cuda.rs).
+            match gsg_learn::cuda::load_backend() {
+                Ok(true) => {}
+                Ok(false) => {
+                    bail!("--device cuda:{i}: this libtorch has no CUDA backend (a CPU build); use --device cpu")
+                }
+                Err(e) => bail!("--device cuda:{i}: {e}"),
+            }
             let n = Cuda::device_count();
             if !Cuda::is_available() || (i as i64) >= n {
                 bail!(

@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 source scripts/gsg-bin.sh
 # name preset beta kappa steps parallel-episodes [seed [config]]
 RUNS="
-ss-15 ss-15 0 0 600000 4
+ss-15 ss-15 0 0 550000 4 1
 ms-15 ms-15 0 0 600000 16
 ss-10 ss-10 0 0 275000 4 1
 ms-10 ms-10 0 0 200000 4
@@ -20,7 +20,7 @@ mr-15 mr-15 0 0 550000 4
 sr-10 sr-10 0 0 200000 4 2 configs/nstep3.toml
 mr-10 mr-10 0 0 200000 4
 ss-15-b0.25-k0.25 ss-15 0.25 0.25 500000 4
-ms-15-b0.25-k0.25 ms-15 0.25 0.25 300000 4
+ms-15-b0.25-k0.25 ms-15 0.25 0.25 550000 4
 ss-15-b0.75-k0.75 ss-15 0.75 0.75 300000 4
 ms-15-b0.75-k0.75 ms-15 0.75 0.75 300000 4
 "

@@ -577,4 +577,32 @@ fn kept_checkpoints_are_policy_folders_at_each_interval() {
     std::fs::write(&cut, text.lines().next().unwrap()).unwrap();
     let o = gsg(&["train", "curve", &c, "--out", &p, "--name", "ss-10"]);
     assert!(!o.status.success() && stderr(&o).contains("no episode rows"), "{}", stderr(&o));
+
+    // scripts/ship_checkpoint.sh makes a policy folder of a checkpoint: its weights, the log cut
+    // there, a curve and the manifest's evaluation; a missing checkpoint is named.
+    let ship = |steps: &str| {
+        std::process::Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/ship_checkpoint.sh"))
+            .args([&out.display().to_string(), steps, "picked", "ss-10"])
+            .env("GSG", env!("CARGO_BIN_EXE_gsg"))
+            .env("GSG_POLICIES", d.join("policies"))
+            .output()
+            .unwrap()
+    };
+    let o = ship("400");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let shipped = d.join("policies").join("picked");
+    let same = |f: &str| {
+        std::fs::read(shipped.join(f)).unwrap() == std::fs::read(out.join("checkpoints/400").join(f)).unwrap()
+    };
+    assert!(same("drone.safetensors") && same("ranger.safetensors"));
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(shipped.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["training"]["env_steps"], 400);
+    assert_eq!(m["evaluation"]["episodes_per_seed"], 50, "{}", m["evaluation"]);
+    let log = std::fs::read_to_string(shipped.join("train_log.csv")).unwrap();
+    let rows: Vec<u64> = log.lines().skip(1).map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
+    assert!(!rows.is_empty() && rows.iter().all(|&s| s <= 400), "{rows:?}");
+    assert!(text.lines().count() > rows.len() + 1, "the log was cut");
+    assert!(shipped.join("learning_curve.png").exists() && shipped.join("run.json").exists());
+    let o = ship("999");
+    assert!(!o.status.success() && stderr(&o).contains("checkpoints/999/manifest.json"), "{}", stderr(&o));
 }

@@ -27,7 +27,7 @@ SUBMSG = {0x01: "PAD", 0x06: "ACKNACK", 0x07: "HEARTBEAT", 0x08: "GAP", 0x09: "I
 
 
 def parse(payload):
-    """RTPS submessages of one datagram: [(kind, writer GUID hex or None, seq or None, body)].
+    """RTPS submessages of one datagram: [(kind, writer GUID hex or None, seq or None, body, flags)].
 
     The writer GUID of a DATA or HEARTBEAT is the sender's prefix with the writer entity id; of an
     ACKNACK the INFO_DST prefix (when present) with the writer entity id."""

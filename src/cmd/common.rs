@@ -91,25 +91,11 @@ pub struct DeviceArg {
 }
 
 impl DeviceArg {
-    /// The device, after checking libtorch can use it.
+    /// The device, after checking libtorch can use it (`gsg_learn::cuda::check_device`).
     pub fn checked(&self) -> Result<gsg_learn::tch::Device> {
-        use gsg_learn::tch::{Cuda, Device};
-        if let Device::Cuda(i) = self.device {
-            // libtorch registers CUDA only once its CUDA library is loaded (crates/learn/src/cuda.rs).
-            match gsg_learn::cuda::load_backend() {
-                Ok(true) => {}
-                Ok(false) => {
-                    bail!("--device cuda:{i}: this libtorch has no CUDA backend (a CPU build); use --device cpu")
-                }
-                Err(e) => bail!("--device cuda:{i}: {e}"),
-            }
-            let n = Cuda::device_count();
-            if !Cuda::is_available() || (i as i64) >= n {
-                bail!(
-                    "--device cuda:{i}: libtorch sees {n} CUDA device(s) here (no GPU, no driver, or a CPU-only \
-                     libtorch); use --device cpu"
-                );
-            }
+        if let Err(why) = gsg_learn::cuda::check_device(self.device) {
+            let gsg_learn::tch::Device::Cuda(i) = self.device else { bail!("--device: {why}") };
+            bail!("--device cuda:{i}: {why}; use --device cpu");
         }
         Ok(self.device)
     }

@@ -43,3 +43,21 @@ pub fn load_backend() -> Result<bool, String> {
         })
         .clone()
 }
+
+/// Whether training can run on `device`: always for the CPU; for `Cuda(i)` after loading the
+/// backend ([`load_backend`]), when libtorch then sees more than `i` CUDA devices. The error says
+/// why not.
+pub fn check_device(device: tch::Device) -> Result<(), String> {
+    let tch::Device::Cuda(i) = device else { return Ok(()) };
+    match load_backend()? {
+        false => Err("this libtorch has no CUDA backend (a CPU build)".into()),
+        true => {
+            let n = tch::Cuda::device_count();
+            if tch::Cuda::is_available() && (i as i64) < n {
+                Ok(())
+            } else {
+                Err(format!("libtorch sees {n} CUDA device(s) here (no GPU, no driver, or a CPU-only libtorch)"))
+            }
+        }
+    }
+}

@@ -338,14 +338,7 @@ impl PatrolTrainer {
     /// so only CPU runs repeat exactly.
     pub fn new_on(game: Arc<Game>, config: DdqnConfig, seed: u64, device: Device) -> Result<Self, TrainError> {
         config.validate().map_err(TrainError::Config)?;
-        if let Device::Cuda(i) = device
-            && (i as i64) >= tch::Cuda::device_count()
-        {
-            return Err(TrainError::Config(format!(
-                "device cuda:{i}: libtorch sees {} CUDA device(s)",
-                tch::Cuda::device_count()
-            )));
-        }
+        crate::cuda::check_device(device).map_err(|why| TrainError::Config(format!("device {device:?}: {why}")))?;
         for (role, field, agents) in [
             (gsg_core::Role::Drone, "replay_drone", game.n_drones()),
             (gsg_core::Role::Ranger, "replay_ranger", game.n_rangers()),

@@ -52,7 +52,7 @@ stage "golden CDR bytes of the standard types (tests/golden/cdr.jsonl) decode in
 (source "$(scripts/setup-ros-jazzy.sh)" && "$GSG_ROS_PYTHON" tests/peers/cdr_golden.py --check tests/golden/cdr.jsonl)
 stage "three hosts: the graph over three network namespaces on a bridge (gsg launch --only), trace = in-process"
 tests/peers/multihost.sh 5
-stage "lossy links and partitions: the three hosts at 10% and 30% UDP loss and each host cut off for 2 s (nftables in the test's namespaces): exact lockstep keeps trace = in-process, realtime marks the degraded steps"
+stage "lossy links and partitions: the three hosts at 10% and 30% UDP loss and each host cut off for 2 s (nftables in the test's namespaces): exact lockstep keeps trace = in-process, realtime marks the degraded steps; the secured graph with the drones' host unheard for its first 15 s still authenticates (trace = in-process)"
 tests/peers/lossy.sh 5
 stage "Foxglove Studio (web build 1.48.0 in headless chromium, puppeteer-core; cached npm packages) with docs/foxglove/gsg-patrol-layout.json: the main job's bag, every panel shows its data; a live graph through gsg launch --foxglove, the panels update and equal the trace"
 tests/foxglove/run.sh 4

@@ -183,13 +183,17 @@ fn an_action_from_a_real_enclave_reaches_the_world_and_a_missing_enclave_is_name
     let (_d, ks) = keystore("control");
     let k = ks.display().to_string();
     // The injector test above can fail: drone_0's own credentials do get bad actions to the world.
-    let launch = secured_launch(&ks, "4", "2", &[]);
+    // The injector sends once it has matched the world's reader (its 150 actions take 7.5 s; the
+    // 8 paced episodes about 16 s), so a slow handshake under load delays it but does not void it.
+    let launch = secured_launch(&ks, "8", "2", &[]);
     std::thread::sleep(Duration::from_secs(1));
-    let inject = blind_injector("drone_0", 7, (&ks, "/gsg/drone_0"));
-    let out = finish(launch, "gsg launch --secure");
-    finish(inject, "injector");
+    let inject = blind_injector("drone_0", 60, (&ks, "/gsg/drone_0"));
+    let o = launch.wait_with_output().expect("wait");
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "gsg launch --secure failed:\n{out}\n{err}");
+    let injected = finish(inject, "injector");
     let rejected: u64 = summaries(&out).iter().map(|x| x["rejected_messages"].as_u64().unwrap()).sum();
-    assert!(rejected > 0, "drone_0's credentials should deliver its (bad) actions:\n{out}");
+    assert!(rejected > 0, "drone_0's credentials should deliver its (bad) actions ({injected}):\n{out}\n{err}");
     // A keystore made for another scenario lacks this one's agents: refused before any node starts.
     std::fs::remove_dir_all(ks.join("enclaves/gsg/ranger_1")).unwrap();
     let o = run(&["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--secure", &k]);

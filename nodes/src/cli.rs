@@ -207,7 +207,8 @@ pub struct InjectArgs {
     /// The injector's node name (a secured test poses as the node whose enclave it has).
     #[arg(long, default_value = "injector")]
     name: String,
-    /// Read no world state: send one bad action every 50 ms.
+    /// Read no world state: once a reader of the target's action topic is matched, send one bad
+    /// action every 50 ms (none if no reader is matched within --timeout-s).
     #[arg(long)]
     blind: bool,
     #[arg(long, value_enum)]

@@ -50,13 +50,21 @@ fn once_per_step(
 
 /// Sends `count` bad actions (one per world step), then returns how many it sent. `name` is the
 /// node's name (`injector`; a secured test names the enclave it poses as). `blind`: no world
-/// state is read (a participant that may not read it): one action every 50 ms until `count`.
+/// state is read (a participant that may not read it): one action every 50 ms until `count`,
+/// from the moment a reader of the target's action topic is matched (or, if none is within
+/// `timeout`, none: a writer without matched readers puts nothing on the wire anyway).
 pub fn run(name: &str, target: &str, fault: Fault, count: u32, timeout: Duration, blind: bool) -> Result<u32> {
     set_label("injector");
     let mut rn = RosNode::start(name)?;
     let out: Publisher<Action> = rn.publisher(&topics::action(target))?;
     if blind {
         let deadline = Instant::now() + timeout;
+        while crate::common::readers_seen(&rn.node, &out, &topics::action(target)) == 0
+            && Instant::now() < deadline
+            && !stopping()
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let mut sent = 0u32;
         while sent < count && Instant::now() < deadline && !stopping() {
             let msg =

@@ -4,7 +4,8 @@
 #   - 10% and 30% of UDP datagrams dropped at every host, exact lockstep: no missing action and
 #     the trace equals in-process (the world's step resend repairs every loss);
 #   - each host cut off for 2 s mid-run and healed: exact lockstep holds the step (trace =
-#     in-process); realtime lockstep goes on with the cut-off agents' steps marked degraded.
+#     in-process); realtime lockstep goes on with the cut-off agents' steps marked degraded;
+#   - the secured graph with the drones' host unheard for its first 15 s: trace = in-process.
 # Usage: tests/peers/lossy.sh [EPISODES] (default 5); GSG_BIN as for multihost.sh. Needs root.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -37,8 +38,11 @@ for h in a b c; do
   run "host $h cut off 2 s, exact" GSG_PARTITION="$h:3:2" GSG_RATE=40 GSG_LOCKSTEP=exact
 done
 run "host b cut off 2 s, realtime" GSG_PARTITION="b:3:2" GSG_RATE=40 GSG_LOCKSTEP=realtime GSG_EXPECT=degraded
+# DDS Security: the drones' host is not heard for its first 15 s (it hears the others), longer
+# than the handshake's 10 resends; the handshakes must still complete once it is heard.
+run "secured, host b unheard for its first 15 s, exact" GSG_SECURE=1 GSG_PARTITION="b:0:15:out" GSG_LOCKSTEP=exact
 if [ "${#failed[@]}" -gt 0 ]; then
   echo "lossy: FAILED: ${failed[*]}"
   exit 1
 fi
-echo "lossy: ok (loss 10% and 30% and a 2 s partition of each host: trace = in-process in exact lockstep; realtime marks the degraded steps)"
+echo "lossy: ok (loss 10% and 30%, a 2 s partition of each host, and a secured graph with one host unheard for 15 s at start-up: trace = in-process in exact lockstep; realtime marks the degraded steps)"

@@ -13,7 +13,10 @@
 # (default 20000); GSG_LOCKSTEP=exact|realtime and GSG_RESEND_MS as `gsg launch --lockstep`,
 # `--resend-ms`; GSG_RATE=HZ paces the world (`--rate`). Partition: GSG_PARTITION=H:AT:FOR cuts
 # host H (a, b or c) off for FOR seconds, AT seconds after host a started (every datagram in and
-# out of H dropped), then heals it; GSG_EXPECT=degraded (for realtime) passes on a complete run
+# out of H dropped), then heals it; H:AT:FOR:out drops only what H sends (H hears the others,
+# they do not hear H), and AT 0 cuts it before any host starts. GSG_SECURE=1 runs the graph
+# under DDS Security (`gsg security keystore`, `gsg launch --secure`; every host reads the one
+# keystore); GSG_EXPECT=degraded (for realtime) passes on a complete run
 # whose missed steps are all marked instead of on trace = in-process. GSG_MULTIHOST_KEEP=DIR keeps the logs and traces there. The report names what was injected, what was lost and the step rate.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -64,6 +67,29 @@ pids=()
 trap cleanup EXIT
 common=(--host-network --scenario ss-10 --episodes "$episodes" --seed 7 --policy "$root/policies/ss-10" --step-timeout-ms "${GSG_STEP_TIMEOUT_MS:-20000}"
   --lockstep "${GSG_LOCKSTEP:-realtime}" --resend-ms "${GSG_RESEND_MS:-5}" ${GSG_RATE:+--rate "$GSG_RATE"})
+if [ "${GSG_SECURE:-0}" = 1 ]; then
+  "$GSG_BIN" security keystore "$logs/keystore" --scenario ss-10 --days 1 >"$logs/keystore.log" 2>&1 \
+    || { echo "multihost: FAILED (gsg security keystore)"; cat "$logs/keystore.log"; exit 1; }
+  common+=(--secure "$logs/keystore")
+fi
+cut_off() { # host, direction (both|out): nftables rules inside that host's namespace only
+  local in_rule="chain input { type filter hook input priority -10; policy drop; iifname \"lo\" accept; }"
+  [ "$2" = out ] && in_rule=""
+  ip netns exec "$1" nft -f - <<NFT
+table inet partition {
+  $in_rule
+  chain output { type filter hook output priority -10; policy drop; oifname "lo" accept; }
+}
+NFT
+}
+if [ -n "${GSG_PARTITION:-}" ]; then
+  IFS=: read -r cut_host cut_at cut_for cut_dir <<<"$GSG_PARTITION"
+  cut_dir="${cut_dir:-both}"
+  if [ "$cut_at" = 0 ]; then
+    cut_off "$cut_host" "$cut_dir"
+    echo "partition: host $cut_host cut off ($cut_dir) before the hosts started" >>"$logs/partition.log"
+  fi
+fi
 ip netns exec b "$GSG_BIN" launch "${common[@]}" --only drone_0,drone_1,drone_2 >"$logs/b.log" 2>&1 &
 pids+=($!)
 ip netns exec c "$GSG_BIN" launch "${common[@]}" --only ranger_0,ranger_1,attacker_0 >"$logs/c.log" 2>&1 &
@@ -71,16 +97,12 @@ pids+=($!)
 set +e
 start_ns=$(date +%s%N)
 if [ -n "${GSG_PARTITION:-}" ]; then
-  IFS=: read -r cut_host cut_at cut_for <<<"$GSG_PARTITION"
   (
-    sleep "$cut_at"
-    ip netns exec "$cut_host" nft -f - <<NFT
-table inet partition {
-  chain input { type filter hook input priority -10; policy drop; iifname "lo" accept; }
-  chain output { type filter hook output priority -10; policy drop; oifname "lo" accept; }
-}
-NFT
-    echo "partition: host $cut_host cut off at $(( ($(date +%s%N) - start_ns) / 1000000 )) ms" >>"$logs/partition.log"
+    if [ "$cut_at" != 0 ]; then
+      sleep "$cut_at"
+      cut_off "$cut_host" "$cut_dir"
+      echo "partition: host $cut_host cut off ($cut_dir) at $(( ($(date +%s%N) - start_ns) / 1000000 )) ms" >>"$logs/partition.log"
+    fi
     sleep "$cut_for"
     ip netns exec "$cut_host" nft delete table inet partition
     echo "partition: host $cut_host healed at $(( ($(date +%s%N) - start_ns) / 1000000 )) ms" >>"$logs/partition.log"

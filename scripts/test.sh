@@ -50,6 +50,8 @@ stage "ROS 2 Jazzy (rclpy on Fast DDS, gsg_msgs built by colcon; cached venv): d
 tests/peers/rclpy_graph.sh 2
 stage "golden CDR bytes of the standard types (tests/golden/cdr.jsonl) decode in rosidl to the messages msgs/src/tests.rs compares ours with"
 (source "$(scripts/setup-ros-jazzy.sh)" && "$GSG_ROS_PYTHON" tests/peers/cdr_golden.py --check tests/golden/cdr.jsonl)
+stage "DDS Security across implementations: Debian's Cyclone DDS 0.10.2 with its security plugins, on two enclaves of a gsg keystore, reads the secured graph's world states and gets (bad) actions to the world; trace = in-process (cached packages and venv)"
+tests/peers/cyclone_security.sh
 stage "three hosts: the graph over three network namespaces on a bridge (gsg launch --only), trace = in-process"
 tests/peers/multihost.sh 5
 stage "lossy links and partitions: the three hosts at 10% and 30% UDP loss and each host cut off for 2 s (nftables in the test's namespaces): exact lockstep keeps trace = in-process, realtime marks the degraded steps; the secured graph with the drones' host unheard for its first 15 s still authenticates (trace = in-process)"

@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# The longer-run-plus-pick patrol recipe (docs/patrol.md, "Picking a checkpoint") measured over
+# training seeds, as issue 13 asks of every training change: for each run (`gsg train patrol ...
+# --keep-checkpoints`, one per training seed), the checkpoint picked on the validation seeds
+# (scripts/pick_checkpoint.sh: 101-103 x 50) and the run's last checkpoint (no pick), both then
+# judged on the held-out protocol (150 greedy episodes x seeds 1-5, the sweep heuristic in the
+# same `gsg eval patrol` run). Writes results/patrol/<preset>-recipe-seeds.{md,json}: per seed
+# and the mean and standard deviation over seeds of the margin over the sweep.
+# Usage: scripts/recipe_seeds.sh PRESET RUN...   e.g. scripts/recipe_seeds.sh ss-10 runs/ss10-long/seed-*
+# (the runs' own preset; no beta/kappa variants). Evaluations are kept beside each run
+# (RUN/recipe-*.json), so a second call only adds the new runs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+preset="$1"; shift
+source scripts/gsg-bin.sh
+mkdir -p results/patrol
+rows=()
+for run in "$@"; do
+  [ -d "$run/checkpoints" ] || { echo "recipe_seeds: $run has no checkpoints/ (train with --keep-checkpoints)" >&2; exit 1; }
+  if [ ! -f "$run/recipe-pick.txt" ]; then
+    scripts/pick_checkpoint.sh "$run" "$preset" >"$run/recipe-pick.txt.tmp"
+    mv "$run/recipe-pick.txt.tmp" "$run/recipe-pick.txt"
+  fi
+  picked="$(sed -n 's/^best on the validation seeds: \(.*\) (.*)$/\1/p' "$run/recipe-pick.txt")"
+  last="$run/checkpoints/$(ls "$run/checkpoints" | sort -n | tail -n 1)"
+  for which in picked last; do
+    dir="$picked"; [ "$which" = last ] && dir="$last"
+    f="$run/recipe-$which.json"
+    [ -f "$f" ] || "$GSG" eval patrol --scenario "$preset" --policy "$dir" --episodes 150 --seeds 1,2,3,4,5 --json >"$f"
+  done
+  rows+=("$run|$picked|$last")
+done
+python3 - "$preset" "${rows[@]}" <<'PY'
+import json, statistics, sys
+from pathlib import Path
+
+preset, rows = sys.argv[1], [r.split("|") for r in sys.argv[2:]]
+
+def scores(path):
+    r = {x["policy"].split(":")[0]: x["utility"]["mean"] for x in json.loads(Path(path).read_text())["results"]}
+    return r["learned"], r["sweep"]
+
+def margin(learned, sweep):
+    return 100 * (learned - sweep) / abs(sweep)
+
+out, md = [], []
+md.append(f"# {preset}: the longer-run-plus-pick recipe over training seeds\n")
+md.append("Held-out protocol: 150 greedy episodes x seeds 1-5, the sweep heuristic in the same run; "
+          "the pick uses validation seeds 101-103 x 50 (`scripts/recipe_seeds.sh`).\n")
+md.append("| run (training seed) | picked checkpoint | picked: learned | sweep | margin | last checkpoint | last: learned | margin |")
+md.append("|---|---|---|---|---|---|---|---|")
+for run, picked, last in rows:
+    pl, ps = scores(Path(run) / "recipe-picked.json")
+    ll, ls = scores(Path(run) / "recipe-last.json")
+    rec = {"run": run, "picked": picked, "picked_learned": pl, "sweep": ps, "picked_margin_pct": margin(pl, ps),
+           "last": last, "last_learned": ll, "last_margin_pct": margin(ll, ls)}
+    out.append(rec)
+    md.append(f"| {run} | {Path(picked).name} | {pl:.2f} | {ps:.2f} | {margin(pl, ps):+.1f}% | {Path(last).name} | {ll:.2f} | {margin(ll, ls):+.1f}% |")
+
+def stat(key):
+    v = [r[key] for r in out]
+    return statistics.mean(v), (statistics.stdev(v) if len(v) > 1 else 0.0), min(v), max(v)
+
+md.append("")
+for key, what in [("picked_margin_pct", "picked"), ("last_margin_pct", "last checkpoint (no pick)")]:
+    m, sd, lo, hi = stat(key)
+    md.append(f"- {what}: margin over the sweep {m:+.1f}% (sd {sd:.1f} over {len(out)} training seeds; {lo:+.1f}% to {hi:+.1f}%)")
+summary = {k: dict(zip(["mean", "sd", "min", "max"], stat(k))) for k in ["picked_margin_pct", "last_margin_pct"]}
+Path(f"results/patrol/{preset}-recipe-seeds.json").write_text(json.dumps({"preset": preset, "runs": out, "summary": summary}, indent=1) + "\n")
+Path(f"results/patrol/{preset}-recipe-seeds.md").write_text("\n".join(md) + "\n")
+print("\n".join(md))
+PY

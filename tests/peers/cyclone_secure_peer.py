@@ -9,25 +9,15 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
-from cyclonedds.util import duration  # noqa: E402
 import cyclonedds.idl.types as T  # noqa: E402
 
 if not hasattr(T, "byte"):
     T.byte = T.uint8
-import msggen  # noqa: E402
-
-m = msggen.load()
-QOS = Qos(
-    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
-    Policy.Durability.Volatile,
-    Policy.History.KeepLast(10),
-    Policy.DataRepresentation(use_cdrv0_representation=True),
-)
+from pong import QOS, m  # noqa: E402  (the wire smoke's QoS and message classes)
 
 
 def main(mode, seconds):

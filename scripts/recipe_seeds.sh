@@ -6,16 +6,27 @@
 # judged on the held-out protocol (150 greedy episodes x seeds 1-5, the sweep heuristic in the
 # same `gsg eval patrol` run). Writes results/patrol/<preset>-recipe-seeds.{md,json}: per seed
 # and the mean and standard deviation over seeds of the margin over the sweep.
-# Usage: scripts/recipe_seeds.sh PRESET RUN...   e.g. scripts/recipe_seeds.sh ss-10 runs/ss10-long/seed-*
-# (the runs' own preset; no beta/kappa variants). Evaluations are kept beside each run
-# (RUN/recipe-*.json), so a second call only adds the new runs.
+# Usage: scripts/recipe_seeds.sh PRESET RUN... [--baseline RUN...]
+#   e.g. scripts/recipe_seeds.sh ss-10 runs/ss10-long/seed-* --baseline runs/ss10-default/seed-*
+# (the runs' own preset; no beta/kappa variants). A baseline run (the recipe it is compared with,
+# e.g. the shorter default run) is judged as it is, on the same held-out protocol. Evaluations are
+# kept beside each run (RUN/recipe-*.json), so a second call only adds the new runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 preset="$1"; shift
 source scripts/gsg-bin.sh
 mkdir -p results/patrol
 rows=()
+baseline=0
 for run in "$@"; do
+  if [ "$run" = --baseline ]; then baseline=1; continue; fi
+  if [ "$baseline" = 1 ]; then
+    [ -f "$run/manifest.json" ] || { echo "recipe_seeds: $run is no policy folder" >&2; exit 1; }
+    f="$run/recipe-last.json"
+    [ -f "$f" ] || "$GSG" eval patrol --scenario "$preset" --policy "$run" --episodes 150 --seeds 1,2,3,4,5 --json >"$f"
+    rows+=("$run|-|$run")
+    continue
+  fi
   [ -d "$run/checkpoints" ] || { echo "recipe_seeds: $run has no checkpoints/ (train with --keep-checkpoints)" >&2; exit 1; }
   if [ ! -f "$run/recipe-pick.txt" ]; then
     scripts/pick_checkpoint.sh "$run" "$preset" >"$run/recipe-pick.txt.tmp"
@@ -49,24 +60,32 @@ md.append("Held-out protocol: 150 greedy episodes x seeds 1-5, the sweep heurist
           "the pick uses validation seeds 101-103 x 50 (`scripts/recipe_seeds.sh`).\n")
 md.append("| run (training seed) | picked checkpoint | picked: learned | sweep | margin | last checkpoint | last: learned | margin |")
 md.append("|---|---|---|---|---|---|---|---|")
+base = []
 for run, picked, last in rows:
-    pl, ps = scores(Path(run) / "recipe-picked.json")
     ll, ls = scores(Path(run) / "recipe-last.json")
+    if picked == "-":
+        base.append({"run": run, "learned": ll, "sweep": ls, "margin_pct": margin(ll, ls)})
+        md.append(f"| {run} (baseline) | - | - | {ls:.2f} | - | (the run) | {ll:.2f} | {margin(ll, ls):+.1f}% |")
+        continue
+    pl, ps = scores(Path(run) / "recipe-picked.json")
     rec = {"run": run, "picked": picked, "picked_learned": pl, "sweep": ps, "picked_margin_pct": margin(pl, ps),
            "last": last, "last_learned": ll, "last_margin_pct": margin(ll, ls)}
     out.append(rec)
     md.append(f"| {run} | {Path(picked).name} | {pl:.2f} | {ps:.2f} | {margin(pl, ps):+.1f}% | {Path(last).name} | {ll:.2f} | {margin(ll, ls):+.1f}% |")
 
-def stat(key):
-    v = [r[key] for r in out]
+def stat(recs, key):
+    v = [r[key] for r in recs]
     return statistics.mean(v), (statistics.stdev(v) if len(v) > 1 else 0.0), min(v), max(v)
 
 md.append("")
-for key, what in [("picked_margin_pct", "picked"), ("last_margin_pct", "last checkpoint (no pick)")]:
-    m, sd, lo, hi = stat(key)
-    md.append(f"- {what}: margin over the sweep {m:+.1f}% (sd {sd:.1f} over {len(out)} training seeds; {lo:+.1f}% to {hi:+.1f}%)")
-summary = {k: dict(zip(["mean", "sd", "min", "max"], stat(k))) for k in ["picked_margin_pct", "last_margin_pct"]}
-Path(f"results/patrol/{preset}-recipe-seeds.json").write_text(json.dumps({"preset": preset, "runs": out, "summary": summary}, indent=1) + "\n")
+lines = [(out, "picked_margin_pct", "recipe, picked checkpoint"), (out, "last_margin_pct", "recipe, last checkpoint (no pick)")]
+if base:
+    lines.append((base, "margin_pct", "baseline"))
+for recs, key, what in lines:
+    m, sd, lo, hi = stat(recs, key)
+    md.append(f"- {what}: margin over the sweep {m:+.1f}% (sd {sd:.1f} over {len(recs)} training seeds; {lo:+.1f}% to {hi:+.1f}%)")
+summary = {what: dict(zip(["mean", "sd", "min", "max"], stat(recs, key))) for recs, key, what in lines}
+Path(f"results/patrol/{preset}-recipe-seeds.json").write_text(json.dumps({"preset": preset, "runs": out, "baseline": base, "summary": summary}, indent=1) + "\n")
 Path(f"results/patrol/{preset}-recipe-seeds.md").write_text("\n".join(md) + "\n")
 print("\n".join(md))
 PY

@@ -28,9 +28,11 @@ if [ "${GSG_CYCLONE_IN_NETNS:-}" != 1 ]; then
   fi
   source "$here/netns.sh"
   GSG_BIN="$(built_bin cyclone_security "${GSG_BIN:-}" target/debug/gsg -p gsg)"
-  exec unshare -n env GSG_CYCLONE_IN_NETNS=1 GSG_BIN="$GSG_BIN" "$0"
+  netns_reexec GSG_CYCLONE_IN_NETNS=1 GSG_BIN="$GSG_BIN" --
+  exit $?
 fi
-ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
+source "$here/netns.sh"
+netns_up cyclone_security
 work="$(mktemp -d)"
 trap 'if [ -n "${GSG_CYCLONE_KEEP:-}" ]; then cp -r "$work/." "$GSG_CYCLONE_KEEP/"; fi; rm -rf "$work"' EXIT
 ks="$work/keystore"

@@ -392,3 +392,48 @@ fn the_nearest_lookup_bench_checks_what_it_times() {
     // Only a float tie may differ from the scan.
     assert!(v["brute_agree"].as_u64().unwrap() + 1 >= v["brute_checked"].as_u64().unwrap(), "{v}");
 }
+
+#[test]
+fn retrain_alloc_stages_the_runs_and_replaces_the_shipped_ones_when_complete() {
+    // scripts/retrain_alloc.sh: runs on the current patrol go to a staging folder with the shipped
+    // embedding copied in, and replace the shipped algorithm folders only once all are there.
+    let d = tmpdir("retrain-alloc");
+    let (shipped, stage) = (d.join("shipped"), d.join("stage"));
+    let emb = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/alloc/ss-10/embedding");
+    std::fs::create_dir_all(shipped.join("ss-10/embedding")).unwrap();
+    for f in std::fs::read_dir(&emb).unwrap() {
+        let f = f.unwrap();
+        std::fs::copy(f.path(), shipped.join("ss-10/embedding").join(f.file_name())).unwrap();
+    }
+    let stale = shipped.join("ss-10/random/seed-0/stale.txt");
+    std::fs::create_dir_all(stale.parent().unwrap()).unwrap();
+    std::fs::write(&stale, "trained on the old patrol").unwrap();
+    let retrain = || {
+        std::process::Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/retrain_alloc.sh"))
+            .arg("ss-10")
+            .env("GSG_BIN", env!("CARGO_BIN_EXE_gsg"))
+            .env("GSG_ALLOC_SHIPPED", &shipped)
+            .env("GSG_ALLOC_STAGE", &stage)
+            .env("GSG_ALLOC_SEEDS", "0")
+            .env("GSG_ALLOC_ALGOS", "random")
+            .env("GSG_ALLOC_ITERATIONS", "2")
+            .output()
+            .unwrap()
+    };
+    let o = retrain();
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let run = shipped.join("ss-10/random/seed-0");
+    assert!(!stale.exists() && run.join("timing.json").exists(), "the shipped folder was not replaced");
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("alloc_manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["patrol_policy"], "policies/ss-10");
+    let weights = std::fs::read(run.join("defender_actor.safetensors")).unwrap();
+    // Again: nothing is retrained, the same files are shipped.
+    let o = retrain();
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    assert_eq!(std::fs::read(run.join("defender_actor.safetensors")).unwrap(), weights);
+    // A staged embedding that is not the shipped one is refused before anything runs.
+    std::fs::write(stage.join("ss-10/embedding/defender_embedding.safetensors"), b"other").unwrap();
+    let o = retrain();
+    assert!(!o.status.success() && common::stderr(&o).contains("is not the shipped one"), "{}", common::stderr(&o));
+}

@@ -193,6 +193,62 @@ fn a_dueling_policy_trains_saves_and_plays() {
     assert!(text.lines().any(|l| l.contains("/duel ") && l.contains('(')), "{text}");
 }
 
+/// The crop view (`view = { kind = "crop", radius = R }` in the training config): trained on a
+/// `19 x (2R + 1)^2` input, saved with the view in each network's manifest entry, played by `gsg
+/// eval patrol` and `gsg simulate` (which build the full observation and project it); a radius
+/// too large for the park is refused before training, naming the view.
+#[test]
+fn a_crop_view_policy_trains_saves_and_plays() {
+    let dir = tmpdir("crop");
+    let cfg = dir.join("crop.toml");
+    std::fs::write(&cfg, "view = { kind = \"crop\", radius = 3 }\n").unwrap();
+    let out = dir.join("crop");
+    let o = run_words(
+        "train patrol --scenario ms-10 --steps 400 --parallel 4 --eval-episodes 0 --quiet --config",
+        &[cfg.to_str().unwrap(), "--out", out.to_str().unwrap()],
+    );
+    ok(&o);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    for n in m["networks"].as_array().unwrap() {
+        assert_eq!(n["qnet"]["view"], serde_json::json!({"kind": "crop", "radius": 3}), "{m:#}");
+    }
+    assert_eq!(m["config"]["view"]["radius"], 3, "{m:#}");
+    let o = gsg(&["eval", "patrol", "--scenario", "ms-10", "--policy", out.to_str().unwrap(), "--episodes", "2"]);
+    ok(&o);
+    let trace = |name: &str| {
+        let t = dir.join(name);
+        ok(&gsg(&[
+            "simulate",
+            "--scenario",
+            "ms-10",
+            "--defender",
+            "learned",
+            "--policy",
+            out.to_str().unwrap(),
+            "--episodes",
+            "3",
+            "--seed",
+            "5",
+            "--trace",
+            t.to_str().unwrap(),
+        ]));
+        std::fs::read(&t).unwrap()
+    };
+    let first = trace("a.jsonl");
+    assert!(!first.is_empty());
+    assert_eq!(first, trace("b.jsonl"), "the same seed plays the same episodes");
+    std::fs::write(&cfg, "view = { kind = \"crop\", radius = 6 }\n").unwrap();
+    let bad = dir.join("bad");
+    let o = run_words(
+        "train patrol --scenario ms-10 --steps 400 --parallel 4 --eval-episodes 0 --quiet --config",
+        &[cfg.to_str().unwrap(), "--out", bad.to_str().unwrap()],
+    );
+    let e = common::stderr(&o);
+    assert!(!o.status.success() && e.contains("view") && e.contains("13x13") && e.contains("10x10"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+}
+
 /// `--device cuda` trains on the GPU where libtorch sees one (the policy written from CPU
 /// copies loads and plays like any other); elsewhere it is refused up front with the count of
 /// devices libtorch sees, and a malformed device is refused by the parser.

@@ -29,6 +29,10 @@ pub enum Command {
         seconds: f64,
         #[arg(long, default_value_t = 8)]
         parallel: usize,
+        /// A DDQN config TOML (as `gsg train patrol --config`, e.g. a crop view); its
+        /// `parallel_episodes` and `learning_starts` are the bench's.
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
         #[command(flatten)]
         device: super::common::DeviceArg,
         #[arg(long)]
@@ -140,8 +144,9 @@ pub enum Command {
 pub fn run(a: Command) -> Result<()> {
     match a {
         Command::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
-        Command::Train { scenario, seconds, parallel, device, json } => {
-            bench_train(&scenario, seconds, parallel, device.checked()?, json)
+        Command::Train { scenario, seconds, parallel, config, device, json } => {
+            let base = super::train::read_ddqn_config(config.as_deref())?;
+            bench_train(&scenario, seconds, parallel, base, device.checked()?, json)
         }
         Command::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
         Command::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
@@ -158,12 +163,14 @@ fn bench_train(
     scenario: &str,
     seconds: f64,
     parallel: usize,
+    base: gsg_learn::ddqn::DdqnConfig,
     device: gsg_learn::tch::Device,
     json: bool,
 ) -> Result<()> {
     use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
     let l = super::common::load_scenario(scenario, None, None)?;
-    let cfg = DdqnConfig { parallel_episodes: parallel, learning_starts: 256, ..DdqnConfig::default() };
+    let cfg = DdqnConfig { parallel_episodes: parallel, learning_starts: 256, ..base };
+    let view = cfg.view;
     let mut t = PatrolTrainer::new_on(l.game.clone(), cfg, 0, device)?;
     // Fill past learning_starts so every measured step also updates both networks.
     while t.drones.replay.len() < 256 || t.rangers.replay.len() < 256 {
@@ -182,6 +189,8 @@ fn bench_train(
     let out = serde_json::json!({
         "scenario": l.origin,
         "parallel_episodes": parallel,
+        "view": view.describe(),
+        "observation_floats": view.len(l.game.n()),
         "device": format!("{device:?}"),
         "env_steps_per_s": (steps as f64 / secs).round(),
         "updates_per_s": (updates as f64 / secs).round(),

@@ -46,9 +46,11 @@ pub fn run(a: Command) -> Result<()> {
             for p in Scenario::PRESETS {
                 let s = Scenario::preset(p).expect("preset");
                 println!(
-                    "{p}\t{0}x{0}\t{1:?} density\t{2} attacker(s)\tT = {3}",
+                    "{p}\t{0}x{0}\t{1:?} density\t{2} drones, {3} rangers, {4} attacker(s)\tT = {5}",
                     s.park.grid,
                     s.park.density,
+                    s.agents.drones,
+                    s.agents.rangers,
                     s.agents.attackers,
                     s.horizon()
                 );

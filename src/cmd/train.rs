@@ -128,15 +128,20 @@ fn save_policy(dir: &Path, t: &PatrolTrainer, info: TrainingInfo) -> Result<Poli
     Ok(m)
 }
 
-fn train_patrol(a: PatrolArgs) -> Result<()> {
-    let l = a.scenario.load()?;
-    let mut config = match &a.config {
+/// The DDQN config of a TOML file (any fields; the rest keep their defaults), or the defaults.
+pub fn read_ddqn_config(path: Option<&std::path::Path>) -> Result<DdqnConfig> {
+    match path {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            toml::from_str::<DdqnConfig>(&text).with_context(|| format!("{}: not a valid DDQN config", p.display()))?
+            toml::from_str::<DdqnConfig>(&text).with_context(|| format!("{}: not a valid DDQN config", p.display()))
         }
-        None => DdqnConfig::default(),
-    };
+        None => Ok(DdqnConfig::default()),
+    }
+}
+
+fn train_patrol(a: PatrolArgs) -> Result<()> {
+    let l = a.scenario.load()?;
+    let mut config = read_ddqn_config(a.config.as_deref())?;
     if let Some(e) = a.parallel {
         config.parallel_episodes = e;
     }

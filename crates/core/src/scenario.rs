@@ -235,8 +235,6 @@ impl Scenario {
         Ok(())
     }
 
-    /// The named presets: `{ss,sr,ms,mr}-{10,15}` (S/M: one or two attackers; S/R: spatial or
-    /// random density).
     /// Why a policy trained on `self` cannot play `playing` (another park or other agents), in
     /// words; `None` when it can (beta, kappa, rewards may differ: the loaders note those).
     pub fn trained_mismatch(&self, playing: &Scenario) -> Option<String> {
@@ -257,8 +255,26 @@ impl Scenario {
         })
     }
 
+    /// The named presets: `{ss,sr,ms,mr}-{10,15}` (S/M: one or two attackers; S/R: spatial or
+    /// random density), and the large parks `big-25` and `big-50` (8 drones, 5 rangers, 4
+    /// attackers, spatial density).
     pub fn preset(name: &str) -> Option<Scenario> {
         let (setting, grid) = name.split_once('-')?;
+        if setting == "big" {
+            // The large parks of issue 12 (beyond the paper): 8 drones, 5 rangers, 4 attackers
+            // on a spatial density.
+            let grid: usize = match grid {
+                "25" => 25,
+                "50" => 50,
+                _ => return None,
+            };
+            return Some(Scenario {
+                name: name.to_string(),
+                park: ParkConfig { grid, density: DensityKind::Spatial, density_file: None, seed: 0 },
+                agents: AgentsConfig { drones: 8, rangers: 5, attackers: 4 },
+                ..Scenario::default()
+            });
+        }
         let grid: usize = match grid {
             "10" => 10,
             "15" => 15,
@@ -279,7 +295,8 @@ impl Scenario {
         })
     }
 
-    pub const PRESETS: [&'static str; 8] = ["ss-10", "sr-10", "ms-10", "mr-10", "ss-15", "sr-15", "ms-15", "mr-15"];
+    pub const PRESETS: [&'static str; 10] =
+        ["ss-10", "sr-10", "ms-10", "mr-10", "ss-15", "sr-15", "ms-15", "mr-15", "big-25", "big-50"];
 }
 
 #[cfg(test)]
@@ -292,8 +309,11 @@ mod tests {
             let s = Scenario::preset(name).unwrap();
             s.validate().unwrap();
             assert_eq!(s.horizon(), 3 * s.park.grid);
-            assert_eq!((s.agents.drones, s.agents.rangers), (3, 2));
+            let agents = (s.agents.drones, s.agents.rangers);
+            assert_eq!(agents, if name.starts_with("big") { (8, 5) } else { (3, 2) }, "{name}");
         }
+        assert_eq!(Scenario::preset("big-50").unwrap().agents.attackers, 4);
+        assert!(Scenario::preset("big-15").is_none());
         assert_eq!(Scenario::preset("ms-15").unwrap().agents.attackers, 2);
         assert_eq!(Scenario::preset("sr-10").unwrap().park.density, DensityKind::Random);
         assert!(Scenario::preset("xx-15").is_none());

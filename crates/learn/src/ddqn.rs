@@ -12,7 +12,7 @@
 use std::sync::Arc;
 
 use gsg_core::rng::{Purpose, RngKey};
-use gsg_core::{CHANNELS, DroneAction, Game, Move, VecEnv};
+use gsg_core::{DroneAction, Game, Move, ObsView, VecEnv};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, OptimizerConfig};
 use tch::{Device, Kind, Reduction, Tensor};
@@ -63,6 +63,12 @@ pub struct DdqnConfig {
     /// the paper's one-step target (left out of saved configs, so default files are unchanged).
     #[serde(skip_serializing_if = "is_one")]
     pub n_step: usize,
+    /// What the networks see of the observation (`gsg_core::obs_view`, beyond the paper): the
+    /// full grid (the paper's; left out of saved configs) or, for large parks, `{ kind = "crop",
+    /// radius = R }`: a `(2R + 1)`-cell window around the agent beside the park pooled to the
+    /// same side, so networks and replay do not grow as `9 N^2` per observation.
+    #[serde(skip_serializing_if = "ObsView::is_full")]
+    pub view: ObsView,
 }
 
 fn is_one(n: &usize) -> bool {
@@ -91,6 +97,7 @@ impl Default for DdqnConfig {
             threads: 1,
             dueling: false,
             n_step: 1,
+            view: ObsView::Full,
         }
     }
 }
@@ -188,7 +195,7 @@ impl RoleLearner {
         target_vs.copy(&vs)?;
         let opt = nn::Adam { beta1: cfg.adam_betas.0, beta2: cfg.adam_betas.1, wd: 0.0, eps: 1e-8, amsgrad: false }
             .build(&vs, cfg.lr)?;
-        let obs_len = CHANNELS * qcfg.grid * qcfg.grid;
+        let obs_len = qcfg.input_len();
         Ok(RoleLearner {
             vs,
             net,
@@ -221,21 +228,29 @@ impl RoleLearner {
         Ok((vs, net))
     }
 
-    /// Greedy actions for a batch `[B, 9, N, N]`.
-    fn greedy(&self, obs: &[f32], grid: i64) -> Vec<i64> {
-        let b = (obs.len() / (CHANNELS * (grid * grid) as usize)) as i64;
-        let x = self.on(Tensor::from_slice(obs).view([b, CHANNELS as i64, grid, grid]));
+    /// One viewed observation's `[channels, side, side]`.
+    fn input_shape(&self) -> [i64; 3] {
+        let c = self.net.config();
+        [c.input_channels() as i64, c.input_side() as i64, c.input_side() as i64]
+    }
+
+    /// Greedy actions for a batch of viewed observations `[B, C, S, S]`.
+    fn greedy(&self, obs: &[f32]) -> Vec<i64> {
+        let [c, h, w] = self.input_shape();
+        let b = (obs.len() / (c * h * w) as usize) as i64;
+        let x = self.on(Tensor::from_slice(obs).view([b, c, h, w]));
         let q = tch::no_grad(|| self.net.forward(&x));
         Vec::<i64>::try_from(q.argmax(1, false).to_device(Device::Cpu)).unwrap_or_default()
     }
 
     /// One gradient step on a uniform sample; returns the TD loss.
-    fn update(&mut self, cfg: &DdqnConfig, seed: u64, grid: i64) -> Result<f64, TrainError> {
+    fn update(&mut self, cfg: &DdqnConfig, seed: u64) -> Result<f64, TrainError> {
+        let shape = self.input_shape();
         let key = RngKey::new(seed, self.updates, 0, None, Purpose::Custom(self.role_code));
         let mut s = key.stream();
         let idx: Vec<usize> = (0..cfg.batch_size).map(|_| s.below(self.replay.len())).collect();
         let (q, y) = if cfg.n_step == 1 {
-            let (obs, actions, rewards, next_obs, dones) = self.replay.batch(&idx, grid);
+            let (obs, actions, rewards, next_obs, dones) = self.replay.batch(&idx, shape);
             let [obs, actions, rewards, next_obs, dones] = [obs, actions, rewards, next_obs, dones].map(|t| self.on(t));
             let q = self.net.forward(&obs).gather(1, &actions.unsqueeze(1), false).squeeze_dim(1);
             let y = tch::no_grad(|| {
@@ -245,7 +260,8 @@ impl RoleLearner {
             });
             (q, y)
         } else {
-            let (obs, actions, returns, later, discounts) = self.replay.batch_n_step(&idx, grid, cfg.n_step, cfg.gamma);
+            let (obs, actions, returns, later, discounts) =
+                self.replay.batch_n_step(&idx, shape, cfg.n_step, cfg.gamma);
             let [obs, actions, returns, later, discounts] =
                 [obs, actions, returns, later, discounts].map(|t| self.on(t));
             let q = self.net.forward(&obs).gather(1, &actions.unsqueeze(1), false).squeeze_dim(1);
@@ -315,8 +331,11 @@ pub struct PatrolTrainer {
     pub episodes: u64,
     /// Vectorised steps taken.
     pub iterations: u64,
+    /// The networks' view of the observations before and after the current step.
     prev_drone_obs: Vec<f32>,
     prev_ranger_obs: Vec<f32>,
+    next_drone_obs: Vec<f32>,
+    next_ranger_obs: Vec<f32>,
     drone_actions: Vec<DroneAction>,
     ranger_moves: Vec<Move>,
     finished: Vec<EpisodeLog>,
@@ -357,7 +376,7 @@ impl PatrolTrainer {
         let n = game.n();
         let drones = RoleLearner::new(
             &config,
-            QNetConfig::drone(n).with_dueling(config.dueling),
+            QNetConfig::drone(n).with_dueling(config.dueling).with_view(config.view),
             config.replay_capacity(gsg_core::Role::Drone, n),
             config.target_update_drone,
             1,
@@ -365,7 +384,7 @@ impl PatrolTrainer {
         )?;
         let rangers = RoleLearner::new(
             &config,
-            QNetConfig::ranger(n).with_dueling(config.dueling),
+            QNetConfig::ranger(n).with_dueling(config.dueling).with_view(config.view),
             config.replay_capacity(gsg_core::Role::Ranger, n),
             config.target_update_ranger,
             2,
@@ -378,6 +397,8 @@ impl PatrolTrainer {
             ranger_moves: vec![Move::Stay; e * game.n_rangers()],
             prev_drone_obs: Vec::new(),
             prev_ranger_obs: Vec::new(),
+            next_drone_obs: Vec::new(),
+            next_ranger_obs: Vec::new(),
             venv,
             game,
             config,
@@ -412,12 +433,15 @@ impl PatrolTrainer {
 
     /// One vectorised step of every parallel episode, its transitions stored, then the updates.
     pub fn step(&mut self) -> Result<(), TrainError> {
-        let grid = self.game.n() as i64;
         let (nd, nr, e) = (self.game.n_drones(), self.game.n_rangers(), self.venv.len());
         let eps = self.epsilon();
+        let (view, n) = (self.config.view, self.game.n());
+        // The networks' view of every agent's observation before the step.
+        view.project_batch(n, self.venv.drone_observations(), &mut self.prev_drone_obs);
+        view.project_batch(n, self.venv.ranger_observations(), &mut self.prev_ranger_obs);
         // One forward per role for every agent of every episode.
-        let greedy_d = if nd > 0 { self.drones.greedy(self.venv.drone_observations(), grid) } else { vec![] };
-        let greedy_r = if nr > 0 { self.rangers.greedy(self.venv.ranger_observations(), grid) } else { vec![] };
+        let greedy_d = if nd > 0 { self.drones.greedy(&self.prev_drone_obs) } else { vec![] };
+        let greedy_r = if nr > 0 { self.rangers.greedy(&self.prev_ranger_obs) } else { vec![] };
         for i in 0..e {
             let w = self.venv.slot(i).world();
             let (ep, t) = (w.episode(), w.t() as u64);
@@ -434,13 +458,11 @@ impl PatrolTrainer {
                 self.ranger_moves[i * nr + k] = Move::from_index(a).unwrap_or(Move::Stay);
             }
         }
-        self.prev_drone_obs.clear();
-        self.prev_drone_obs.extend_from_slice(self.venv.drone_observations());
-        self.prev_ranger_obs.clear();
-        self.prev_ranger_obs.extend_from_slice(self.venv.ranger_observations());
         self.venv.step(&self.drone_actions, &self.ranger_moves)?;
+        view.project_batch(n, self.venv.drone_observations(), &mut self.next_drone_obs);
+        view.project_batch(n, self.venv.ranger_observations(), &mut self.next_ranger_obs);
 
-        let block = CHANNELS * self.game.cells();
+        let block = view.len(n);
         for i in 0..e {
             let slot = self.venv.slot(i);
             let done = slot.world().is_done();
@@ -448,14 +470,14 @@ impl PatrolTrainer {
             for (k, &reward) in rewards.iter().enumerate().take(nd) {
                 let j = i * nd + k;
                 let o = &self.prev_drone_obs[j * block..(j + 1) * block];
-                let n = &self.venv.drone_observations()[j * block..(j + 1) * block];
-                self.drones.replay.push(j, o, self.drone_actions[j].index() as i64, reward as f32, n, done);
+                let next = &self.next_drone_obs[j * block..(j + 1) * block];
+                self.drones.replay.push(j, o, self.drone_actions[j].index() as i64, reward as f32, next, done);
             }
             for k in 0..nr {
                 let j = i * nr + k;
                 let o = &self.prev_ranger_obs[j * block..(j + 1) * block];
-                let n = &self.venv.ranger_observations()[j * block..(j + 1) * block];
-                self.rangers.replay.push(j, o, self.ranger_moves[j].index() as i64, rewards[nd + k] as f32, n, done);
+                let next = &self.next_ranger_obs[j * block..(j + 1) * block];
+                self.rangers.replay.push(j, o, self.ranger_moves[j].index() as i64, rewards[nd + k] as f32, next, done);
             }
             if done {
                 let tot = slot.world().totals();
@@ -485,7 +507,7 @@ impl PatrolTrainer {
         for _ in 0..self.config.updates_per_step {
             for (learner, n_agents) in [(&mut self.drones, nd), (&mut self.rangers, nr)] {
                 if n_agents > 0 && learner.replay.len() >= self.config.learning_starts.max(self.config.batch_size) {
-                    let l = learner.update(&self.config, self.seed, grid)?;
+                    let l = learner.update(&self.config, self.seed)?;
                     self.loss_sum += l;
                     self.loss_n += 1;
                 }

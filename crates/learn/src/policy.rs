@@ -100,15 +100,26 @@ impl RoleNet {
         Ok(RoleNet { vs, net })
     }
 
-    /// Greedy actions for `[B, 9, N, N]` observations.
+    /// Greedy actions for full `[B, 9, N, N]` observations (projected to the network's view).
     pub fn greedy(&self, obs: &[f32]) -> Vec<usize> {
-        let n = self.net.config().grid as i64;
+        let cfg = self.net.config();
+        let n = cfg.grid as i64;
         let per = (gsg_core::CHANNELS as i64) * n * n;
         let b = obs.len() as i64 / per;
         if b == 0 {
             return vec![];
         }
-        let q = tch::no_grad(|| self.net.forward(&Tensor::from_slice(obs).view([b, gsg_core::CHANNELS as i64, n, n])));
+        let viewed;
+        let input: &[f32] = if cfg.view.is_full() {
+            obs
+        } else {
+            let mut v = Vec::new();
+            cfg.view.project_batch(cfg.grid, &obs[..(b * per) as usize], &mut v);
+            viewed = v;
+            &viewed
+        };
+        let (c, side) = (cfg.input_channels() as i64, cfg.input_side() as i64);
+        let q = tch::no_grad(|| self.net.forward(&Tensor::from_slice(input).view([b, c, side, side])));
         Vec::<i64>::try_from(q.argmax(1, false)).unwrap_or_default().into_iter().map(|a| a as usize).collect()
     }
 }
@@ -267,8 +278,8 @@ impl LearnedPatrol {
                 .ok_or_else(|| file_err(&mpath, format!("no {} network listed", role.name())))?;
             // The shape is the role's on this grid; the head is the one the file was trained with.
             let shape = if role == Role::Drone { QNetConfig::drone(n) } else { QNetConfig::ranger(n) };
-            let mut net =
-                RoleNet::new(shape.with_dueling(nf.qnet.dueling)).map_err(|e| file_err(&mpath, e.to_string()))?;
+            let mut net = RoleNet::new(shape.with_dueling(nf.qnet.dueling).with_view(nf.qnet.view))
+                .map_err(|e| file_err(&mpath, format!("the {} network: {e}", role.name())))?;
             load_role(dir, nf, role, &mut net)?;
             nets.push(net);
         }

@@ -9,6 +9,7 @@
 //! et al. 2016, eq. (9): after the 64-unit layer a value stream `V(s)` (64 -> 1) and an
 //! advantage stream `A(s, a)` (64 -> actions), `Q(s, a) = V(s) + A(s, a) - mean_a' A(s, a')`.
 
+use gsg_core::ObsView;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
 use tch::nn::{self, Module};
@@ -38,22 +39,46 @@ pub struct QNetConfig {
     /// The dueling head instead of the last linear layer (left out of files when off).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub dueling: bool,
+    /// What the network sees of the observation (`gsg_core::obs_view`; left out of files when
+    /// it is the paper's full grid).
+    #[serde(default, skip_serializing_if = "ObsView::is_full")]
+    pub view: ObsView,
 }
 
 impl QNetConfig {
     /// A drone's network on an N x N grid (15 actions).
     pub fn drone(grid: usize) -> Self {
-        Self { grid, n_actions: DRONE_ACTIONS, dueling: false }
+        Self { grid, n_actions: DRONE_ACTIONS, dueling: false, view: ObsView::Full }
     }
 
     /// A ranger's network on an N x N grid (5 actions).
     pub fn ranger(grid: usize) -> Self {
-        Self { grid, n_actions: RANGER_ACTIONS, dueling: false }
+        Self { grid, n_actions: RANGER_ACTIONS, dueling: false, view: ObsView::Full }
     }
 
     /// The same network with the dueling head on or off.
     pub fn with_dueling(self, dueling: bool) -> Self {
         Self { dueling, ..self }
+    }
+
+    /// The same network seeing `view` of the observation.
+    pub fn with_view(self, view: ObsView) -> Self {
+        Self { view, ..self }
+    }
+
+    /// Input channels: 9 for the full view.
+    pub fn input_channels(&self) -> usize {
+        self.view.channels()
+    }
+
+    /// Input side: N for the full view.
+    pub fn input_side(&self) -> usize {
+        self.view.side(self.grid)
+    }
+
+    /// Floats of one viewed observation.
+    pub fn input_len(&self) -> usize {
+        self.view.len(self.grid)
     }
 
     /// Checks the configuration without building anything.
@@ -64,16 +89,17 @@ impl QNetConfig {
         if self.n_actions == 0 {
             return Err(QNetError::NoActions);
         }
+        self.view.validate(self.grid).map_err(QNetError::View)?;
         // Both must fit the i64 sizes libtorch takes.
-        let side = i64::try_from(self.grid - 4).map_err(|_| QNetError::TooLarge(*self))?;
+        let side = i64::try_from(self.input_side() - 4).map_err(|_| QNetError::TooLarge(*self))?;
         side.checked_mul(side).and_then(|s| s.checked_mul(CONV2_OUT)).ok_or(QNetError::TooLarge(*self))?;
         i64::try_from(self.n_actions).map_err(|_| QNetError::TooLarge(*self))?;
         Ok(())
     }
 
-    /// Inputs of the first linear layer: 20 * (N - 4)^2. Assumes a valid configuration.
+    /// Inputs of the first linear layer: 20 * (side - 4)^2. Assumes a valid configuration.
     fn flat_features(&self) -> i64 {
-        let side = self.grid as i64 - 4;
+        let side = self.input_side() as i64 - 4;
         CONV2_OUT * side * side
     }
 }
@@ -89,6 +115,8 @@ pub enum QNetError {
     TooLarge(QNetConfig),
     #[error("observation shape {got:?} does not match [B, {channels}, {grid}, {grid}]")]
     BadInput { got: Vec<i64>, channels: usize, grid: usize },
+    #[error("observation view: {0}")]
+    View(gsg_core::ObsViewError),
 }
 
 /// The patrolling Q-network; its variables live under the `nn::Path` it was built on.
@@ -116,7 +144,7 @@ impl QNetwork {
     pub fn new(path: &nn::Path, config: QNetConfig) -> Result<Self, QNetError> {
         config.validate()?;
         let conv = nn::ConvConfig { stride: 1, padding: 0, ..Default::default() };
-        let obs_channels = OBS_CHANNELS as i64;
+        let obs_channels = config.input_channels() as i64;
         Ok(Self {
             config,
             conv1: nn::conv2d(path / "conv1", obs_channels, CONV1_OUT, KERNEL, conv),
@@ -139,7 +167,8 @@ impl QNetwork {
         self.config
     }
 
-    /// Q-values `[B, n_actions]` for float observations `[B, 9, N, N]`.
+    /// Q-values `[B, n_actions]` for float observations `[B, C, S, S]` (the view's channels and
+    /// side; `[B, 9, N, N]` for the full view).
     ///
     /// Panics, as tch does, if the shape or kind is wrong; see [`QNetwork::try_forward`].
     pub fn forward(&self, obs: &Tensor) -> Tensor {
@@ -169,9 +198,10 @@ impl QNetwork {
     /// [`QNetwork::forward`] after checking the observation's shape.
     pub fn try_forward(&self, obs: &Tensor) -> Result<Tensor, QNetError> {
         let got = obs.size();
-        let n = self.config.grid as i64;
-        if got.len() != 4 || got[1] != OBS_CHANNELS as i64 || got[2] != n || got[3] != n {
-            return Err(QNetError::BadInput { got, channels: OBS_CHANNELS, grid: self.config.grid });
+        let (c, side) = (self.config.input_channels(), self.config.input_side());
+        let n = side as i64;
+        if got.len() != 4 || got[1] != c as i64 || got[2] != n || got[3] != n {
+            return Err(QNetError::BadInput { got, channels: c, grid: side });
         }
         Ok(self.forward(obs))
     }
@@ -324,7 +354,7 @@ mod tests {
         let err = QNetwork::new(&vs.root(), QNetConfig::drone(4)).unwrap_err();
         assert_eq!(err, QNetError::GridTooSmall { grid: 4, min: 5 });
         assert!(err.to_string().contains("at least 5"));
-        let err = QNetwork::new(&vs.root(), QNetConfig { grid: 15, n_actions: 0, dueling: false }).unwrap_err();
+        let err = QNetwork::new(&vs.root(), QNetConfig { n_actions: 0, ..QNetConfig::drone(15) }).unwrap_err();
         assert_eq!(err, QNetError::NoActions);
         let err = QNetwork::new(&vs.root(), QNetConfig::ranger(0)).unwrap_err();
         assert!(matches!(err, QNetError::GridTooSmall { grid: 0, .. }));
@@ -351,6 +381,31 @@ mod tests {
         let json = serde_json::to_string(&config).unwrap();
         assert_eq!(json, r#"{"grid":15,"n_actions":15}"#);
         assert_eq!(serde_json::from_str::<QNetConfig>(&json).unwrap(), config);
+    }
+
+    #[test]
+    fn a_crop_view_shrinks_the_input_and_is_named_in_files() {
+        tch::manual_seed(2);
+        let config = QNetConfig::drone(50).with_view(ObsView::Crop { radius: 5 });
+        let (_vs, net) = build(config);
+        assert_eq!((config.input_channels(), config.input_side(), config.input_len()), (19, 11, 19 * 121));
+        let x = Tensor::randn([2, 19, 11, 11], (Kind::Float, Device::Cpu));
+        assert_eq!(net.try_forward(&x).unwrap().size(), vec![2, 15]);
+        assert!(matches!(net.try_forward(&obs(2, 50)), Err(QNetError::BadInput { channels: 19, grid: 11, .. })));
+        // The 50x50 paper network's first linear layer alone has 20 * 46^2 * 128 weights.
+        let (_p, full) = build(QNetConfig::drone(50));
+        assert!(
+            net.parameter_count() * 20 < full.parameter_count(),
+            "{} vs {}",
+            net.parameter_count(),
+            full.parameter_count()
+        );
+        let json = serde_json::to_string(&config).unwrap();
+        assert_eq!(json, r#"{"grid":50,"n_actions":15,"view":{"kind":"crop","radius":5}}"#);
+        assert_eq!(serde_json::from_str::<QNetConfig>(&json).unwrap(), config);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let err = QNetwork::new(&vs.root(), QNetConfig::drone(9).with_view(ObsView::Crop { radius: 5 })).unwrap_err();
+        assert!(err.to_string().contains("larger than the 9x9 park"), "{err}");
     }
 
     #[test]

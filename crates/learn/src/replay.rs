@@ -13,6 +13,7 @@
 
 use std::collections::HashMap;
 
+#[cfg(test)]
 use gsg_core::CHANNELS;
 use tch::Tensor;
 
@@ -169,7 +170,7 @@ impl Replay {
     pub(crate) fn batch_n_step(
         &self,
         idx: &[usize],
-        grid: i64,
+        shape: [i64; 3],
         n: usize,
         gamma: f64,
     ) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
@@ -184,7 +185,7 @@ impl Replay {
             returns.push(r as f32);
             discounts.push(d as f32);
         }
-        let shape = [idx.len() as i64, CHANNELS as i64, grid, grid];
+        let shape = [idx.len() as i64, shape[0], shape[1], shape[2]];
         (
             Tensor::from_slice(&o).view(shape),
             Tensor::from_slice(&idx.iter().map(|&i| self.actions[i]).collect::<Vec<_>>()),
@@ -195,7 +196,8 @@ impl Replay {
     }
 
     /// Gathers the transitions at `idx` into tensors `(obs, actions, rewards, next_obs, dones)`.
-    pub(crate) fn batch(&self, idx: &[usize], grid: i64) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
+    /// `shape`: one observation's `[channels, side, side]`.
+    pub(crate) fn batch(&self, idx: &[usize], shape: [i64; 3]) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
         let l = self.obs_len;
         let mut o = Vec::with_capacity(idx.len() * l);
         let mut n = Vec::with_capacity(idx.len() * l);
@@ -204,7 +206,7 @@ impl Replay {
             n.extend_from_slice(self.next_obs(i));
         }
         let b = idx.len() as i64;
-        let shape = [b, CHANNELS as i64, grid, grid];
+        let shape = [b, shape[0], shape[1], shape[2]];
         (
             Tensor::from_slice(&o).view(shape),
             Tensor::from_slice(&idx.iter().map(|&i| self.actions[i]).collect::<Vec<_>>()),
@@ -334,7 +336,7 @@ mod tests {
             r.push(0, &[v; CHANNELS], i, v, &[v + 0.5; CHANNELS], i == 4);
         }
         assert_eq!(r.len(), 3);
-        let (o, a, rw, n, d) = r.batch(&[0, 1, 2], 1);
+        let (o, a, rw, n, d) = r.batch(&[0, 1, 2], [CHANNELS as i64, 1, 1]);
         assert_eq!(o.size(), vec![3, CHANNELS as i64, 1, 1]);
         assert_eq!(Vec::<f32>::try_from(n.flatten(0, -1)).unwrap()[0], 3.5);
         // Positions 0 and 1 were overwritten by transitions 3 and 4.

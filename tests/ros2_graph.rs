@@ -54,11 +54,32 @@ fn launch_equals_in_process_with_a_learned_policy() {
     if !in_netns("launch_equals_in_process_with_a_learned_policy") {
         return;
     }
-    let d = tmpdir("equivalence");
+    learned_policy_graph_equals_in_process("equivalence", None);
+}
+
+/// The same with a crop-view policy: each agent node projects its full observation, built from
+/// its teammates' messages, as training did.
+#[test]
+fn launch_equals_in_process_with_a_crop_view_policy() {
+    if !in_netns("launch_equals_in_process_with_a_crop_view_policy") {
+        return;
+    }
+    learned_policy_graph_equals_in_process("equivalence-crop", Some("view = { kind = \"crop\", radius = 3 }\n"));
+}
+
+fn learned_policy_graph_equals_in_process(name: &str, config: Option<&str>) {
+    let d = tmpdir(name);
     let pol = d.join("policy");
     let p = pol.display().to_string();
+    let cfg = d.join("config.toml");
+    let c = cfg.display().to_string();
+    let mut extra = vec![p.as_str(), "--quiet"];
+    if let Some(text) = config {
+        std::fs::write(&cfg, text).unwrap();
+        extra.extend(["--config", c.as_str()]);
+    }
     ok(
-        &run_words("train patrol --scenario ss-10 --steps 800 --parallel 4 --eval-episodes 0 --out", &[&p, "--quiet"]),
+        &run_words("train patrol --scenario ss-10 --steps 800 --parallel 4 --eval-episodes 0 --out", &extra),
         "gsg train patrol",
     );
     let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));

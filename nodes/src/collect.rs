@@ -3,7 +3,8 @@
 //! a row (dead, never discovered) is waited for only a tenth of the timeout once everyone else
 //! has acted, so one lost node does not slow the whole graph to a step per timeout; any message
 //! on its action topic under its own name makes it a full member again. While an action is
-//! missing the world sends the step's sensors again every `resend_after`, backing off after
+//! missing the world sends the step's sensors again every `resend_after` (or, in a graph whose
+//! healthy steps take longer, twice its typical time to a step's median action), backing off after
 //! [`RESEND_STEADY`] rounds up to [`RESEND_BACKOFF_MAX`] (to the agents whose action is missing,
 //! and to every defender while a defender's is, so a lost team state is sent again too): a lost
 //! sample is then repaired at once instead of at the transport's next periodic heartbeat. Pure:
@@ -24,6 +25,15 @@ pub const RESEND_MS: u64 = 5;
 pub const RESEND_STEADY: u32 = 4;
 pub const RESEND_BACKOFF_MAX: Duration = Duration::from_millis(50);
 
+/// The first resend of a step comes no earlier than this many times the graph's typical time to
+/// a step's median action (an average over recent steps, weight [`TYPICAL_WEIGHT`] for the
+/// newest): a big graph whose healthy steps take longer than `resend_after` is then not sent
+/// every sensor again each step (each resend makes every defender repeat its team state to
+/// every teammate, which slows the step further). The median, not the last action, so a few
+/// agents delayed by lost samples do not lengthen the estimate.
+pub const RESEND_TYPICAL_FACTOR: u32 = 2;
+pub const TYPICAL_WEIGHT: f64 = 0.125;
+
 /// Who is silent, across steps and episodes.
 #[derive(Clone, Debug)]
 pub struct ActionCollector {
@@ -33,6 +43,8 @@ pub struct ActionCollector {
     /// Which agents are defenders (they wait for each other's team states).
     defenders: Vec<bool>,
     resend_after: Option<Duration>,
+    /// Average time from the sensors to a step's median action, over the steps so far.
+    typical: Option<Duration>,
 }
 
 /// One step's collection.
@@ -48,6 +60,31 @@ pub struct StepActions {
     rounds: u32,
     /// Sensors sent again this step.
     pub resent: u32,
+    started: Instant,
+    /// When each action came in (recorded by [`StepActions::take`]).
+    arrived: Vec<Option<Instant>>,
+}
+
+impl StepActions {
+    /// Agent `k`'s action for this step came in at `now`.
+    pub fn take(&mut self, k: usize, action: u8, now: Instant) {
+        if let (Some(g), Some(a)) = (self.got.get_mut(k), self.arrived.get_mut(k)) {
+            *g = Some(action);
+            *a = Some(now);
+        }
+    }
+
+    /// Time from the sensors to the median action that came in (`None` before half are in).
+    fn median_arrival(&self) -> Option<Duration> {
+        let mut t: Vec<Duration> =
+            self.arrived.iter().flatten().map(|a| a.saturating_duration_since(self.started)).collect();
+        let need = self.got.len().div_ceil(2);
+        if need == 0 || t.len() < need {
+            return None;
+        }
+        t.sort();
+        Some(t[need - 1])
+    }
 }
 
 /// An agent whose action did not come in time.
@@ -65,7 +102,16 @@ impl ActionCollector {
     /// (and after each resend) a missing action makes the world send the sensors again; `None`:
     /// never.
     pub fn new(defenders: Vec<bool>, step_timeout: Duration, resend_after: Option<Duration>) -> ActionCollector {
-        ActionCollector { step_timeout, missed: vec![0; defenders.len()], defenders, resend_after }
+        ActionCollector { step_timeout, missed: vec![0; defenders.len()], defenders, resend_after, typical: None }
+    }
+
+    /// When a step's first resend is due after its sensors: `resend_after`, or
+    /// [`RESEND_TYPICAL_FACTOR`] times the typical median action if that is later (at most half
+    /// the step timeout); `None` without resends.
+    pub fn first_resend(&self) -> Option<Duration> {
+        let r = self.resend_after?;
+        let typical = self.typical.map_or(Duration::ZERO, |t| (t * RESEND_TYPICAL_FACTOR).min(self.step_timeout / 2));
+        Some(r.max(typical))
     }
 
     /// How long a silent agent is waited for once the others have acted.
@@ -79,14 +125,17 @@ impl ActionCollector {
 
     /// A step whose sensors went out at `now`.
     pub fn begin(&self, now: Instant) -> StepActions {
+        let first = self.first_resend();
         StepActions {
             got: vec![None; self.missed.len()],
             deadline: now + self.step_timeout,
             grace: None,
-            next_resend: self.resend_after.map(|r| now + r),
-            resend_gap: self.resend_after.unwrap_or_default(),
+            next_resend: first.map(|r| now + r),
+            resend_gap: first.unwrap_or_default(),
             rounds: 0,
             resent: 0,
+            started: now,
+            arrived: vec![None; self.missed.len()],
         }
     }
 
@@ -138,6 +187,12 @@ impl ActionCollector {
 
     /// Ends the step: the agents that missed it.
     pub fn finish(&mut self, step: &StepActions) -> Vec<Missed> {
+        if let Some(m) = step.median_arrival() {
+            self.typical = Some(match self.typical {
+                None => m,
+                Some(t) => t.mul_f64(1.0 - TYPICAL_WEIGHT) + m.mul_f64(TYPICAL_WEIGHT),
+            });
+        }
         let mut out = Vec::new();
         for (k, g) in step.got.iter().enumerate() {
             if g.is_some() {
@@ -317,6 +372,51 @@ mod tests {
         let mut s = c.begin(t0);
         assert!(c.resend_due(&mut s, t0 + T / 2).is_empty());
         assert_eq!(c.wait_until(&mut s, t0), t0 + T);
+    }
+
+    /// A graph whose healthy steps take 30 ms (median action) waits 60 ms before its first
+    /// resend instead of `resend_after`; one whose steps take 1 ms keeps `resend_after`; a few
+    /// agents delayed by losses do not move the estimate; it never exceeds half the timeout.
+    #[test]
+    fn the_first_resend_follows_the_graphs_typical_step() {
+        let t0 = Instant::now();
+        let every = Duration::from_millis(5);
+        let ms = |m: u64| Duration::from_millis(m);
+        let play = |c: &mut ActionCollector, step: u64, arrivals: &[u64]| {
+            let start = t0 + Duration::from_secs(step);
+            let mut s = c.begin(start);
+            for (k, &a) in arrivals.iter().enumerate() {
+                s.take(k, 0, start + ms(a));
+            }
+            c.finish(&s);
+        };
+        let mut c = ActionCollector::new(vec![true; 6], T, Some(every));
+        assert_eq!(c.first_resend(), Some(every), "no estimate yet");
+        for step in 0..40 {
+            play(&mut c, step, &[26, 28, 30, 31, 33, 35]);
+        }
+        let first = c.first_resend().unwrap();
+        assert!(first > ms(59) && first <= ms(60), "{first:?}");
+        let mut s = c.begin(t0);
+        assert!(c.resend_due(&mut s, t0 + ms(59)).is_empty(), "not before the typical step");
+        assert!(!c.resend_due(&mut s, t0 + first).is_empty());
+        // Two of six agents delayed by lost samples in every step: the median stays put.
+        for step in 40..80 {
+            play(&mut c, step, &[26, 28, 30, 31, 400, 450]);
+        }
+        assert!(c.first_resend().unwrap() <= ms(62), "{:?}", c.first_resend());
+        let mut fast = ActionCollector::new(vec![true; 6], T, Some(every));
+        for step in 0..40 {
+            play(&mut fast, step, &[1, 1, 1, 2, 2, 2]);
+        }
+        assert_eq!(fast.first_resend(), Some(every));
+        let mut slow = ActionCollector::new(vec![true; 2], T, Some(every));
+        for step in 0..40 {
+            play(&mut slow, step, &[450, 480]);
+        }
+        assert_eq!(slow.first_resend(), Some(T / 2), "capped at half the step timeout");
+        let none = ActionCollector::new(vec![true; 2], T, None);
+        assert_eq!(none.first_resend(), None);
     }
 
     #[test]

@@ -455,7 +455,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                             step.got[k],
                             last,
                         ) {
-                            Ok(true) => step.got[k] = Some(msg.action),
+                            Ok(true) => step.take(k, msg.action, Instant::now()),
                             Ok(false) => {}
                             Err(why) => {
                                 rejected += 1;

@@ -4,7 +4,7 @@
 //! has acted, so one lost node does not slow the whole graph to a step per timeout; any message
 //! on its action topic under its own name makes it a full member again. While an action is
 //! missing the world sends the step's sensors again every `resend_after` (or, in a graph whose
-//! healthy steps take longer, twice its typical time to a step's median action), backing off after
+//! healthy steps take longer, twice its typical time to an action), backing off after
 //! [`RESEND_STEADY`] rounds up to [`RESEND_BACKOFF_MAX`] (to the agents whose action is missing,
 //! and to every defender while a defender's is, so a lost team state is sent again too): a lost
 //! sample is then repaired at once instead of at the transport's next periodic heartbeat. Pure:
@@ -26,13 +26,16 @@ pub const RESEND_STEADY: u32 = 4;
 pub const RESEND_BACKOFF_MAX: Duration = Duration::from_millis(50);
 
 /// The first resend of a step comes no earlier than this many times the graph's typical time to
-/// a step's median action (an average over recent steps, weight [`TYPICAL_WEIGHT`] for the
-/// newest): a big graph whose healthy steps take longer than `resend_after` is then not sent
-/// every sensor again each step (each resend makes every defender repeat its team state to
-/// every teammate, which slows the step further). The median, not the last action, so a few
-/// agents delayed by lost samples do not lengthen the estimate.
+/// a defender's action (the fastest defender's recent fastest answer, see
+/// [`ActionCollector::first_resend`]): a big graph whose healthy steps take longer than
+/// `resend_after` is then not sent every sensor again each step (each resend makes every
+/// defender repeat its team state to every teammate, which slows the step further). Defenders,
+/// because they answer only after the team exchange (attackers answer at once); each one's
+/// fastest recent answer, not its latest, and the fastest of them, so answers delayed by lost
+/// samples (even most of them, at 30% loss) do not lengthen the estimate: an agent's drops to
+/// a fast answer at once and rises by [`TYPICAL_RISE`] of the excess per slower one.
 pub const RESEND_TYPICAL_FACTOR: u32 = 2;
-pub const TYPICAL_WEIGHT: f64 = 0.125;
+pub const TYPICAL_RISE: f64 = 1.0 / 16.0;
 
 /// Who is silent, across steps and episodes.
 #[derive(Clone, Debug)]
@@ -43,8 +46,8 @@ pub struct ActionCollector {
     /// Which agents are defenders (they wait for each other's team states).
     defenders: Vec<bool>,
     resend_after: Option<Duration>,
-    /// Average time from the sensors to a step's median action, over the steps so far.
-    typical: Option<Duration>,
+    /// Each agent's recent fastest time from the sensors to its action.
+    fastest: Vec<Option<Duration>>,
 }
 
 /// One step's collection.
@@ -73,18 +76,6 @@ impl StepActions {
             *a = Some(now);
         }
     }
-
-    /// Time from the sensors to the median action that came in (`None` before half are in).
-    fn median_arrival(&self) -> Option<Duration> {
-        let mut t: Vec<Duration> =
-            self.arrived.iter().flatten().map(|a| a.saturating_duration_since(self.started)).collect();
-        let need = self.got.len().div_ceil(2);
-        if need == 0 || t.len() < need {
-            return None;
-        }
-        t.sort();
-        Some(t[need - 1])
-    }
 }
 
 /// An agent whose action did not come in time.
@@ -102,16 +93,21 @@ impl ActionCollector {
     /// (and after each resend) a missing action makes the world send the sensors again; `None`:
     /// never.
     pub fn new(defenders: Vec<bool>, step_timeout: Duration, resend_after: Option<Duration>) -> ActionCollector {
-        ActionCollector { step_timeout, missed: vec![0; defenders.len()], defenders, resend_after, typical: None }
+        let n = defenders.len();
+        ActionCollector { step_timeout, missed: vec![0; n], defenders, resend_after, fastest: vec![None; n] }
     }
 
     /// When a step's first resend is due after its sensors: `resend_after`, or
-    /// [`RESEND_TYPICAL_FACTOR`] times the typical median action if that is later (at most half
-    /// the step timeout); `None` without resends.
+    /// [`RESEND_TYPICAL_FACTOR`] times the fastest defender's recent fastest answer (the fastest
+    /// agent's without defenders) if that is later (at most half the step timeout); `None`
+    /// without resends.
     pub fn first_resend(&self) -> Option<Duration> {
         let r = self.resend_after?;
-        let typical = self.typical.map_or(Duration::ZERO, |t| (t * RESEND_TYPICAL_FACTOR).min(self.step_timeout / 2));
-        Some(r.max(typical))
+        let of = |defenders: bool| {
+            self.fastest.iter().zip(&self.defenders).filter(|&(_, &d)| d == defenders).filter_map(|(f, _)| *f).min()
+        };
+        let typical = of(true).or_else(|| of(false)).unwrap_or_default();
+        Some(r.max((typical * RESEND_TYPICAL_FACTOR).min(self.step_timeout / 2)))
     }
 
     /// How long a silent agent is waited for once the others have acted.
@@ -187,11 +183,14 @@ impl ActionCollector {
 
     /// Ends the step: the agents that missed it.
     pub fn finish(&mut self, step: &StepActions) -> Vec<Missed> {
-        if let Some(m) = step.median_arrival() {
-            self.typical = Some(match self.typical {
-                None => m,
-                Some(t) => t.mul_f64(1.0 - TYPICAL_WEIGHT) + m.mul_f64(TYPICAL_WEIGHT),
-            });
+        for (f, a) in self.fastest.iter_mut().zip(&step.arrived) {
+            if let Some(a) = a {
+                let x = a.saturating_duration_since(step.started);
+                *f = Some(match *f {
+                    Some(m) if x > m => m + (x - m).mul_f64(TYPICAL_RISE),
+                    _ => x,
+                });
+            }
         }
         let mut out = Vec::new();
         for (k, g) in step.got.iter().enumerate() {
@@ -374,9 +373,10 @@ mod tests {
         assert_eq!(c.wait_until(&mut s, t0), t0 + T);
     }
 
-    /// A graph whose healthy steps take 30 ms (median action) waits 60 ms before its first
-    /// resend instead of `resend_after`; one whose steps take 1 ms keeps `resend_after`; a few
-    /// agents delayed by losses do not move the estimate; it never exceeds half the timeout.
+    /// A graph whose defenders answer after 26-35 ms waits 52 ms before its first resend
+    /// instead of `resend_after`; one whose steps take 1-2 ms keeps `resend_after`;
+    /// answers delayed by lost samples, even most of them, do not move the estimate; it never
+    /// exceeds half the timeout.
     #[test]
     fn the_first_resend_follows_the_graphs_typical_step() {
         let t0 = Instant::now();
@@ -395,16 +395,35 @@ mod tests {
         for step in 0..40 {
             play(&mut c, step, &[26, 28, 30, 31, 33, 35]);
         }
-        let first = c.first_resend().unwrap();
-        assert!(first > ms(59) && first <= ms(60), "{first:?}");
+        assert_eq!(c.first_resend(), Some(ms(52)));
         let mut s = c.begin(t0);
-        assert!(c.resend_due(&mut s, t0 + ms(59)).is_empty(), "not before the typical step");
-        assert!(!c.resend_due(&mut s, t0 + first).is_empty());
-        // Two of six agents delayed by lost samples in every step: the median stays put.
-        for step in 40..80 {
-            play(&mut c, step, &[26, 28, 30, 31, 400, 450]);
+        assert!(c.resend_due(&mut s, t0 + ms(51)).is_empty(), "not before the typical step");
+        assert!(!c.resend_due(&mut s, t0 + ms(52)).is_empty());
+        // A graph that got slower (a storm of resends ending): the estimate follows it up.
+        for step in 40..200 {
+            play(&mut c, step, &[40, 42, 45, 46, 48, 50]);
         }
-        assert!(c.first_resend().unwrap() <= ms(62), "{:?}", c.first_resend());
+        let up = c.first_resend().unwrap();
+        assert!(up > ms(78) && up <= ms(80), "{up:?}");
+        // Attackers answer at once; only the defenders' answers count while there are any.
+        let mut mixed = ActionCollector::new(vec![true, true, false, false], T, Some(every));
+        for step in 0..40 {
+            play(&mut mixed, step, &[30, 31, 1, 1]);
+        }
+        assert_eq!(mixed.first_resend(), Some(ms(60)));
+        // At heavy loss nearly every answer is late (here 7 steps in 8: repaired by the first
+        // resend, 2 ms after it), each agent's fast ones (2 ms) at other steps: the first resend
+        // stays near `resend_after`, it does not feed on its own delay.
+        let mut lossy = ActionCollector::new(vec![true; 6], T, Some(every));
+        let mut worst = Duration::ZERO;
+        for step in 0..400u64 {
+            let rto = lossy.first_resend().unwrap();
+            worst = worst.max(rto);
+            let late = rto.as_millis() as u64 + 2;
+            let a: Vec<u64> = (0..6u64).map(|k| if (step + k) % 8 == 0 { 2 } else { late }).collect();
+            play(&mut lossy, step, &a);
+        }
+        assert!(worst <= ms(10), "{worst:?}");
         let mut fast = ActionCollector::new(vec![true; 6], T, Some(every));
         for step in 0..40 {
             play(&mut fast, step, &[1, 1, 1, 2, 2, 2]);

@@ -67,6 +67,44 @@ fn launch_equals_in_process_with_a_crop_view_policy() {
     learned_policy_graph_equals_in_process("equivalence-crop", Some("view = { kind = \"crop\", radius = 3 }\n"));
 }
 
+/// The large park: big-25's 20 processes (8 drones, 5 rangers, 4 attackers) with its shipped
+/// crop-view policy play exactly the in-process episodes.
+#[test]
+fn the_big_25_graph_plays_its_shipped_policy_as_in_process() {
+    if !in_netns("the_big_25_graph_plays_its_shipped_policy_as_in_process") {
+        return;
+    }
+    let d = tmpdir("big-25");
+    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
+    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/big-25").display().to_string();
+    let t = dds.display().to_string();
+    let o = run(&[
+        "launch",
+        "--host-network",
+        "--scenario",
+        "big-25",
+        "--episodes",
+        "2",
+        "--seed",
+        "7",
+        "--policy",
+        &policy,
+        "--trace",
+        &t,
+        "--step-timeout-ms",
+        "20000",
+    ]);
+    let out = ok(&o, "gsg launch");
+    let s = summaries(&out);
+    assert_eq!(s.len(), 2, "one summary per episode:\n{out}");
+    assert!(s.iter().all(|x| x["missing_actions"] == 0), "{out}");
+    simulate(
+        &["--scenario", "big-25", "--episodes", "2", "--seed", "7", "--defender", "learned", "--policy", &policy],
+        &sim,
+    );
+    assert_same_trace(&dds, &sim);
+}
+
 fn learned_policy_graph_equals_in_process(name: &str, config: Option<&str>) {
     let d = tmpdir(name);
     let pol = d.join("policy");

@@ -238,6 +238,13 @@ fn a_crop_view_policy_trains_saves_and_plays() {
     let first = trace("a.jsonl");
     assert!(!first.is_empty());
     assert_eq!(first, trace("b.jsonl"), "the same seed plays the same episodes");
+    // Fine-tuning it under a config without the view is refused, naming both.
+    let o = run_words(
+        "train patrol --scenario ms-10 --steps 200 --parallel 4 --eval-episodes 0 --quiet --init",
+        &[out.to_str().unwrap(), "--out", dir.join("tuned").to_str().unwrap()],
+    );
+    let e = common::stderr(&o);
+    assert!(!o.status.success() && e.contains("crop radius 3") && e.contains("full") && e.contains("view"), "{e}");
     std::fs::write(&cfg, "view = { kind = \"crop\", radius = 6 }\n").unwrap();
     let bad = dir.join("bad");
     let o = run_words(

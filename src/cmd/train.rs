@@ -177,6 +177,21 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
         for n in notes {
             eprintln!("note: {}: {n}", dir.display());
         }
+        for (role, theirs, ours) in [
+            ("drone", p.drone.net.config(), trainer.drones.net.config()),
+            ("ranger", p.ranger.net.config(), trainer.rangers.net.config()),
+        ] {
+            if theirs != ours {
+                bail!(
+                    "--init {}: its {role} network ({}, dueling {}) is not the one this config trains ({}, dueling {}); set `view` and `dueling` in --config as the policy's manifest has them",
+                    dir.display(),
+                    theirs.view.describe(),
+                    theirs.dueling,
+                    ours.view.describe(),
+                    ours.dueling
+                );
+            }
+        }
         trainer.drones.vs.copy(&p.drone.vs)?;
         trainer.rangers.vs.copy(&p.ranger.vs)?;
         trainer.drones.sync_target()?;

@@ -24,6 +24,7 @@ ms-15-b0.25-k0.25 ms-15 0.25 0.25 550000 4
 ss-15-b0.75-k0.75 ss-15 0.75 0.75 300000 4
 ms-15-b0.75-k0.75 ms-15 0.75 0.75 300000 4
 big-25 big-25 0 0 100000 4 0 configs/crop5.toml
+big-50 big-50 0 0 300000 4 0 configs/crop5.toml
 "
 want=" $* "
 echo "$RUNS" | while read -r name preset beta kappa steps parallel seed config; do

@@ -17,6 +17,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::obs::CHANNELS;
+// Smallest side a view may have: the patrol network's two unpadded 3x3 convolutions.
+use crate::scenario::MIN_GRID as MIN_SIDE;
 
 /// The network's view of an observation. `Full` is the paper's.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -29,8 +31,6 @@ pub enum ObsView {
     Crop { radius: usize },
 }
 
-/// Smallest side a view may have (the patrol network's two unpadded 3x3 convolutions).
-pub const MIN_SIDE: usize = 5;
 /// Channels of a crop view: 9 cropped, the in-park mask, 9 pooled.
 pub const CROP_CHANNELS: usize = 2 * CHANNELS + 1;
 

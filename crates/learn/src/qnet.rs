@@ -14,8 +14,6 @@ use serde::{Deserialize, Serialize};
 use tch::Tensor;
 use tch::nn::{self, Module};
 
-/// Observation channels per grid cell.
-pub const OBS_CHANNELS: usize = 9;
 /// Patrol actions of a drone.
 pub const DRONE_ACTIONS: usize = 15;
 /// Patrol actions of a ranger.
@@ -255,7 +253,7 @@ mod tests {
 
     fn obs(batch: i64, grid: usize) -> Tensor {
         let n = grid as i64;
-        Tensor::randn([batch, OBS_CHANNELS as i64, n, n], (Kind::Float, Device::Cpu))
+        Tensor::randn([batch, gsg_core::CHANNELS as i64, n, n], (Kind::Float, Device::Cpu))
     }
 
     #[test]

@@ -42,7 +42,7 @@ stage "DDS peers: message classes generated from msgs/*.msg (Cyclone DDS, python
 stage "DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
 tests/peers/wire_smoke.sh 8
 tests/peers/service_smoke.sh 8
-stage "RTPS census: no periodic heartbeats to best-effort readers (the vendored RustDDS patch), counted on the graph's loopback"
+stage "RTPS census: no periodic heartbeats to best-effort readers, and --copies 2 sends each per-step sample twice to best-effort readers only (the vendored RustDDS patches), counted on the graph's loopback"
 tests/peers/heartbeat_census.sh 8
 stage "ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service (both mappings)"
 tests/peers/graph_interop.sh 2
@@ -54,7 +54,7 @@ stage "DDS Security across implementations: Debian's Cyclone DDS 0.10.2 with its
 tests/peers/cyclone_security.sh
 stage "three hosts: the graph over three network namespaces on a bridge (gsg launch --only), trace = in-process"
 tests/peers/multihost.sh 5
-stage "lossy links and partitions: the three hosts at 10% and 30% UDP loss and each host cut off for 2 s (nftables in the test's namespaces): exact lockstep keeps trace = in-process, realtime marks the degraded steps; the secured graph with the drones' host unheard for its first 15 s still authenticates (trace = in-process)"
+stage "lossy links and partitions: the three hosts at 10% and 30% UDP loss (30% with --copies 2) and each host cut off for 2 s (nftables in the test's namespaces): exact lockstep keeps trace = in-process, realtime marks the degraded steps; the secured graph with the drones' host unheard for its first 15 s still authenticates (trace = in-process)"
 tests/peers/lossy.sh 5
 stage "Foxglove Studio (web build 1.48.0 in headless chromium, puppeteer-core; cached npm packages) with docs/foxglove/gsg-patrol-layout.json: the main job's bag, every panel shows its data; a live graph through gsg launch --foxglove, the panels update and equal the trace"
 tests/foxglove/run.sh 4

@@ -210,6 +210,44 @@ impl ActionCollector {
     }
 }
 
+/// The longest wait for the allocator's answer before a request is sent again (also the wait
+/// without resends, `--resend-ms 0`).
+pub const REQUEST_RESEND_MAX: Duration = Duration::from_secs(1);
+
+/// When the world sends a deployment request again (a lost request or answer: the service's
+/// reliable QoS repairs it only at the transport's periodic heartbeat, once per episode and side
+/// under loss). The first wait is `resend_after` or [`RESEND_TYPICAL_FACTOR`] times the fastest
+/// recent answer if longer (as [`ActionCollector::first_resend`]: a slow allocator is not asked
+/// twice for each deployment); each later one doubles, up to [`REQUEST_RESEND_MAX`]. A request is
+/// idempotent: the same side, episode and seed give the same cells, whichever try is answered.
+#[derive(Clone, Debug)]
+pub struct RequestTimer {
+    resend_after: Option<Duration>,
+    fastest: Option<Duration>,
+}
+
+impl RequestTimer {
+    pub fn new(resend_after: Option<Duration>) -> RequestTimer {
+        RequestTimer { resend_after, fastest: None }
+    }
+
+    /// How long to wait for an answer after try `tries` (1 for the first request).
+    pub fn wait(&self, tries: u32) -> Duration {
+        let Some(r) = self.resend_after else { return REQUEST_RESEND_MAX };
+        let first = r.max(self.fastest.unwrap_or_default() * RESEND_TYPICAL_FACTOR).min(REQUEST_RESEND_MAX);
+        first.saturating_mul(1 << tries.saturating_sub(1).min(16)).min(REQUEST_RESEND_MAX)
+    }
+
+    /// A try was answered `latency` after it was sent: the estimate drops to a faster answer at
+    /// once and rises by [`TYPICAL_RISE`] of the excess per slower one.
+    pub fn answered(&mut self, latency: Duration) {
+        self.fastest = Some(match self.fastest {
+            Some(m) if latency > m => m + (latency - m).mul_f64(TYPICAL_RISE),
+            _ => latency,
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -371,6 +409,26 @@ mod tests {
         let mut s = c.begin(t0);
         assert!(c.resend_due(&mut s, t0 + T / 2).is_empty());
         assert_eq!(c.wait_until(&mut s, t0), t0 + T);
+    }
+
+    #[test]
+    fn requests_are_sent_again_soon_then_backing_off_and_never_before_the_typical_answer() {
+        let ms = Duration::from_millis;
+        let mut t = RequestTimer::new(Some(ms(5)));
+        assert_eq!([1, 2, 3, 4].map(|k| t.wait(k)), [ms(5), ms(10), ms(20), ms(40)]);
+        assert_eq!(t.wait(9), REQUEST_RESEND_MAX);
+        assert_eq!(t.wait(u32::MAX), REQUEST_RESEND_MAX);
+        // An allocator that answers after 30 ms is asked again only after 60.
+        t.answered(ms(30));
+        assert_eq!(t.wait(1), ms(60));
+        // A slow answer (a lost first try) raises the estimate only a little; a fast one lowers it.
+        t.answered(ms(300));
+        assert!(t.wait(1) < ms(100), "{:?}", t.wait(1));
+        t.answered(ms(1));
+        assert_eq!(t.wait(1), ms(5));
+        assert_eq!(RequestTimer::new(None).wait(1), REQUEST_RESEND_MAX);
+        t.answered(Duration::from_secs(10));
+        assert!(t.wait(1) <= REQUEST_RESEND_MAX);
     }
 
     /// A graph whose defenders answer after 26-35 ms waits 52 ms before its first resend

@@ -37,6 +37,25 @@ pub fn domain_id() -> Result<u16> {
     }
 }
 
+/// The environment variable that sets how many times a node sends each fresh sample's datagram to
+/// a best-effort reader (gsg's per-step readers: sensors, actions, team state), 1 to
+/// [`MAX_DDS_COPIES`]; `gsg launch --copies N` sets it for every node (docs/ros2.md, "Loss and
+/// partitions").
+pub const DDS_COPIES_VAR: &str = "GSG_DDS_COPIES";
+pub const MAX_DDS_COPIES: u8 = 8;
+
+/// [`DDS_COPIES_VAR`]'s value: unset or empty is 1; anything but 1..=[`MAX_DDS_COPIES`] is an
+/// error naming the variable.
+pub fn dds_copies(value: Option<&str>) -> Result<u8> {
+    match value.map(str::trim) {
+        None | Some("") => Ok(1),
+        Some(v) => match v.parse::<u8>() {
+            Ok(n) if (1..=MAX_DDS_COPIES).contains(&n) => Ok(n),
+            _ => Err(anyhow!("{DDS_COPIES_VAR}={v:?} is not a number of copies (1..={MAX_DDS_COPIES})")),
+        },
+    }
+}
+
 /// The DDS context (one participant) of node `/gsg/<node>`, on the domain of `ROS_DOMAIN_ID`,
 /// secured by DDS Security when ROS 2's variables ask for it (`ROS_SECURITY_ENABLE=true`: the
 /// node's enclave in `ROS_SECURITY_KEYSTORE`, [`crate::security::enclave_from_env`]). RustDDS gives
@@ -45,6 +64,11 @@ pub fn domain_id() -> Result<u16> {
 /// up rather than leave the graph without the node.
 pub fn new_context(node: &str) -> Result<Context> {
     let domain = domain_id()?;
+    let copies = dds_copies(std::env::var(DDS_COPIES_VAR).ok().as_deref())?;
+    rustdds::set_best_effort_copies(copies);
+    if copies > 1 {
+        log(&format!("sending each fresh sample {copies} times to best-effort readers ({DDS_COPIES_VAR})"));
+    }
     let enclave = crate::security::enclave_from_env(node, |k| std::env::var(k).ok(), |p| p.is_file())?;
     match &enclave {
         Some(dir) => log(&format!("DDS Security on: enclave {}", dir.display())),
@@ -399,6 +423,18 @@ mod tests {
                 Some(x) => Poll::Ready(Some(x)),
                 None => Poll::Pending,
             }
+        }
+    }
+
+    #[test]
+    fn copies_come_from_the_variable_and_bad_values_name_it() {
+        assert_eq!(dds_copies(None).unwrap(), 1);
+        assert_eq!(dds_copies(Some(" ")).unwrap(), 1);
+        assert_eq!(dds_copies(Some("3")).unwrap(), 3);
+        assert_eq!(dds_copies(Some("8")).unwrap(), MAX_DDS_COPIES);
+        for bad in ["0", "9", "two", "-1", "300"] {
+            let e = dds_copies(Some(bad)).unwrap_err().to_string();
+            assert!(e.contains(DDS_COPIES_VAR) && e.contains(bad), "{e}");
         }
     }
 

@@ -44,6 +44,9 @@ pub struct GraphOptions {
     /// Run every node with DDS Security on this keystore (`gsg security keystore`): each node
     /// gets ROS 2's security variables for its enclave `/gsg/<name>` ([`crate::security::launch_env`]).
     pub secure: Option<PathBuf>,
+    /// Every node sends each fresh sample this many times to best-effort readers (the per-step
+    /// topics; 1: once, the default); set through [`crate::common::DDS_COPIES_VAR`].
+    pub copies: u8,
 }
 
 /// What the world does when an agent's action is late (docs/ros2.md, "Loss and partitions").
@@ -181,6 +184,11 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
             n.env = crate::security::launch_env(keystore, &n.name);
         }
     }
+    if o.copies > 1 {
+        for n in &mut nodes {
+            n.env.push((crate::common::DDS_COPIES_VAR.to_string(), o.copies.to_string()));
+        }
+    }
     nodes
 }
 
@@ -239,6 +247,21 @@ mod tests {
         let exact = graph(&game, &o);
         assert_eq!(flag(&exact, "world", "--step-timeout-ms"), "30000");
         assert_eq!(flag(&exact, "ranger_1", "--team-timeout-ms"), "30000");
+    }
+
+    #[test]
+    fn copies_reach_every_node_and_only_when_asked() {
+        let game = gsg_scenario::load("ms-10").unwrap().game;
+        let var = crate::common::DDS_COPIES_VAR;
+        let mut o = opts();
+        assert!(graph(&game, &o).iter().all(|n| n.env.iter().all(|(k, _)| k != var)));
+        o.copies = 3;
+        o.record = Some("bag".into());
+        let nodes = graph(&game, &o);
+        assert!(nodes.len() > game.agent_ids().len() + 2);
+        for n in &nodes {
+            assert_eq!(n.env.iter().filter(|(k, v)| k == var && v == "3").count(), 1, "{}", n.name);
+        }
     }
 
     #[test]

@@ -21,6 +21,7 @@ use gsg_msgs::{
     GetDeployment_Response as Resp, RosService, WorldState, qos, topics,
 };
 
+use crate::collect::RequestTimer;
 use crate::common::{
     RosNode, count_published, from_msg_cell, header, log, merge, next_before, readers_seen, set_label, sim_time,
     stopping, to_msg_cell, wait_until, writers_seen,
@@ -166,12 +167,16 @@ fn check(
     }
 }
 
-/// Asks the allocator for one side's cells, resending every second until `deadline` (a request
-/// sent before the service matched is lost: its topics are volatile).
-fn deployment(client: &Client<Req, Resp>, req: Req, deadline: Instant) -> Result<Resp> {
+/// Asks the allocator for one side's cells, sending the request again on `timer`'s schedule
+/// until `deadline` (a request sent before the service matched is lost: its topics are
+/// volatile; one lost on the link would wait for the transport's heartbeat).
+fn deployment(client: &Client<Req, Resp>, req: Req, deadline: Instant, timer: &mut RequestTimer) -> Result<Resp> {
     let mut tries = 0;
+    let start = Instant::now();
+    let mut complained = 0u64;
     while Instant::now() < deadline && !stopping() {
         tries += 1;
+        let sent = Instant::now();
         let id = match client.send_request(req.clone()) {
             Ok(id) => id,
             Err(e) => {
@@ -180,15 +185,20 @@ fn deployment(client: &Client<Req, Resp>, req: Req, deadline: Instant) -> Result
                 continue;
             }
         };
-        let wait = (Instant::now() + Duration::from_secs(1)).min(deadline);
+        let wait = (sent + timer.wait(tries)).min(deadline);
         let mut answer = Box::pin(client.async_receive_response(id));
         match wait_until(&mut answer, wait) {
-            Some(Ok(resp)) => return Ok(resp),
+            Some(Ok(resp)) => {
+                timer.answered(sent.elapsed());
+                return Ok(resp);
+            }
             Some(Err(e)) => log(&format!("undecodable response: {e:?}")),
             None => {}
         }
-        if tries % 5 == 0 {
-            log(&format!("still no answer from the allocator to {req:?} ({tries} tries)"));
+        let waited_s = start.elapsed().as_secs();
+        if waited_s >= 5 * (complained + 1) {
+            complained = waited_s / 5;
+            log(&format!("still no answer from the allocator to {req:?} ({tries} tries, {waited_s} s)"));
         }
     }
     bail!(
@@ -206,6 +216,7 @@ fn allocation(
     seed: u64,
     episode: u64,
     wait: Duration,
+    timer: &mut RequestTimer,
 ) -> Result<(Allocation, String)> {
     let deadline = Instant::now() + wait;
     let g = game.grid();
@@ -213,7 +224,7 @@ fn allocation(
     let mut sides = Vec::new();
     let mut source = String::new();
     for (side, n) in [(Req::SIDE_DEFENDER, nd + nr), (Req::SIDE_ATTACKER, na)] {
-        let resp = deployment(client, Req { side, episode, seed }, deadline)?;
+        let resp = deployment(client, Req { side, episode, seed }, deadline, timer)?;
         if !resp.ok {
             bail!("the allocator refused side {side} of episode {episode}: {}", resp.message);
         }
@@ -379,6 +390,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
     let mut read_errors = 0u32;
     let defenders: Vec<bool> = peers.iter().map(|p| p.id.role != Role::Attacker).collect();
     let mut collector = crate::collect::ActionCollector::new(defenders, cfg.step_timeout, cfg.resend_after);
+    let mut request_timer = RequestTimer::new(cfg.resend_after);
     // Every agent's action topic as one stream of (peer index, sample).
     let mut actions = merge(
         peers.iter().enumerate().map(|(k, p)| p.action.async_stream().map(move |r| (k, r)).boxed_local()).collect(),
@@ -392,7 +404,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
             break;
         }
         let wait = if episode == 0 { cfg.startup_timeout } else { Duration::from_secs(10) };
-        let (alloc, source) = allocation(&game, &client, cfg.seed, episode, wait)?;
+        let (alloc, source) = allocation(&game, &client, cfg.seed, episode, wait, &mut request_timer)?;
         world.reset(episode, &alloc).map_err(|e| anyhow!("episode {episode}: {e}"))?;
         match deployment_pub.publish(deployment_msg(&game, &ids, &alloc, cfg.seed, episode, source)) {
             Ok(()) => count_published(topics::DEPLOYMENT),

@@ -7,7 +7,8 @@ lo with a packet socket while CMD runs (at most SECONDS), and prints one JSON ob
 by destination (multicast / unicast, discovery / user port), by submessage kind (DATA,
 HEARTBEAT, ACKNACK, ...), DATA by writer kind, the destinations each user sample went to, and
 DATA / HEARTBEAT (periodic: final flag clear) / ACKNACK counts per writer's topic (topic names
-from the SEDP announcements seen). It only listens on the namespace's own loopback. Used by
+from the SEDP announcements seen), and per topic how often one user sample's DATA reached one
+destination (1, 2, ...: `--copies` or repairs). It only listens on the namespace's own loopback. Used by
 BENCHMARKS.md (issue 12) and tests/peers/heartbeat_census.sh.
 """
 import collections
@@ -102,6 +103,8 @@ def main():
     by_kind = collections.Counter()
     data_by_writer_kind = collections.Counter()
     dests_per_sample = collections.defaultdict(set)
+    # DATA submessages of one user sample seen per destination (more than 1: copies or repairs).
+    sends = collections.Counter()
     topic_of = {}
     per_writer = collections.defaultdict(collections.Counter)
     total = [0]
@@ -148,6 +151,7 @@ def main():
                     data_by_writer_kind["builtin" if builtin else "user"] += 1
                     if not builtin:
                         dests_per_sample[(w, s)].add((dst, dport))
+                        sends[(w, s, dst, dport)] += 1
 
     t = threading.Thread(target=capture, daemon=True)
     t.start()
@@ -167,6 +171,9 @@ def main():
     for w, c in per_writer.items():
         name = topic_of.get(w) or builtin.get(w[-8:]) or (("user? " if w[-2:] in ("02", "03") else "builtin? ") + w[-8:])
         by_topic[name].update(c)
+    copies = collections.defaultdict(collections.Counter)
+    for (w, _s, _d, _p), n in sends.items():
+        copies[topic_of.get(w) or ("user? " + w[-8:])][str(n)] += 1
     print(json.dumps({
         "datagrams": total[0],
         "by_destination": dict(by_dest),
@@ -176,6 +183,7 @@ def main():
         "submessages_by_writer_topic": {t: dict(c) for t, c in
                                         sorted(by_topic.items(), key=lambda x: -sum(x[1].values()))},
         "user_samples_by_destination_count": {str(k): v for k, v in sorted(fan.items())},
+        "data_sends_per_sample_and_destination_by_topic": {t: dict(c) for t, c in sorted(copies.items())},
         "exit": proc.returncode,
     }, indent=1))
 

@@ -53,6 +53,12 @@ pub struct Args {
     /// (the agents answer with the same decision), so a lost sample is repaired at once; 0: never.
     #[arg(long, default_value_t = gsg_nodes::collect::RESEND_MS, value_name = "MS")]
     resend_ms: u64,
+    /// Every node sends each fresh per-step sample (sensor, action, team state: the topics whose
+    /// gsg readers are best effort) this many times, so on a lossy link a sample is lost only if
+    /// every copy is; 1: once (sets GSG_DDS_COPIES for every node; docs/ros2.md, "Loss and partitions").
+    #[arg(long, default_value_t = 1, value_name = "N",
+          value_parser = clap::value_parser!(u8).range(1..=gsg_nodes::common::MAX_DDS_COPIES as i64))]
+    copies: u8,
     /// The world's startup timeout (allocator and agents discovered).
     #[arg(long, default_value_t = 60)]
     startup_timeout_s: u64,
@@ -254,6 +260,7 @@ pub fn run(mut a: Args) -> Result<()> {
             LockstepArg::Exact => gsg_nodes::plan::Lockstep::Exact { hold_s: a.hold_limit_s.max(1) },
         },
         resend_ms: a.resend_ms,
+        copies: a.copies,
         secure: a.secure.clone(),
     };
     let nodes = gsg_nodes::plan::select(gsg_nodes::plan::graph(g, &options), &a.only, &a.without)

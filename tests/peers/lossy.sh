@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Lossy links and partitions on the three-host graph (tests/peers/multihost.sh), each run with a
 # report of what was injected, what was lost and what the trace shows:
-#   - 10% and 30% of UDP datagrams dropped at every host, exact lockstep: no missing action and
-#     the trace equals in-process (the world's step resend repairs every loss);
+#   - 10% and 30% of UDP datagrams dropped at every host, exact lockstep (at 30% with each
+#     per-step sample sent twice, `--copies 2`): no missing action and the trace equals
+#     in-process (the world's step resend repairs every loss the copies do not cover);
 #   - each host cut off for 2 s mid-run and healed: exact lockstep holds the step (trace =
 #     in-process); realtime lockstep goes on with the cut-off agents' steps marked degraded;
 #   - the secured graph with the drones' host unheard for its first 15 s: trace = in-process.
@@ -12,14 +13,8 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 episodes="${1:-5}"
 if [ "$(id -u)" != 0 ]; then echo "lossy: needs root (ip netns, veth, nftables); skipped"; exit 0; fi
-if ! command -v nft >/dev/null; then
-  if command -v apt-get >/dev/null; then
-    apt-get install -y -q nftables >/dev/null 2>&1 || { echo "lossy: nftables could not be installed"; exit 1; }
-  else
-    echo "lossy: no nft and no apt-get to install nftables"; exit 1
-  fi
-fi
 source "$here/netns.sh"
+need_nft lossy
 GSG_BIN="$(built_bin lossy "${GSG_BIN:-}" target/debug/gsg -p gsg)"
 export GSG_BIN GSG_STEP_TIMEOUT_MS=500
 failed=()
@@ -33,7 +28,7 @@ run() {
   fi
 }
 run "10% loss, exact" GSG_LOSS_PERCENT=10 GSG_LOCKSTEP=exact
-run "30% loss, exact" GSG_LOSS_PERCENT=30 GSG_LOCKSTEP=exact
+run "30% loss, exact, each per-step sample sent twice" GSG_LOSS_PERCENT=30 GSG_LOCKSTEP=exact GSG_DDS_COPIES=2
 for h in a b c; do
   run "host $h cut off 2 s, exact" GSG_PARTITION="$h:3:2" GSG_RATE=40 GSG_LOCKSTEP=exact
 done
@@ -45,4 +40,4 @@ if [ "${#failed[@]}" -gt 0 ]; then
   echo "lossy: FAILED: ${failed[*]}"
   exit 1
 fi
-echo "lossy: ok (loss 10% and 30%, a 2 s partition of each host, and a secured graph with one host unheard for 15 s at start-up: trace = in-process in exact lockstep; realtime marks the degraded steps)"
+echo "lossy: ok (loss 10% and 30% (with two copies of each per-step sample), a 2 s partition of each host, and a secured graph with one host unheard for 15 s at start-up: trace = in-process in exact lockstep; realtime marks the degraded steps)"

@@ -11,7 +11,7 @@
 # Loss: GSG_LOSS_PERCENT=L drops L% of the UDP datagrams arriving at each host (nftables, `numgen
 # random`, inside the hosts' namespaces only); GSG_STEP_TIMEOUT_MS sets the world's step timeout
 # (default 20000); GSG_LOCKSTEP=exact|realtime and GSG_RESEND_MS as `gsg launch --lockstep`,
-# `--resend-ms`; GSG_RATE=HZ paces the world (`--rate`). Partition: GSG_PARTITION=H:AT:FOR cuts
+# `--resend-ms`; GSG_DDS_COPIES=N as `gsg launch --copies N`; GSG_RATE=HZ paces the world (`--rate`). Partition: GSG_PARTITION=H:AT:FOR cuts
 # host H (a, b or c) off for FOR seconds, AT seconds after host a started (every datagram in and
 # out of H dropped), then heals it; H:AT:FOR:out drops only what H sends (H hears the others,
 # they do not hear H), and AT 0 cuts it before any host starts. GSG_SECURE=1 runs the graph
@@ -25,6 +25,7 @@ episodes="${1:-5}"
 if [ "${GSG_MULTIHOST_INSIDE:-}" != 1 ]; then
   if [ "$(id -u)" != 0 ]; then echo "multihost: needs root (ip netns, veth); skipped"; exit 0; fi
   source "$here/netns.sh"
+  if [ "${GSG_LOSS_PERCENT:-0}" != 0 ] || [ -n "${GSG_PARTITION:-}" ]; then need_nft multihost; fi
   GSG_BIN="$(built_bin multihost "${GSG_BIN:-}" target/debug/gsg -p gsg)"
   exec env GSG_MULTIHOST_INSIDE=1 GSG_BIN="$GSG_BIN" unshare -mn "$0" "$episodes"
 fi
@@ -122,7 +123,7 @@ steps=$(sed -n 's/^summary .*"steps":\([0-9]*\).*/\1/p' "$logs/a.log" | awk '{ s
 resent=$(sed -n 's/^summary .*"resent_sensors":\([0-9]*\).*/\1/p' "$logs/a.log" | awk '{ s += $1 } END { print s + 0 }')
 # Steps per second from episode 1 on (the world's step stamps; episode 0 has the discovery).
 rate=$(awk '$1 == "timing" && $2 == "world" && $3 == "step" && $4 >= 1 { n++; if (!f) f = $6; l = $6 } END { if (n > 1) printf "%.1f", (n - 1) / ((l - f) / 1e9); else print "n/a" }' "$logs/a.log")
-echo "---- host a (world, allocator, clock): exit $a_rc, $summaries/$episodes summaries, $steps steps, $missing missing actions, $resent sensors sent again, $rate steps/s from episode 1, ${wall_ms} ms from host a's start (start-up included); lockstep ${GSG_LOCKSTEP:-realtime}"
+echo "---- host a (world, allocator, clock): exit $a_rc, $summaries/$episodes summaries, $steps steps, $missing missing actions, $resent sensors sent again, $rate steps/s from episode 1, ${wall_ms} ms from host a's start (start-up included); lockstep ${GSG_LOCKSTEP:-realtime}, copies ${GSG_DDS_COPIES:-1}"
 if [ "${GSG_LOSS_PERCENT:-0}" != 0 ]; then
   for h in a b c; do
     echo "---- host $h dropped (${GSG_LOSS_PERCENT}% of UDP in): $(ip netns exec "$h" nft list chain inet loss input | grep -o 'packets [0-9]*')"

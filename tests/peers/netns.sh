@@ -2,6 +2,17 @@
 # tests/foxglove/run.sh, scripts/soak.sh): outside it to find their binary and re-run themselves
 # inside one, then inside it to bring the loopback up.
 #
+# need_nft TAG: installs nftables (Debian) when `nft` is missing; exits 1 naming TAG if it cannot.
+need_nft() {
+  command -v nft >/dev/null && return 0
+  if command -v apt-get >/dev/null; then
+    { apt-get install -y -q nftables >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q nftables >/dev/null 2>&1; }; } \
+      || { echo "$1: nftables could not be installed"; exit 1; }
+  else
+    echo "$1: no nft and no apt-get to install nftables"; exit 1
+  fi
+}
+
 # built_bin NAME GIVEN PATH CARGO_ARGS...: prints GIVEN (a binary named by the caller's
 # environment) if it is set, else builds `cargo build --quiet CARGO_ARGS...` in the repository
 # and prints PATH (relative to it); fails, naming NAME, when that is not an executable.

@@ -28,6 +28,7 @@ for name in "$@"; do
     done
   done
   for algo in $algos; do
+    rm -f "$stage/$name/$algo"/seed-*.lock # left by an interrupted instance; every run is complete
     rm -rf "$shipped/$algo"
     cp -r "$stage/$name/$algo" "$shipped/$algo"
   done

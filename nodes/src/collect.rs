@@ -37,6 +37,15 @@ pub const RESEND_BACKOFF_MAX: Duration = Duration::from_millis(50);
 pub const RESEND_TYPICAL_FACTOR: u32 = 2;
 pub const TYPICAL_RISE: f64 = 1.0 / 16.0;
 
+/// A recent-fastest estimate after one more answer that took `x`: down to a faster answer at
+/// once, up by [`TYPICAL_RISE`] of the excess for a slower one.
+fn follow_fastest(estimate: Option<Duration>, x: Duration) -> Duration {
+    match estimate {
+        Some(m) if x > m => m + (x - m).mul_f64(TYPICAL_RISE),
+        _ => x,
+    }
+}
+
 /// Who is silent, across steps and episodes.
 #[derive(Clone, Debug)]
 pub struct ActionCollector {
@@ -185,11 +194,7 @@ impl ActionCollector {
     pub fn finish(&mut self, step: &StepActions) -> Vec<Missed> {
         for (f, a) in self.fastest.iter_mut().zip(&step.arrived) {
             if let Some(a) = a {
-                let x = a.saturating_duration_since(step.started);
-                *f = Some(match *f {
-                    Some(m) if x > m => m + (x - m).mul_f64(TYPICAL_RISE),
-                    _ => x,
-                });
+                *f = Some(follow_fastest(*f, a.saturating_duration_since(step.started)));
             }
         }
         let mut out = Vec::new();
@@ -241,10 +246,7 @@ impl RequestTimer {
     /// A try was answered `latency` after it was sent: the estimate drops to a faster answer at
     /// once and rises by [`TYPICAL_RISE`] of the excess per slower one.
     pub fn answered(&mut self, latency: Duration) {
-        self.fastest = Some(match self.fastest {
-            Some(m) if latency > m => m + (latency - m).mul_f64(TYPICAL_RISE),
-            _ => latency,
-        });
+        self.fastest = Some(follow_fastest(self.fastest, latency));
     }
 }
 

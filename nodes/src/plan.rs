@@ -45,8 +45,9 @@ pub struct GraphOptions {
     /// gets ROS 2's security variables for its enclave `/gsg/<name>` ([`crate::security::launch_env`]).
     pub secure: Option<PathBuf>,
     /// Every node sends each fresh sample this many times to best-effort readers (the per-step
-    /// topics; 1: once, the default); set through [`crate::common::DDS_COPIES_VAR`].
-    pub copies: u8,
+    /// topics), set through [`crate::common::DDS_COPIES_VAR`]; `None`: the nodes inherit the
+    /// launcher's environment (unset: once).
+    pub copies: Option<u8>,
 }
 
 /// What the world does when an agent's action is late (docs/ros2.md, "Loss and partitions").
@@ -184,9 +185,9 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
             n.env = crate::security::launch_env(keystore, &n.name);
         }
     }
-    if o.copies > 1 {
+    if let Some(c) = o.copies {
         for n in &mut nodes {
-            n.env.push((crate::common::DDS_COPIES_VAR.to_string(), o.copies.to_string()));
+            n.env.push((crate::common::DDS_COPIES_VAR.to_string(), c.to_string()));
         }
     }
     nodes
@@ -255,12 +256,15 @@ mod tests {
         let var = crate::common::DDS_COPIES_VAR;
         let mut o = opts();
         assert!(graph(&game, &o).iter().all(|n| n.env.iter().all(|(k, _)| k != var)));
-        o.copies = 3;
         o.record = Some("bag".into());
-        let nodes = graph(&game, &o);
-        assert!(nodes.len() > game.agent_ids().len() + 2);
-        for n in &nodes {
-            assert_eq!(n.env.iter().filter(|(k, v)| k == var && v == "3").count(), 1, "{}", n.name);
+        // An explicit 1 is set too: it overrides a GSG_DDS_COPIES in the launcher's environment.
+        for c in [3u8, 1] {
+            o.copies = Some(c);
+            let nodes = graph(&game, &o);
+            assert!(nodes.len() > game.agent_ids().len() + 2);
+            for n in &nodes {
+                assert_eq!(n.env.iter().filter(|(k, v)| k == var && *v == c.to_string()).count(), 1, "{}", n.name);
+            }
         }
     }
 

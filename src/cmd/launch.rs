@@ -55,10 +55,11 @@ pub struct Args {
     resend_ms: u64,
     /// Every node sends each fresh per-step sample (sensor, action, team state: the topics whose
     /// gsg readers are best effort) this many times, so on a lossy link a sample is lost only if
-    /// every copy is; 1: once (sets GSG_DDS_COPIES for every node; docs/ros2.md, "Loss and partitions").
-    #[arg(long, default_value_t = 1, value_name = "N",
+    /// every copy is; 1: once. Sets GSG_DDS_COPIES for every node; without the flag the nodes
+    /// inherit the launcher's GSG_DDS_COPIES (unset: 1). docs/ros2.md, "Loss and partitions".
+    #[arg(long, value_name = "N",
           value_parser = clap::value_parser!(u8).range(1..=gsg_nodes::common::MAX_DDS_COPIES as i64))]
-    copies: u8,
+    copies: Option<u8>,
     /// The world's startup timeout (allocator and agents discovered).
     #[arg(long, default_value_t = 60)]
     startup_timeout_s: u64,

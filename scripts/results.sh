@@ -13,8 +13,11 @@
 # (30 defenders and their cross-play) took 70 min. It resumes from its cache. Idempotent.
 # Environment: GSG_RESULTS_OUT (default results), GSG_EPISODES (150), GSG_SEEDS (5), GSG_JOBS
 # (settings evaluated at once by `eval table`, one thread each; default 2, the files do not
-# depend on it), GSG_EVAL_CACHE (runs/eval-cache: every measurement of `eval table` is kept
-# there, so a stopped run resumes; clear it after changing the evaluation code).
+# depend on it), GSG_EVAL_CACHE (results/eval-cache: every measurement of `eval table` is kept
+# there, one small JSON file each, keyed by the policies' files and the measuring code's version
+# (src/cmd/measure_cache.rs, MEASUREMENT); the folder is committed with the tables, so a table that
+# takes longer than one sitting resumes on another machine from the last commit, and each
+# setting's entries no longer used (policies since replaced) are pruned once its table is complete).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/torch-env.sh
@@ -26,7 +29,7 @@ seeds="${GSG_SEEDS:-5}"
 for grid in 10 15; do
   "$gsg" eval table --grid "$grid" --settings SS,SR,MS,MR --algos random,pg,optgradfp,lp,copo \
     --episodes "$episodes" --seeds "$seeds" --jobs "${GSG_JOBS:-2}" \
-    --cache "${GSG_EVAL_CACHE:-runs/eval-cache}" --out "$out"
+    --cache "${GSG_EVAL_CACHE:-results/eval-cache}" --prune-cache --out "$out"
 done
 "$gsg" eval sweep --grid 15 --settings SS,MS --levels 0,0.25,0.75 --episodes "$episodes" \
   --seeds "$(seq -s, 1 "$seeds")" --out "$out"

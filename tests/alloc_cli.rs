@@ -350,6 +350,14 @@ fn a_table_does_not_depend_on_its_jobs_or_its_cache() {
     assert_eq!(entries(), 2 * (6 + 4 + 6));
     assert!(one == files("again", &["--cache", &c]), "a run from the cache wrote different files");
     assert_eq!(entries(), 32, "the second run measured again");
+    // --prune-cache removes a setting's entries this run did not ask for, and only that setting's.
+    let (stale, foreign) =
+        (cache.join(format!("ss-10-{}.json", "0".repeat(32))), cache.join(format!("sr-10-{}.json", "0".repeat(32))));
+    std::fs::write(&stale, "{}").unwrap();
+    std::fs::write(&foreign, "{}").unwrap();
+    assert!(one == files("pruned", &["--cache", &c, "--prune-cache"]), "a pruning run wrote different files");
+    assert!(!stale.exists() && foreign.exists(), "pruned the wrong entries");
+    assert_eq!(entries(), 33, "pruning removed a used entry or measured again");
 }
 
 /// `gsg eval geometry` on the shipped 10x10 policies: a row per algorithm and the uniform

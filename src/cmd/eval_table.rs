@@ -17,7 +17,7 @@ use gsg_learn::embed::{Side, SideCells};
 use gsg_learn::exploit::{BestResponse, BestResponseConfig};
 use gsg_learn::policy::LearnedPatrol;
 
-use super::measure_cache::MeasureCache;
+use super::measure_cache::{MEASUREMENT, MeasureCache};
 
 /// The best-response search's settings (`gsg_learn::exploit`).
 #[derive(ClapArgs, Clone)]
@@ -92,10 +92,13 @@ pub struct Args {
     #[arg(long)]
     burn_in: Option<u64>,
     /// Keep every measurement in this folder and reuse it: a stopped table resumes (entries are
-    /// keyed by the settings and the policies' files, not the code: clear it after changing the
-    /// evaluation).
+    /// keyed by the settings, the policies' files and the measuring code's version).
     #[arg(long)]
     cache: Option<PathBuf>,
+    /// After each setting's table is complete, delete that setting's cache entries this run did
+    /// not use (measurements of policies since replaced).
+    #[arg(long, requires = "cache")]
+    prune_cache: bool,
     /// Settings evaluated at once, one thread each (the files do not depend on it).
     #[arg(long, default_value_t = 1)]
     jobs: usize,
@@ -260,10 +263,10 @@ fn section(
     let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)
         .with_context(|| format!("loading the patrol policy {}", patrol_dir.display()))?;
     let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, super::common::EVAL_BATCH);
-    let cache = MeasureCache::new(a.cache.as_deref())?;
+    let cache = MeasureCache::scoped(a.cache.as_deref(), &name)?;
     // What every measurement of this setting shares; each key adds the policies' digests.
     let common = format!(
-        "v1|{name}|patrol {}|episodes {}|seeds {seeds:?}|burn-in {burn_in}|batch {}|sim seed 7",
+        "{MEASUREMENT}|{name}|patrol {}|episodes {}|seeds {seeds:?}|burn-in {burn_in}|batch {}|sim seed 7",
         MeasureCache::digest(&patrol_dir)?,
         a.episodes,
         super::common::EVAL_BATCH
@@ -530,6 +533,10 @@ fn section(
         &panels_h,
     )?;
     writeln!(sec.notes, "\n![attack heatmaps {name}](heatmap_{name}.png)")?;
+    if a.prune_cache {
+        let n = cache.prune()?;
+        eprintln!("{name}: {n} unused cache entries removed");
+    }
     Ok(sec)
 }
 

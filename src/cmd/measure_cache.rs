@@ -1,8 +1,8 @@
 //! Measurements kept between runs of a long evaluation (`gsg eval table --cache DIR`), so that
 //! an interrupted table resumes where it stopped and the finished one is written from the same
 //! numbers. An entry is keyed by the measurement's settings and the sha256 of every file of the
-//! policies it plays (timing, logs and pictures left out), not by the code: clear the folder
-//! after changing how a measurement is made. Values are JSON with every float stored as its bits
+//! policies it plays (timing, logs and pictures left out) and by [`MEASUREMENT`], the version of
+//! the measuring code, which a change to how a measurement is made must raise. Values are JSON with every float stored as its bits
 //! (serde_json's default parser may return a float one unit in the last place off), written to a
 //! temporary file and renamed, so a stopped run leaves no half entry.
 
@@ -13,11 +13,22 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use sha2::{Digest, Sha256};
 
+/// The version of how `gsg eval table` measures, the first part of every key: raise it with any
+/// change to what a measurement returns (the simulator, the best-response search, the draws), so
+/// a kept folder (`scripts/results.sh` commits `results/eval-cache`) is measured again rather
+/// than trusted.
+pub const MEASUREMENT: &str = "v1";
+
 /// Files of a policy folder that do not change what it plays.
 const NOT_PLAYED: [&str; 3] = ["timing.json", "learning_curve.png", "alloc_log.csv"];
 
 pub struct MeasureCache {
     dir: Option<PathBuf>,
+    /// Prefix of this cache's file names (e.g. the setting), so that one setting's entries can
+    /// be pruned without touching another's.
+    scope: String,
+    /// File names read or written so far (what `prune` keeps).
+    used: std::sync::Mutex<std::collections::BTreeSet<String>>,
 }
 
 #[derive(Serialize, serde::Deserialize)]
@@ -57,7 +68,31 @@ impl MeasureCache {
         if let Some(d) = dir {
             std::fs::create_dir_all(d).with_context(|| format!("creating the cache folder {}", d.display()))?;
         }
-        Ok(MeasureCache { dir: dir.map(Path::to_path_buf) })
+        Ok(MeasureCache { dir: dir.map(Path::to_path_buf), scope: String::new(), used: Default::default() })
+    }
+
+    /// The same folder, its entries' file names prefixed by `scope` (one setting's measurements).
+    pub fn scoped(dir: Option<&Path>, scope: &str) -> Result<MeasureCache> {
+        let mut c = MeasureCache::new(dir)?;
+        c.scope = format!("{scope}-");
+        Ok(c)
+    }
+
+    /// Deletes this scope's entries that no `get_or` of this cache asked for (measurements of
+    /// policies no longer shipped), returning how many. Call it after a complete run only.
+    pub fn prune(&self) -> Result<usize> {
+        let Some(dir) = &self.dir else { return Ok(0) };
+        let used = self.used.lock().map_err(|_| anyhow::anyhow!("the cache's record of used entries is poisoned"))?;
+        let mut n = 0;
+        for e in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+            let name = e?.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&self.scope) && name.ends_with(".json") && !used.contains(&name) {
+                let f = dir.join(&name);
+                std::fs::remove_file(&f).with_context(|| format!("removing {}", f.display()))?;
+                n += 1;
+            }
+        }
+        Ok(n)
     }
 
     /// The sha256 of a folder's played files (names and bytes, sorted by name).
@@ -82,7 +117,11 @@ impl MeasureCache {
     /// The stored value of `key`, or `measure()`'s, stored.
     pub fn get_or<T: Serialize + DeserializeOwned>(&self, key: &str, measure: impl FnOnce() -> T) -> Result<T> {
         let Some(dir) = &self.dir else { return Ok(measure()) };
-        let file = dir.join(format!("{}.json", &hex(&Sha256::digest(key.as_bytes()))[..32]));
+        let name = format!("{}{}.json", self.scope, &hex(&Sha256::digest(key.as_bytes()))[..32]);
+        if let Ok(mut used) = self.used.lock() {
+            used.insert(name.clone());
+        }
+        let file = dir.join(name);
         if let Ok(text) = std::fs::read_to_string(&file) {
             let stored = serde_json::from_str::<Stored>(&text)
                 .ok()
@@ -125,6 +164,24 @@ mod tests {
             std::fs::write(f.unwrap().path(), "{").unwrap();
         }
         assert_eq!(c.get_or("a", || vec![3.0]).unwrap(), vec![3.0]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn prune_removes_only_this_scopes_unused_entries() {
+        let dir = std::env::temp_dir().join(format!("gsg-prune-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (a, b) =
+            (MeasureCache::scoped(Some(&dir), "ss-15").unwrap(), MeasureCache::scoped(Some(&dir), "sr-15").unwrap());
+        a.get_or("kept", || 1.0).unwrap();
+        a.get_or("stale", || 2.0).unwrap();
+        b.get_or("other setting", || 3.0).unwrap();
+        let again = MeasureCache::scoped(Some(&dir), "ss-15").unwrap();
+        assert_eq!(again.get_or("kept", || -> f64 { panic!("measured again") }).unwrap(), 1.0);
+        assert_eq!(again.prune().unwrap(), 1);
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 2);
+        assert_eq!(again.get_or("stale", || 4.0).unwrap(), 4.0, "a pruned entry is measured again");
+        assert_eq!(b.get_or("other setting", || -> f64 { panic!("another scope was pruned") }).unwrap(), 3.0);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -51,6 +51,8 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // SAFETY: the first statement of main, before any thread exists.
+    unsafe { gsg_learn::pin_cpu_kernels() };
     // Library diagnostics (RustDDS, ros2-client) only when asked for: RUST_LOG=rustdds=warn.
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("off")).init();
     let cli = Cli::parse();

@@ -55,6 +55,9 @@ fn policy_dirs(dir: &Path) -> Vec<std::path::PathBuf> {
 
 #[test]
 fn shipped_allocation_policies_load_and_serve_valid_deployments() {
+    // The kernels' instruction set as `gsg` pins it (the manifests' figures are gsg's); this
+    // binary's only test, so no other thread touches the environment.
+    unsafe { gsg_learn::pin_cpu_kernels() };
     gsg_learn::tch::set_num_threads(1);
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies");
     let mut names: Vec<_> =

@@ -13,11 +13,11 @@ const MAX_RATIO_TO_RANDOM: f64 = 0.9;
 
 #[test]
 fn shipped_policies_beat_random_patrol() {
-    // One libtorch thread, as every gsg command (src/main.rs): the default pool spins against
-    // other jobs on a 2-core machine and made this test about ten times slower.
     // The kernels' instruction set as `gsg` pins it (the manifests' figures are gsg's); this
     // binary's only test, so no other thread touches the environment.
     unsafe { gsg_learn::pin_cpu_kernels() };
+    // One libtorch thread, as every gsg command (src/main.rs): the default pool spins against
+    // other jobs on a 2-core machine and made this test about ten times slower.
     gsg_learn::tch::set_num_threads(1);
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies");
     let mut checked = 0;

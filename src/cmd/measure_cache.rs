@@ -2,9 +2,10 @@
 //! an interrupted table resumes where it stopped and the finished one is written from the same
 //! numbers. An entry is keyed by the measurement's settings and the sha256 of every file of the
 //! policies it plays (timing, logs and pictures left out) and by [`MEASUREMENT`], the version of
-//! the measuring code, which a change to how a measurement is made must raise. Values are JSON with every float stored as its bits
-//! (serde_json's default parser may return a float one unit in the last place off), written to a
-//! temporary file and renamed, so a stopped run leaves no half entry.
+//! the measuring code, which a change to how a measurement is made must raise. Values are JSON
+//! with every float stored as its bits (serde_json's default parser may return a float one unit
+//! in the last place off), written to a temporary file and renamed, so a stopped run leaves no
+//! half entry.
 
 use std::path::{Path, PathBuf};
 
@@ -28,7 +29,7 @@ pub struct MeasureCache {
     /// be pruned without touching another's.
     scope: String,
     /// File names read or written so far (what `prune` keeps).
-    used: std::sync::Mutex<std::collections::BTreeSet<String>>,
+    used: std::cell::RefCell<std::collections::BTreeSet<String>>,
 }
 
 #[derive(Serialize, serde::Deserialize)]
@@ -82,11 +83,18 @@ impl MeasureCache {
     /// policies no longer shipped), returning how many. Call it after a complete run only.
     pub fn prune(&self) -> Result<usize> {
         let Some(dir) = &self.dir else { return Ok(0) };
-        let used = self.used.lock().map_err(|_| anyhow::anyhow!("the cache's record of used entries is poisoned"))?;
+        let used = self.used.borrow();
+        // This scope's entries only: the scope, then exactly the 32 hex digits of a key's hash
+        // (so scope `ss-15` leaves `ss-15-b0.25-k0.25-...` alone).
+        let ours = |name: &str| {
+            name.strip_prefix(&self.scope)
+                .and_then(|r| r.strip_suffix(".json"))
+                .is_some_and(|h| h.len() == 32 && h.bytes().all(|b| b.is_ascii_hexdigit()))
+        };
         let mut n = 0;
         for e in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
             let name = e?.file_name().to_string_lossy().into_owned();
-            if name.starts_with(&self.scope) && name.ends_with(".json") && !used.contains(&name) {
+            if ours(&name) && !used.contains(&name) {
                 let f = dir.join(&name);
                 std::fs::remove_file(&f).with_context(|| format!("removing {}", f.display()))?;
                 n += 1;
@@ -118,9 +126,7 @@ impl MeasureCache {
     pub fn get_or<T: Serialize + DeserializeOwned>(&self, key: &str, measure: impl FnOnce() -> T) -> Result<T> {
         let Some(dir) = &self.dir else { return Ok(measure()) };
         let name = format!("{}{}.json", self.scope, &hex(&Sha256::digest(key.as_bytes()))[..32]);
-        if let Ok(mut used) = self.used.lock() {
-            used.insert(name.clone());
-        }
+        self.used.borrow_mut().insert(name.clone());
         let file = dir.join(name);
         if let Ok(text) = std::fs::read_to_string(&file) {
             let stored = serde_json::from_str::<Stored>(&text)
@@ -176,12 +182,15 @@ mod tests {
         a.get_or("kept", || 1.0).unwrap();
         a.get_or("stale", || 2.0).unwrap();
         b.get_or("other setting", || 3.0).unwrap();
+        let longer = MeasureCache::scoped(Some(&dir), "ss-15-b0.25-k0.25").unwrap();
+        longer.get_or("a level", || 5.0).unwrap();
         let again = MeasureCache::scoped(Some(&dir), "ss-15").unwrap();
         assert_eq!(again.get_or("kept", || -> f64 { panic!("measured again") }).unwrap(), 1.0);
         assert_eq!(again.prune().unwrap(), 1);
-        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 2);
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 3);
         assert_eq!(again.get_or("stale", || 4.0).unwrap(), 4.0, "a pruned entry is measured again");
         assert_eq!(b.get_or("other setting", || -> f64 { panic!("another scope was pruned") }).unwrap(), 3.0);
+        assert_eq!(longer.get_or("a level", || -> f64 { panic!("a longer scope was pruned") }).unwrap(), 5.0);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -23,8 +23,9 @@ pub use tch;
 /// (AVX-512 on one, AVX2 on another), sum in another order, and a near tie of a greedy argmax can
 /// then flip, so a policy would play other episodes on another CPU (big-50's manifest figure
 /// -278.36 on the machine that recorded it, -278.18 on an AVX2 AMD EPYC, 2026-12-22). A value
-/// already in the environment is kept. AVX2 is the common level of the machines this project runs
-/// on; `ONEDNN_MAX_CPU_ISA` is an upper bound, so a machine without AVX2 still runs.
+/// already in the environment is kept. AVX2 is the common level of the machines this project has
+/// run on (`ONEDNN_MAX_CPU_ISA` is an upper bound; what MKL does with `MKL_CBWR=AVX2` on a CPU
+/// without AVX2 is not checked).
 pub const CPU_KERNEL_PINS: [(&str, &str); 2] = [("ONEDNN_MAX_CPU_ISA", "AVX2"), ("MKL_CBWR", "AVX2")];
 
 /// Sets [`CPU_KERNEL_PINS`] where the environment does not name them. Call it first thing in

@@ -63,7 +63,9 @@ attempt() {
   CYCLONEDDS_URI="$(uri drone_0)" "$VENV/bin/python" "$here/cyclone_secure_peer.py" inject 25 >"$work/inject.out" 2>&1 &
   C2=$!
   sleep 1
-  "$GSG_BIN" launch --host-network --scenario ss-10 --episodes 20 --seed 11 --secure "$ks" --policy policies/ss-10 \
+  # At most 180 s (a pass takes about 40): a graph that hangs at start-up fails this attempt
+  # (exit 124) instead of holding the test command until CI's limit.
+  timeout -k 10 180 "$GSG_BIN" launch --host-network --scenario ss-10 --episodes 20 --seed 11 --secure "$ks" --policy policies/ss-10 \
     --step-timeout-ms 20000 --lockstep exact --rate 15 --trace "$work/dds.jsonl" >"$work/launch.out" 2>&1 &
   L=$!
   set +e
@@ -79,7 +81,7 @@ attempt() {
   "$GSG_BIN" simulate --scenario ss-10 --episodes 20 --seed 11 --defender learned --policy policies/ss-10 \
     --trace "$work/sim.jsonl" >/dev/null 2>&1
   same=$(cmp -s "$work/dds.jsonl" "$work/sim.jsonl" && echo equal || echo DIFFERENT)
-  echo "cyclone_security: graph exit $l, $summaries/20 summaries, $missing missing actions, trace $same; Cyclone on the recorder's enclave took ${heard:-?} world states (exit $c1); Cyclone on drone_0's enclave sent ${sent:-?} bad actions (exit $c2), the world rejected $rejected"
+  echo "cyclone_security: graph exit $l$([ "$l" = 124 ] && echo ' (timed out)'), $summaries/20 summaries, $missing missing actions, trace $same; Cyclone on the recorder's enclave took ${heard:-?} world states (exit $c1); Cyclone on drone_0's enclave sent ${sent:-?} bad actions (exit $c2), the world rejected $rejected"
   if [ "$l" = 0 ] && [ "$c1" = 0 ] && [ "$c2" = 0 ] && [ "$summaries" = 20 ] && [ "$missing" = 0 ] && [ "$same" = equal ] \
     && [ "${heard:-0}" -gt 0 ] && [ "$rejected" -gt 0 ]; then
     echo "cyclone_security: ok (Cyclone DDS 0.10.2 with its security plugins reads the secured graph and gets data into it)"

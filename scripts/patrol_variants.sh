@@ -32,7 +32,8 @@ for v in "${variants[@]}"; do
 done
 run_one() {
   IFS='|' read -r name cfg s dir <<<"$1"
-  args=(train patrol --scenario "$preset" --steps "$steps" --parallel "$parallel" --seed "$s" --out "$dir" --quiet)
+  # Two runs at a time, one core each (--role-threads 1: the same policy, no oversubscription).
+  args=(train patrol --scenario "$preset" --steps "$steps" --parallel "$parallel" --seed "$s" --out "$dir" --quiet --role-threads 1)
   [ -n "$cfg" ] && args+=(--config "$cfg")
   echo "patrol_variants: training $name seed $s ($steps steps, $parallel parallel episodes)"
   "$GSG" "${args[@]}" >"$dir.log" 2>&1 && echo "patrol_variants: $name seed $s done" || echo "patrol_variants: $name seed $s FAILED (see $dir.log)"

@@ -256,6 +256,43 @@ fn a_crop_view_policy_trains_saves_and_plays() {
     assert!(!e.contains("panicked"), "{e}");
 }
 
+/// `--role-threads 2` (the default: drones and rangers on two threads) writes the same policy
+/// files as `--role-threads 1`; other counts are refused by the parser.
+#[test]
+fn two_role_threads_write_the_same_policy_as_one() {
+    let dir = tmpdir("role-threads");
+    let train = |r: &str| {
+        let out = dir.join(format!("r{r}"));
+        ok(&run_words(
+            "train patrol --scenario ms-10 --steps 1600 --parallel 4 --eval-episodes 2 --eval-seeds 7 --quiet --seed 4 --out",
+            &[out.to_str().unwrap(), "--role-threads", r],
+        ));
+        let run: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        assert_eq!(run["role_threads"].as_u64(), r.parse().ok(), "{run}");
+        out
+    };
+    let (one, two) = (train("1"), train("2"));
+    for f in ["drone.safetensors", "ranger.safetensors", "train_log.csv"] {
+        let read = |d: &std::path::Path| std::fs::read(d.join(f)).unwrap();
+        let (a, b) = (read(&one), read(&two));
+        let a = if f.ends_with(".csv") { strip_rate(&a) } else { a };
+        let b = if f.ends_with(".csv") { strip_rate(&b) } else { b };
+        assert!(a == b, "{f} differs between one and two role threads");
+    }
+    let e = common::stderr(&gsg(&["bench", "train", "--scenario", "ss-10", "--seconds", "0.1", "--role-threads", "3"]));
+    assert!(e.contains("--role-threads") && e.contains("3"), "{e}");
+}
+
+/// A training log without its wall-clock column (`env_steps_per_s`, the last).
+fn strip_rate(csv: &[u8]) -> Vec<u8> {
+    let text = String::from_utf8_lossy(csv);
+    text.lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string() + "\n")
+        .collect::<String>()
+        .into_bytes()
+}
+
 /// `--device cuda` trains on the GPU where libtorch sees one (the policy written from CPU
 /// copies loads and plays like any other); elsewhere it is refused up front with the count of
 /// devices libtorch sees, and a malformed device is refused by the parser.

@@ -146,7 +146,7 @@ pub fn run(a: Command) -> Result<()> {
         Command::Env { scenario, seconds, seed, json } => bench_env(&scenario, seconds, seed, json),
         Command::Train { scenario, seconds, parallel, config, device, json } => {
             let base = super::train::read_ddqn_config(config.as_deref())?;
-            bench_train(&scenario, seconds, parallel, base, device.checked()?, json)
+            bench_train(&scenario, seconds, parallel, base, (device.checked()?, device.role_threads), json)
         }
         Command::Infer { scenario, iterations, json } => bench_infer(&scenario, iterations, json),
         Command::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
@@ -164,7 +164,7 @@ fn bench_train(
     seconds: f64,
     parallel: usize,
     base: gsg_learn::ddqn::DdqnConfig,
-    device: gsg_learn::tch::Device,
+    (device, role_threads): (gsg_learn::tch::Device, u8),
     json: bool,
 ) -> Result<()> {
     use gsg_learn::ddqn::{DdqnConfig, PatrolTrainer};
@@ -172,6 +172,7 @@ fn bench_train(
     let cfg = DdqnConfig { parallel_episodes: parallel, learning_starts: 256, ..base };
     let view = cfg.view;
     let mut t = PatrolTrainer::new_on(l.game.clone(), cfg, 0, device)?;
+    t.set_role_threads(role_threads == 2);
     // Fill past learning_starts so every measured step also updates both networks.
     while t.drones.replay.len() < 256 || t.rangers.replay.len() < 256 {
         t.step()?;
@@ -198,6 +199,7 @@ fn bench_train(
         "ms_per_vectorised_step": 1e3 * secs / iters.max(1) as f64,
         "seconds": secs,
         "threads": gsg_learn::tch::get_num_threads(),
+        "role_threads": role_threads,
     });
     if json {
         println!("{out}");

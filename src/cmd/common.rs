@@ -88,6 +88,11 @@ pub struct DeviceArg {
     /// the weights start the same and the policy files are written from CPU copies).
     #[arg(long, default_value = "cpu", value_parser = parse_device)]
     pub device: gsg_learn::tch::Device,
+    /// 2: the drones' and the rangers' forwards and updates run side by side on two threads (on
+    /// the CPU, where both roles have agents); 1: one after the other. The same policy to the
+    /// bit either way; 1 where another job holds the second core.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub role_threads: u8,
 }
 
 impl DeviceArg {

@@ -156,6 +156,7 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
     }
     let device = a.device.checked()?;
     let mut trainer = PatrolTrainer::new_on(l.game.clone(), config.clone(), a.seed, device)?;
+    trainer.set_role_threads(a.device.role_threads == 2);
     if let Some(dir) = &a.alloc_policy {
         let (policy, notes) = AllocationPolicy::load(dir, &l.game)
             .with_context(|| format!("loading the allocation policy {}", dir.display()))?;
@@ -232,6 +233,7 @@ fn train_patrol(a: PatrolArgs) -> Result<()> {
             "seed": a.seed,
             "steps": a.steps,
             "device": format!("{device:?}"),
+            "role_threads": a.device.role_threads,
             "fine_tuned": fine_tuned,
             "code_version": super::common::code_version(),
         }))?,

@@ -285,6 +285,11 @@ impl RoleLearner {
         Ok(loss.double_value(&[]))
     }
 
+    /// `k` updates in a row; their TD losses.
+    fn updates_n(&mut self, k: usize, cfg: &DdqnConfig, seed: u64) -> Result<Vec<f64>, TrainError> {
+        (0..k).map(|_| self.update(cfg, seed)).collect()
+    }
+
     /// Copies the online weights into the target network (after loading a checkpoint).
     pub fn sync_target(&mut self) -> Result<(), TrainError> {
         self.target_vs.copy(&self.vs)?;
@@ -342,6 +347,8 @@ pub struct PatrolTrainer {
     loss_sum: f64,
     loss_n: u64,
     allocations: Option<EpisodeAllocations>,
+    /// The two roles' forwards and updates on two threads (CPU only; `set_role_threads`).
+    role_threads: bool,
 }
 
 /// Start cells of training episode `(seed, episode)`; default: `Allocation::uniform`.
@@ -412,7 +419,21 @@ impl PatrolTrainer {
             loss_sum: 0.0,
             loss_n: 0,
             allocations: None,
+            role_threads: false,
         })
+    }
+
+    /// Runs the drones' and the rangers' forwards and updates on two threads (each with
+    /// `config.threads` libtorch threads) where both roles have agents and the networks are on
+    /// the CPU. The two roles share no tensor, optimiser or random stream, so a run is the same
+    /// to the bit either way (`role_threads_change_nothing_but_the_time`); only the wall time
+    /// differs. Not part of the config: it changes no result.
+    pub fn set_role_threads(&mut self, on: bool) {
+        self.role_threads = on;
+    }
+
+    fn roles_in_parallel(&self) -> bool {
+        self.role_threads && self.drones.device == Device::Cpu && self.game.n_drones() > 0 && self.game.n_rangers() > 0
     }
 
     /// Draws every later episode's start cells from `allocations` (fine-tuning a patrol on an
@@ -440,8 +461,24 @@ impl PatrolTrainer {
         view.project_batch(n, self.venv.drone_observations(), &mut self.prev_drone_obs);
         view.project_batch(n, self.venv.ranger_observations(), &mut self.prev_ranger_obs);
         // One forward per role for every agent of every episode.
-        let greedy_d = if nd > 0 { self.drones.greedy(&self.prev_drone_obs) } else { vec![] };
-        let greedy_r = if nr > 0 { self.rangers.greedy(&self.prev_ranger_obs) } else { vec![] };
+        let (greedy_d, greedy_r) = if self.roles_in_parallel() {
+            let threads = self.config.threads;
+            let (rangers, obs) = (&mut self.rangers, &self.prev_ranger_obs);
+            let drones = &self.drones;
+            std::thread::scope(|s| {
+                let r = s.spawn(move || {
+                    tch::set_num_threads(threads as i32);
+                    rangers.greedy(obs)
+                });
+                let d = drones.greedy(&self.prev_drone_obs);
+                (d, join(r))
+            })
+        } else {
+            (
+                if nd > 0 { self.drones.greedy(&self.prev_drone_obs) } else { vec![] },
+                if nr > 0 { self.rangers.greedy(&self.prev_ranger_obs) } else { vec![] },
+            )
+        };
         for i in 0..e {
             let w = self.venv.slot(i).world();
             let (ep, t) = (w.episode(), w.t() as u64);
@@ -504,13 +541,34 @@ impl PatrolTrainer {
             }
         }
 
-        for _ in 0..self.config.updates_per_step {
-            for (learner, n_agents) in [(&mut self.drones, nd), (&mut self.rangers, nr)] {
-                if n_agents > 0 && learner.replay.len() >= self.config.learning_starts.max(self.config.batch_size) {
-                    let l = learner.update(&self.config, self.seed)?;
-                    self.loss_sum += l;
-                    self.loss_n += 1;
-                }
+        let need = self.config.learning_starts.max(self.config.batch_size);
+        let ready = |l: &RoleLearner, n_agents: usize| n_agents > 0 && l.replay.len() >= need;
+        let (go_d, go_r) = (ready(&self.drones, nd), ready(&self.rangers, nr));
+        let k = self.config.updates_per_step;
+        let (cfg, seed) = (&self.config, self.seed);
+        let (loss_d, loss_r) = if go_d && go_r && self.roles_in_parallel() {
+            let rangers = &mut self.rangers;
+            let drones = &mut self.drones;
+            std::thread::scope(|s| {
+                let r = s.spawn(move || {
+                    tch::set_num_threads(cfg.threads as i32);
+                    rangers.updates_n(k, cfg, seed)
+                });
+                let d = drones.updates_n(k, cfg, seed);
+                (d, join(r))
+            })
+        } else {
+            let d = if go_d { self.drones.updates_n(k, cfg, seed) } else { Ok(vec![]) };
+            let r = if go_r { self.rangers.updates_n(k, cfg, seed) } else { Ok(vec![]) };
+            (d, r)
+        };
+        let (loss_d, loss_r) = (loss_d?, loss_r?);
+        // Summed in the order of one thread's loop (drone, ranger, drone, ...), so the logged
+        // loss does not depend on the threads either.
+        for i in 0..k {
+            for l in [loss_d.get(i), loss_r.get(i)].into_iter().flatten() {
+                self.loss_sum += l;
+                self.loss_n += 1;
             }
         }
         Ok(())
@@ -550,6 +608,11 @@ impl PatrolTrainer {
 
 /// Kind of tensors the networks use.
 pub const KIND: Kind = Kind::Float;
+
+/// A role thread's result; its panic goes on in the caller.
+fn join<T>(h: std::thread::ScopedJoinHandle<'_, T>) -> T {
+    h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+}
 
 #[cfg(test)]
 mod tests {
@@ -678,6 +741,41 @@ mod tests {
         let after: Vec<f32> = Vec::try_from(t.drones.net.parameters()[4].flatten(0, -1)).unwrap();
         assert_ne!(before, after, "training changed the drone network");
         assert_eq!(t.drain_episodes().len() as u64, t.episodes);
+    }
+
+    /// The roles on two threads give the same weights, losses and episodes to the bit as one
+    /// thread (two updates per step, so the loss order matters too).
+    #[test]
+    fn role_threads_change_nothing_but_the_time() {
+        let game =
+            gsg_core::Game::new(gsg_core::Scenario::preset("ms-10").unwrap(), gsg_core::DensityMap::random(10, 1))
+                .unwrap();
+        let run = |threads: bool| {
+            let cfg = DdqnConfig {
+                learning_starts: 64,
+                parallel_episodes: 3,
+                replay_drone: Some(2000),
+                replay_ranger: Some(2000),
+                updates_per_step: 2,
+                ..DdqnConfig::default()
+            };
+            let mut t = PatrolTrainer::new(Arc::clone(&game), cfg, 5).unwrap();
+            t.set_role_threads(threads);
+            assert_eq!(t.roles_in_parallel(), threads);
+            let mut losses = vec![];
+            for _ in 0..80 {
+                t.step().unwrap();
+                losses.extend(t.take_mean_loss().map(f64::to_bits));
+            }
+            let params = |l: &RoleLearner| -> Vec<Vec<f32>> {
+                l.net.parameters().iter().map(|p| Vec::try_from(p.flatten(0, -1)).unwrap()).collect()
+            };
+            let eps: Vec<(u64, u64)> = t.drain_episodes().iter().map(|e| (e.episode, e.utility.to_bits())).collect();
+            (params(&t.drones), params(&t.rangers), losses, eps, t.drones.updates, t.rangers.updates)
+        };
+        let (one, two) = (run(false), run(true));
+        assert!(one.4 > 20 && one.5 > 20 && !one.2.is_empty() && !one.3.is_empty());
+        assert!(one == two, "two role threads changed the run");
     }
 
     /// Three-step targets train (finite loss) and are a different update from the one-step

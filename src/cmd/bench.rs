@@ -390,11 +390,30 @@ fn bench_nearest(dir: &std::path::Path, scenario: &str, queries: usize, json: bo
         (0..queries).map(|i| gsg_core::policy_space::nearest(&codes, size, &qv[i * k..(i + 1) * k])).collect();
     let served_us = t.elapsed().as_secs_f64() * 1e6 / queries as f64;
     let served_agree = served.iter().zip(&singles).filter(|(a, b)| a == b).count();
+    // The byte index (`policy_space::CodeIndex`), candidates re-summed from the same codes.
+    let index = gsg_core::policy_space::CodeIndex::new(&codes, size, k);
+    let mut rechecked = 0usize;
+    let t = Instant::now();
+    let indexed: Vec<usize> = (0..queries)
+        .map(|i| {
+            index.nearest(&qv[i * k..(i + 1) * k], |j, out| {
+                rechecked += 1;
+                for (o, v) in out.iter_mut().enumerate() {
+                    *v = codes[o * size + j];
+                }
+            })
+        })
+        .collect();
+    let index_us = t.elapsed().as_secs_f64() * 1e6 / queries as f64;
+    let index_agree = indexed.iter().zip(&served).filter(|(a, b)| a == b).count();
+    let rechecked = rechecked as f64 / queries as f64;
     eprintln!(
         "{}: {size} allocations, {k}-d codes: one query {single_us:.0} us, batched {batch_us:.1} us per query, \
          brute-force scan {brute_us:.0} us; brute force agrees on {agree} of {checked}; single = batched: {same}; \
-         served (exact, no libtorch) {served_us:.0} us per query, the same answer on {served_agree} of {queries}",
-        dir.display()
+         served (exact, no libtorch) {served_us:.0} us per query, the same answer on {served_agree} of {queries}; \
+         byte index {index_us:.0} us per query ({rechecked:.1} codes re-summed, {} MB), the served answer on {index_agree} of {queries}",
+        dir.display(),
+        index.bytes() / 1_000_000
     );
     if json {
         println!(
@@ -402,7 +421,8 @@ fn bench_nearest(dir: &std::path::Path, scenario: &str, queries: usize, json: bo
             serde_json::json!({"embedding": dir.display().to_string(), "allocations": size, "dims": k,
                 "queries": queries, "single_us": single_us, "batched_us": batch_us, "brute_us": brute_us,
                 "brute_agree": agree, "brute_checked": checked, "single_equals_batched": same, "threads": 1,
-                "served_us": served_us, "served_agree": served_agree})
+                "served_us": served_us, "served_agree": served_agree, "index_us": index_us,
+                "index_agree": index_agree, "index_rechecked": rechecked, "index_bytes": index.bytes()})
         );
     }
     Ok(())

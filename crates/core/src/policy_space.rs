@@ -226,6 +226,160 @@ fn distance_f64(codes: &[f32], m: usize, query: &[f32], i: usize) -> f64 {
     d
 }
 
+/// An exact nearest-code index that reads one byte per dimension: the codes rounded to
+/// multiples of one step `s` (`max |c| / 127`), the query rounded to the same grid, and the
+/// squared distance between the two summed exactly in integers (AVX2 where the CPU has it, the
+/// same integers without). Rounding moves each point by at most `s sqrt(k) / 2`, so the exact
+/// nearest code is within `2 s sqrt(k)` of the least integer distance (triangle inequality);
+/// only the codes inside that bound are summed again in `f64` as [`nearest`] sums them, so the
+/// answer is the exact scan's, lowest index on a tie. A quarter of the bytes of the `f32` scan.
+pub struct CodeIndex {
+    m: usize,
+    k: usize,
+    /// Dimension pairs (the last one padded with a zero dimension when `k` is odd).
+    pairs: usize,
+    step: f64,
+    /// Blocks of 8 codes (the last padded): per block, per dimension pair, per code, the pair.
+    q: Vec<i8>,
+}
+
+/// Codes per block of [`CodeIndex`].
+const BLOCK: usize = 8;
+
+impl CodeIndex {
+    /// The index of `m` codes stored dimension-major (`codes[o * m + i]`).
+    pub fn new(codes: &[f32], m: usize, k: usize) -> CodeIndex {
+        debug_assert_eq!(codes.len(), m * k);
+        let top = codes.iter().fold(0.0f32, |t, &c| t.max(c.abs()));
+        let mut index = CodeIndex::empty(m, k, top);
+        let mut code = vec![0.0f32; k];
+        for i in 0..m {
+            for (o, c) in code.iter_mut().enumerate() {
+                *c = codes[o * m + i];
+            }
+            index.put(i, &code);
+        }
+        index
+    }
+
+    /// An index of `m` codes of `k` dimensions, each `|c| <= top`, all zero until [`Self::put`].
+    pub fn empty(m: usize, k: usize, top: f32) -> CodeIndex {
+        let top = top as f64;
+        let step = if top > 0.0 && top.is_finite() { top / 127.0 } else { 1.0 };
+        let pairs = k.div_ceil(2);
+        CodeIndex { m, k, pairs, step, q: vec![0i8; m.div_ceil(BLOCK) * pairs * BLOCK * 2] }
+    }
+
+    /// Stores code `i` (`k` values, each within the `top` the index was made for).
+    pub fn put(&mut self, i: usize, code: &[f32]) {
+        let (b, l) = (i / BLOCK, i % BLOCK);
+        for (o, &c) in code.iter().enumerate().take(self.k) {
+            let v = (c as f64 / self.step).round().clamp(-127.0, 127.0) as i8;
+            self.q[((b * self.pairs + o / 2) * BLOCK + l) * 2 + o % 2] = v;
+        }
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.q.len()
+    }
+
+    /// The nearest of the codes to `query`, exactly as [`nearest`] finds it; `code(i, out)`
+    /// writes code `i`'s `f32` values (the same ones the index was built from) into `out`.
+    pub fn nearest(&self, query: &[f32], mut code: impl FnMut(usize, &mut [f32])) -> usize {
+        debug_assert_eq!(query.len(), self.k);
+        let mut exact = |i: usize, buf: &mut [f32]| {
+            code(i, buf);
+            buf.iter().zip(query).fold(0.0f64, |d, (&c, &x)| {
+                let e = c as f64 - x as f64;
+                d + e * e
+            })
+        };
+        let mut buf = vec![0.0f32; self.k];
+        let mut xq = vec![0i16; self.pairs * 2];
+        // Integer sums stay below 2^31 while every rounded difference is at most `limit`.
+        let limit = (i32::MAX as f64 / (self.pairs * 2) as f64).sqrt() - 128.0;
+        let mut fits = true;
+        for (o, &x) in query.iter().enumerate() {
+            let r = (x as f64 / self.step).round();
+            fits &= r.abs() <= limit;
+            xq[o] = if fits { r as i16 } else { 0 };
+        }
+        if !fits || self.m == 0 {
+            // A query far off the codes' grid: the plain exact scan.
+            let mut best = (f64::INFINITY, 0);
+            for i in 0..self.m {
+                let d = exact(i, &mut buf);
+                if d < best.0 {
+                    best = (d, i);
+                }
+            }
+            return best.1;
+        }
+        let mut d = vec![0i32; self.m.div_ceil(BLOCK) * BLOCK];
+        self.distances(&xq, &mut d);
+        let least = d[..self.m].iter().copied().min().unwrap_or(0);
+        // In steps: sqrt(d) of a candidate may exceed sqrt(least) by 2 sqrt(k) (both roundings),
+        // plus a margin for the f64 sums and square roots.
+        let reach = (least as f64).sqrt() + 2.0 * (self.k as f64).sqrt();
+        let bound = reach * reach * (1.0 + 1e-9) + 1e-6;
+        let mut best = (f64::INFINITY, 0);
+        for (i, &di) in d[..self.m].iter().enumerate() {
+            if (di as f64) <= bound {
+                let e = exact(i, &mut buf);
+                if e < best.0 {
+                    best = (e, i);
+                }
+            }
+        }
+        best.1
+    }
+
+    /// Every code's squared distance to the rounded query `xq`, in steps squared.
+    fn distances(&self, xq: &[i16], d: &mut [i32]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked above).
+            unsafe { self.distances_avx2(xq, d) };
+            return;
+        }
+        for (b, out) in d.chunks_exact_mut(BLOCK).enumerate() {
+            out.fill(0);
+            for p in 0..self.pairs {
+                let row = &self.q[(b * self.pairs + p) * BLOCK * 2..][..BLOCK * 2];
+                for (l, o) in out.iter_mut().enumerate() {
+                    let e0 = row[2 * l] as i32 - xq[2 * p] as i32;
+                    let e1 = row[2 * l + 1] as i32 - xq[2 * p + 1] as i32;
+                    *o += e0 * e0 + e1 * e1;
+                }
+            }
+        }
+    }
+
+    /// [`Self::distances`] eight codes at a time: bytes widened to 16 bits, the query pair
+    /// subtracted, `vpmaddwd` squaring and adding each pair into a code's 32-bit sum.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn distances_avx2(&self, xq: &[i16], d: &mut [i32]) {
+        use std::arch::x86_64::*;
+        let pair: Vec<__m256i> = (0..self.pairs)
+            .map(|p| _mm256_set1_epi32(((xq[2 * p + 1] as i32) << 16) | (xq[2 * p] as u16 as i32)))
+            .collect();
+        for (b, out) in d.chunks_exact_mut(BLOCK).enumerate() {
+            let base = self.q[b * self.pairs * BLOCK * 2..].as_ptr();
+            let mut acc = _mm256_setzero_si256();
+            for (p, qp) in pair.iter().enumerate() {
+                // SAFETY: block b holds `pairs` rows of 16 bytes.
+                let bytes = unsafe { _mm_loadu_si128(base.add(p * BLOCK * 2) as *const __m128i) };
+                let e = _mm256_sub_epi16(_mm256_cvtepi8_epi16(bytes), *qp);
+                acc = _mm256_add_epi32(acc, _mm256_madd_epi16(e, e));
+            }
+            // SAFETY: `out` is 8 i32s.
+            unsafe { _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, acc) };
+        }
+    }
+}
+
 /// Codes stored code-major (`[M][k]`) rearranged dimension-major, as [`nearest`] reads them.
 pub fn dimension_major(codes: &[f32], k: usize) -> Vec<f32> {
     let m = codes.len() / k.max(1);
@@ -271,6 +425,54 @@ mod tests {
                 assert_eq!(nearest(&t, m, &q), want.1, "m {m}, k {k}, scale {scale}");
             }
         }
+    }
+
+    /// The byte index finds what the exact scan finds: near ties a few f32 steps apart, codes
+    /// far apart, queries off the codes' grid (the fallback) and sizes off the block edge; on
+    /// AVX2 machines its integer sums equal the portable ones.
+    #[test]
+    fn the_byte_index_agrees_with_the_exact_scan() {
+        let mut s = RngKey::new(9, 0, 0, None, Purpose::Exploration).stream();
+        for (m, k, spread, far) in [
+            (1, 1, 1.0f32, 1.0f32),
+            (7, 3, 1.0, 1.0),
+            (9, 50, 1e-6, 1.0),
+            (33, 7, 1.0, 3.0),
+            (2000, 50, 1.0, 1.0),
+            (100, 5, 1.0, 1e6),
+        ] {
+            let base: Vec<f32> = (0..k).map(|_| s.next_f64() as f32 * 2.0 - 1.0).collect();
+            let rows: Vec<f32> = (0..m * k).map(|j| base[j % k] + spread * (s.next_f64() as f32 * 2.0 - 1.0)).collect();
+            let t = dimension_major(&rows, k);
+            let index = CodeIndex::new(&t, m, k);
+            assert_eq!(index.bytes(), m.div_ceil(BLOCK) * BLOCK * k.div_ceil(2) * 2);
+            let code = |i: usize, out: &mut [f32]| out.copy_from_slice(&rows[i * k..(i + 1) * k]);
+            for _ in 0..40 {
+                let q: Vec<f32> = (0..k).map(|_| (s.next_f64() as f32 * 2.0 - 1.0) * far).collect();
+                assert_eq!(index.nearest(&q, code), nearest(&t, m, &q), "m {m}, k {k}, spread {spread}, far {far}");
+                let xq: Vec<i16> = (0..index.pairs * 2)
+                    .map(|o| q.get(o).map_or(0, |&x| (x as f64 / index.step).round().clamp(-4000.0, 4000.0) as i16))
+                    .collect();
+                let mut fast = vec![0i32; m.div_ceil(BLOCK) * BLOCK];
+                index.distances(&xq, &mut fast);
+                let mut plain = vec![0i32; fast.len()];
+                for (i, p) in plain.iter_mut().enumerate() {
+                    let (b, l) = (i / BLOCK, i % BLOCK);
+                    *p = (0..index.pairs * 2)
+                        .map(|o| {
+                            let v = index.q[((b * index.pairs + o / 2) * BLOCK + l) * 2 + o % 2] as i32 - xq[o] as i32;
+                            v * v
+                        })
+                        .sum();
+                }
+                assert_eq!(fast, plain);
+            }
+        }
+        // Equal codes: the first wins, as in the exact scan.
+        let rows = [0.5f32, 0.5, 0.5, 0.5, -1.0, 1.0];
+        let t = dimension_major(&rows, 2);
+        let index = CodeIndex::new(&t, 3, 2);
+        assert_eq!(index.nearest(&[0.4, 0.6], |i, out| out.copy_from_slice(&rows[i * 2..i * 2 + 2])), 0);
     }
 
     #[test]

@@ -6,8 +6,11 @@
 //! The actors' input is the park's density, fixed for a policy, so each actor is computed once
 //! at load: a Gaussian's mean and standard deviation, or a categorical actor's probabilities.
 //! The autoencoder's codes of its sampled allocations are computed once too (each allocation
-//! vector holds a few ones: its code is a sum of encoder columns). All arithmetic is plain
-//! IEEE `f32` in a fixed order and the nearest code is found exactly (`policy_space::nearest`),
+//! vector holds a few ones: its code is a sum of encoder columns) and kept as one byte per
+//! dimension in an exact index (`policy_space::CodeIndex`), which asks for the full `f32` codes of
+//! the few candidates it re-checks: they are computed again from the allocation's cells (5 MB
+//! held for 100,000 50-d codes instead of 20 MB). All arithmetic is plain IEEE `f32` in a fixed
+//! order and the nearest code is found exactly (the scan `policy_space::nearest` would find),
 //! so a draw is the same in every process and on every machine. Only the fields serving needs
 //! are read; the file's format is gsg-learn's `AllocManifest`.
 
@@ -16,8 +19,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use gsg_core::policy_space::{
-    CodeScale, Representation, decode_cells, decode_coordinates, draw_cells, draw_gaussian, input_indices, input_len,
-    nearest, sample_allocation, serving_stream,
+    CodeIndex, CodeScale, Representation, decode_cells, decode_coordinates, draw_cells, draw_gaussian, input_indices,
+    input_len, sample_allocation, serving_stream,
 };
 use gsg_core::{Allocation, DeploymentPolicy, Game, Scenario, Side, SideCells, side_cells};
 use serde::Deserialize;
@@ -88,14 +91,61 @@ enum Actor {
 enum Space {
     Coordinates,
     Cells,
-    /// The sampled allocations as cell indices (`agents` per allocation) and their codes,
-    /// dimension-major (`policy_space::nearest`).
+    /// The sampled allocations as cell indices (`agents` per allocation), the index of their
+    /// codes and the encoder that computes a code again.
     Autoencoder {
         cells: Vec<u32>,
         agents: usize,
-        codes: Vec<f32>,
-        k: usize,
+        index: CodeIndex,
+        encoder: Encoder,
     },
+}
+
+/// The encoder of an embedding: an allocation's code `tanh(b + W x)` (the ones' columns of `x`
+/// summed in index order), then scaled per dimension (`CodeScale::Spread`: `(c - mid) / half`).
+struct Encoder {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    d: usize,
+    spread: Option<(Vec<f32>, Vec<f32>)>,
+}
+
+impl Encoder {
+    fn k(&self) -> usize {
+        self.b.len()
+    }
+
+    /// `tanh(b + W x)` for the allocation vector whose ones are at the sorted `ones`.
+    fn raw(&self, ones: &[usize], out: &mut [f32]) {
+        for (o, c) in out.iter_mut().enumerate() {
+            let mut acc = 0.0f32;
+            for &j in ones {
+                acc += self.w[o * self.d + j];
+            }
+            *c = (self.b[o] + acc).tanh();
+        }
+    }
+
+    /// A raw code value of dimension `o` as served.
+    fn scaled(&self, o: usize, c: f32) -> f32 {
+        match &self.spread {
+            Some((mid, half)) => (c - mid[o]) / half[o],
+            None => c,
+        }
+    }
+
+    /// The served code of the allocation `cells` (cell indices).
+    fn code(&self, game: &Game, side: Side, cells: &[u32], ones: &mut Vec<usize>, out: &mut [f32]) {
+        let g = game.grid();
+        let a: Vec<_> = cells.iter().map(|&c| g.cell(c as usize)).collect();
+        ones.clear();
+        ones.extend(input_indices(game, side, &a));
+        ones.sort_unstable();
+        self.raw(ones, out);
+        for (o, c) in out.iter_mut().enumerate() {
+            *c = self.scaled(o, *c);
+        }
+    }
 }
 
 struct Served {
@@ -179,14 +229,16 @@ impl LearnedPolicy {
                     let k = t.get("encoder.bias").map_or(0, |b| b.values.len());
                     let w = take(&t, "encoder.weight", &[k, d], &path).map_err(DeploymentError::from)?;
                     let b = take(&t, "encoder.bias", &[k], &path).map_err(DeploymentError::from)?;
-                    let (cells, codes) = dataset(game, side, m.embed.samples, m.embed.seed, w, b, m.embed.scale);
-                    Space::Autoencoder { cells, agents, codes, k }
+                    let encoder = Encoder { w: w.to_vec(), b: b.to_vec(), d, spread: None };
+                    let (cells, index, encoder) =
+                        dataset(game, side, m.embed.samples, m.embed.seed, encoder, m.embed.scale);
+                    Space::Autoencoder { cells, agents, index, encoder }
                 }
             };
             let k = match &space {
                 Space::Coordinates => 2 * agents,
                 Space::Cells => agents,
-                Space::Autoencoder { k, .. } => *k,
+                Space::Autoencoder { encoder, .. } => encoder.k(),
             };
             let (t, path) = need(&format!("{}_actor", side.name()))?;
             let shape = DeploymentError::from;
@@ -273,8 +325,10 @@ impl DeploymentPolicy for LearnedPolicy {
         match &self.served(side).space {
             Space::Coordinates => decode_coordinates(n, &e),
             Space::Cells => decode_cells(n, &e),
-            Space::Autoencoder { cells, agents, codes, k } => {
-                let i = nearest(codes, codes.len() / (*k).max(1), &e);
+            Space::Autoencoder { cells, agents, index, encoder } => {
+                let mut ones = Vec::new();
+                let of = |i: usize| &cells[i * agents..(i + 1) * agents];
+                let i = index.nearest(&e, |i, out| encoder.code(&self.game, side, of(i), &mut ones, out));
                 let g = self.game.grid();
                 cells[i * agents..(i + 1) * agents].iter().map(|&c| g.cell(c as usize)).collect()
             }
@@ -287,48 +341,48 @@ impl DeploymentPolicy for LearnedPolicy {
 }
 
 /// The autoencoder's dataset, `samples` allocations drawn as in training (`sample_allocation`),
-/// as cell indices, and their policy-space codes `[M][k]`: `tanh(b + W x)` for each allocation
-/// vector `x` (its ones' columns summed in index order), then scaled per dimension (`CodeScale`).
-/// One allocation at a time, so no list of them is ever held.
+/// as cell indices, the index of their policy-space codes (`Encoder`) and the encoder with its
+/// per-dimension scale (`CodeScale::Spread`: from each dimension's least and greatest raw code).
+/// Two passes, one allocation at a time: the raw codes' ranges, then the scaled codes into the
+/// index; no list of allocations or codes is held.
 fn dataset(
     game: &Game,
     side: Side,
     samples: usize,
     seed: u64,
-    w: &[f32],
-    b: &[f32],
+    mut encoder: Encoder,
     scale: CodeScale,
-) -> (Vec<u32>, Vec<f32>) {
-    let (k, d, g, m) = (b.len(), input_len(game, side), game.grid(), samples);
+) -> (Vec<u32>, CodeIndex, Encoder) {
+    let (k, g, m) = (encoder.k(), game.grid(), samples);
     let mut cells = Vec::with_capacity(m * side.agents(game));
-    // Dimension-major: codes[o * m + i].
-    let mut codes = vec![0.0f32; m * k];
-    let mut idx = Vec::new();
+    let (mut hi, mut lo) = (vec![f32::NEG_INFINITY; k], vec![f32::INFINITY; k]);
+    let (mut ones, mut code) = (Vec::new(), vec![0.0f32; k]);
     for i in 0..m {
         let a = sample_allocation(game, side, seed, i as u64);
         cells.extend(a.iter().map(|c| g.index(*c) as u32));
-        idx.clear();
-        idx.extend(input_indices(game, side, &a));
-        idx.sort_unstable();
+        ones.clear();
+        ones.extend(input_indices(game, side, &a));
+        ones.sort_unstable();
+        encoder.raw(&ones, &mut code);
         for o in 0..k {
-            let mut acc = 0.0f32;
-            for &j in &idx {
-                acc += w[o * d + j];
-            }
-            codes[o * m + i] = (b[o] + acc).tanh();
+            hi[o] = hi[o].max(code[o]);
+            lo[o] = lo[o].min(code[o]);
         }
     }
     if scale == CodeScale::Spread && m > 0 {
-        for dim in codes.chunks_exact_mut(m) {
-            let hi = dim.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            let lo = dim.iter().copied().fold(f32::INFINITY, f32::min);
-            let (mid, half) = ((hi + lo) * 0.5, ((hi - lo) * 0.5 * 1.05).max(1e-6));
-            for c in dim.iter_mut() {
-                *c = (*c - mid) / half;
-            }
-        }
+        let (mid, half): (Vec<f32>, Vec<f32>) =
+            hi.iter().zip(&lo).map(|(&hi, &lo)| ((hi + lo) * 0.5, ((hi - lo) * 0.5 * 1.05).max(1e-6))).unzip();
+        encoder.spread = Some((mid, half));
     }
-    (cells, codes)
+    // Scaling is monotone in each dimension, so the largest |code| is at a range's end.
+    let top = (0..k).fold(0.0f32, |t, o| t.max(encoder.scaled(o, hi[o]).abs()).max(encoder.scaled(o, lo[o]).abs()));
+    let mut index = CodeIndex::empty(m, k, if m > 0 { top } else { 0.0 });
+    let agents = side.agents(game);
+    for i in 0..m {
+        encoder.code(game, side, &cells[i * agents..(i + 1) * agents], &mut ones, &mut code);
+        index.put(i, &code);
+    }
+    (cells, index, encoder)
 }
 
 /// Row-wise `exp(log_softmax)` of `logits` in rows of `cells`.

@@ -9,6 +9,8 @@
 # Environment: as scripts/train_alloc.sh (GSG_ALLOC_SEEDS, GSG_ALLOC_ALGOS, GSG_BIN, ...);
 # GSG_ALLOC_STAGE (default runs/alloc-new) for the staging folder, GSG_ALLOC_SHIPPED (default
 # policies/alloc) for the shipped one.
+# A retrain longer than a machine lives: GSG_ALLOC_STAGE=staging/alloc, and commit the finished
+# runs there as they land (staging/README.md); the setting's staging folder can go once shipped.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 stage="${GSG_ALLOC_STAGE:-runs/alloc-new}"

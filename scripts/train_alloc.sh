@@ -5,7 +5,7 @@
 #   policies/alloc/<name>/embedding/            the shared embedding
 #   policies/alloc/<name>/<algo>/seed-<k>/      one policy per algorithm and training seed
 # The main job serves policies/alloc/<scenario>/copo/seed-0. Resumable: a finished folder (its
-# timing.json exists) is skipped, so run it again after an interruption. Several instances may
+# timing.json exists: the trainer writes it last) is skipped, so run it again after an interruption. Several instances may
 # run side by side (one per core, e.g. with the seeds or algorithms in another order): a run
 # another live instance is training (its `<folder>.lock` holds that process id) is skipped. Afterwards regenerate
 # the tables with scripts/results.sh.

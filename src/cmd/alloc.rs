@@ -293,7 +293,6 @@ pub fn run(a: Args) -> Result<()> {
         time_to_converge_s: converged.and_then(|c| walls.get(c.saturating_sub(1) as usize).copied()),
         iterations_per_s: t.iteration as f64 / train_s.max(1e-9),
     };
-    write_timing(&a.out, &timing)?;
     eprintln!(
         "{} after {} iterations ({:.0} s, embedding {:.0} s){}",
         m.algo.name(),
@@ -313,7 +312,8 @@ pub fn run(a: Args) -> Result<()> {
         m.evaluation = Some(eval_json(&per_seed, a.eval_episodes, &seeds, "its co-trained attacker allocation policy"));
         write_alloc_manifest(&a.out, &m)?;
     }
-    Ok(())
+    // Last: scripts/train_alloc.sh takes a folder with its timing file as a finished run.
+    write_timing(&a.out, &timing)
 }
 
 fn write_timing(dir: &Path, t: &Timing) -> Result<()> {
@@ -394,10 +394,6 @@ fn run_lp(a: &Args, l: &gsg_scenario::Loaded, patrol: Patrol, patrol_dir: Option
             1,
         )?;
     }
-    write_timing(
-        &a.out,
-        &Timing { wall_time_s: wall, embedding_s: 0.0, time_to_converge_s: Some(wall), iterations_per_s: 0.0 },
-    )?;
     if a.eval_episodes > 0 {
         let mut eval =
             PayoffSimulator::new(l.game.clone(), std::mem::replace(&mut sim.patrol, Patrol::Random), 7, EVAL_BATCH);
@@ -416,5 +412,9 @@ fn run_lp(a: &Args, l: &gsg_scenario::Loaded, patrol: Patrol, patrol_dir: Option
     }
     p.save(&a.out)?;
     eprintln!("LP policy written to {} ({:.0} s)", a.out.join(gsg_learn::lp::LP_FILE).display(), wall);
-    Ok(())
+    // Last, as for the gradient algorithms: its presence marks a finished run.
+    write_timing(
+        &a.out,
+        &Timing { wall_time_s: wall, embedding_s: 0.0, time_to_converge_s: Some(wall), iterations_per_s: 0.0 },
+    )
 }

@@ -7,6 +7,7 @@
 #   gsg eval table --grid 15 ...   -> results/15x15/table.{md,csv}, heatmap_*.png
 #   gsg eval sweep --grid 15 ...   -> results/15x15/uncertainty_sweep.{md,csv,png}
 #   gsg eval geometry --grid 15 ...-> results/15x15/geometry.{md,csv}, geometry_*.png
+#   scripts/behaviour.sh           -> results/behaviour/<policy>/ and its README (gsg analyze)
 # One libtorch thread per job. The 10x10 table took 3-7 min on 2026-12-15 (2 cores, other load);
 # the 15x15 table with honest best responses (225 cells x 100 episodes per defender, pairs for
 # two attackers) takes hours: on 2026-12-17, two jobs on 2 cores beside other work, SS and SR
@@ -34,4 +35,6 @@ done
 "$gsg" eval sweep --grid 15 --settings SS,MS --levels 0,0.25,0.75 --episodes "$episodes" \
   --seeds "$(seq -s, 1 "$seeds")" --out "$out"
 "$gsg" eval geometry --grid 15 --settings SS,SR,MS,MR --levels 0,0.25,0.75 --out "$out"
-echo "results written to $out/10x10 and $out/15x15"
+# The behaviour reports of every shipped patrol (minutes; always into results/behaviour).
+GSG_BIN="$gsg" GSG_EPISODES=200 GSG_SEEDS=1,2,3 scripts/behaviour.sh
+echo "results written to $out/10x10, $out/15x15 and results/behaviour"

@@ -50,14 +50,14 @@ uri() {
 cd "$root"
 # One attempt: both Cyclone peers, then the graph, then the checks. Measured 2026-12-20: with the
 # graph started first, the world took none of the injector's actions in 5 of 14 runs and the
-# listener took nothing in 1 (Cyclone endpoints made after a RustDDS participant had
-# authenticated with Cyclone were never decoded there: a peer that made a new endpoint every 5 s
-# got only its first one through); with the peers first, 5 of 6 first attempts passed. The cause
-# in RustDDS is not traced (docs/ros2.md, "Security"), so up to three attempts; three failures
-# fail the test.
+# listener took nothing in 1. The injector's case was RustDDS sending its crypto tokens before
+# Cyclone had processed the final handshake message (fixed by the vendored
+# key-exchange-after-final patch: 0 of 10 runs failed, 4 of 10 before); the listener's (Cyclone
+# never answers the world's handshake reply, 2 of 10 runs) is not traced (docs/ros2.md,
+# "Security"), so the peers start first and there are up to three attempts; three failures fail
+# the test.
 attempt() {
-  # Cyclone's endpoints exist before the graph starts: endpoints that Cyclone creates after a
-  # RustDDS participant has authenticated with it are not decoded there (docs/ros2.md, "Security").
+  # Cyclone's peers start before the graph (2026-12-20: 5 of 6 first attempts passed that way).
   CYCLONEDDS_URI="$(uri recorder)" "$VENV/bin/python" "$here/cyclone_secure_peer.py" listen 25 >"$work/listen.out" 2>&1 &
   C1=$!
   CYCLONEDDS_URI="$(uri drone_0)" "$VENV/bin/python" "$here/cyclone_secure_peer.py" inject 25 >"$work/inject.out" 2>&1 &

@@ -52,8 +52,8 @@ cd "$root"
 # graph started first, the world took none of the injector's actions in 5 of 14 runs and the
 # listener took nothing in 1. The injector's case was RustDDS sending its crypto tokens before
 # Cyclone had processed the final handshake message (fixed by the vendored
-# key-exchange-after-final patch: 0 of 12 runs failed, 4 of 10 before); the listener's (Cyclone
-# never answers the world's handshake reply, 2 of 12 runs) is not traced (docs/ros2.md,
+# key-exchange-after-final patch: 0 of 17 runs failed, 4 of 10 before); the listener's (the
+# world never sees Cyclone's final handshake message, 3 of 17 runs) is not traced (docs/ros2.md,
 # "Security"), so the peers start first and there are up to three attempts; three failures fail
 # the test.
 attempt() {

@@ -53,7 +53,8 @@ cd "$root"
 # listener took nothing in 1. The injector's case was RustDDS sending its crypto tokens before
 # Cyclone had processed the final handshake message (fixed by the vendored
 # key-exchange-after-final patch: 0 of 17 runs failed, 4 of 10 before); the listener's (the
-# world never sees Cyclone's final handshake message, 3 of 17 runs) is not traced (docs/ros2.md,
+# world never sees Cyclone's final handshake message, 3 of 17 runs) is mitigated by the
+# stateless-reader-depth patch (0 of 5 runs since: too few to be sure; docs/ros2.md,
 # "Security"), so the peers start first and there are up to three attempts; three failures fail
 # the test.
 attempt() {

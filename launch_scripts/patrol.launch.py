@@ -51,6 +51,7 @@ OPTIONS = [
     ("service_mapping", "--service-mapping", "the allocator service's DDS mapping: enhanced (Fast DDS) or cyclone"),
     ("rate", "--rate", "paced mode: at most this many steps per wall-clock second ('' = as fast as the lockstep allows)"),
     ("secure", "--secure", "a DDS Security keystore (gsg security keystore DIR): every node on its enclave"),
+    ("team", "--team", "how the defenders hear each other: direct (default) or relay (a team_relay node, docs/ros2.md)"),
 ]
 FLAGS = [("no_clock", "--no-clock", "true: no /clock node")]
 

@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Cell.msg"
   "msg/AgentSensor.msg"
   "msg/TeamState.msg"
+  "msg/TeamStates.msg"
   "msg/Action.msg"
   "msg/Signal.msg"
   "msg/Notify.msg"

@@ -696,3 +696,64 @@ fn a_paced_launch_keeps_its_rate_and_its_trace() {
     simulate(&["--scenario", "ss-10", "--episodes", "3", "--seed", "5", "--defender", "random"], &sim);
     assert_same_trace(&dds, &sim);
 }
+
+/// `--team relay`: the defenders hear each other through the `team_relay` node (one
+/// team/states sample a step) and play exactly the in-process episodes; with a defender that
+/// never comes up, the relay sends the others' states at its own timeout, so only the absent one
+/// misses its actions.
+#[test]
+fn the_team_relay_graph_plays_as_in_process_and_does_not_wait_for_the_absent() {
+    if !in_netns("the_team_relay_graph_plays_as_in_process_and_does_not_wait_for_the_absent") {
+        return;
+    }
+    let d = tmpdir("team-relay");
+    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
+    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/ms-10").display().to_string();
+    let t = dds.display().to_string();
+    let o = run(&[
+        "launch",
+        "--host-network",
+        "--scenario",
+        "ms-10",
+        "--episodes",
+        "3",
+        "--seed",
+        "5",
+        "--policy",
+        &policy,
+        "--trace",
+        &t,
+        "--step-timeout-ms",
+        "20000",
+        "--team",
+        "relay",
+    ]);
+    let out = ok(&o, "gsg launch --team relay");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("[team_relay] relaying team/state to team/states for 5 defenders"), "{err}");
+    assert_eq!(err.matches("; team relay)").count(), 5, "every defender uses the relay:\n{err}");
+    let s = summaries(&out);
+    assert_eq!(s.len(), 3, "{out}");
+    assert!(s.iter().all(|x| x["missing_actions"] == 0 && x["rejected_messages"] == 0), "{out}");
+    simulate(
+        &["--scenario", "ms-10", "--episodes", "3", "--seed", "5", "--defender", "learned", "--policy", &policy],
+        &sim,
+    );
+    assert_same_trace(&dds, &sim);
+
+    let trace = d.join("absent.jsonl");
+    let o = Command::new(GSG)
+        .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--seed", "4", "--team", "relay"])
+        .args(["--trace", trace.to_str().unwrap(), "--policy", &policy.replace("ms-10", "ss-10")])
+        .args(["--step-timeout-ms", "1000", "--startup-timeout-s", "5", "--without", "drone_2"])
+        .output()
+        .expect("run gsg launch");
+    let out = ok(&o, "gsg launch --team relay --without drone_2");
+    let err = String::from_utf8_lossy(&o.stderr);
+    let s = summaries(&out);
+    assert_eq!(s.len(), 1, "{out}\n{err}");
+    let steps = s[0]["steps"].as_u64().unwrap();
+    let misses = missing_lines(&out);
+    assert!(steps > 3 && misses.iter().all(|m| m.agent == "drone_2"), "only drone_2 misses: {misses:?}\n{err}");
+    assert_eq!(misses.len() as u64, steps, "{out}");
+}

@@ -277,6 +277,8 @@ pub mod topics {
     pub const WORLD_STATE: &str = "world/state";
     /// [`crate::msg::TeamState`]
     pub const TEAM_STATE: &str = "team/state";
+    /// [`crate::msg::TeamStates`] (the team relay's, `gsg launch --team relay`)
+    pub const TEAM_STATES: &str = "team/states";
     /// [`crate::msg::Signal`]
     pub const DRONES_SIGNAL: &str = "drones/signal";
     /// [`crate::msg::Notify`]

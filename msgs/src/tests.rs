@@ -104,6 +104,7 @@ fn parser_reads_every_file_as_designed() {
                 ("rejected_messages", "uint32"),
             ],
         ),
+        ("TeamStates", &[HEADER, ("episode", "uint64"), ("t", "uint32"), ("states", "gsg_msgs/TeamState[]")]),
         (
             "Deployment",
             &[
@@ -216,6 +217,7 @@ fn type_names_and_definitions() {
     check_names::<Notify>("msg", "Notify");
     check_names::<WorldState>("msg", "WorldState");
     check_names::<EpisodeSummary>("msg", "EpisodeSummary");
+    check_names::<TeamStates>("msg", "TeamStates");
     check_names::<Deployment>("msg", "Deployment");
     check_names::<GetDeployment_Request>("srv", "GetDeployment_Request");
     check_names::<GetDeployment_Response>("srv", "GetDeployment_Response");
@@ -306,7 +308,7 @@ fn cdr_round_trip_of_every_type() {
     assert!(debug_is_nonempty(&ws));
     round_trip(c);
     round_trip(s);
-    round_trip(ts);
+    round_trip(ts.clone());
     round_trip(a);
     round_trip(sig);
     round_trip(n);
@@ -322,6 +324,7 @@ fn cdr_round_trip_of_every_type() {
         agent_ids: vec!["drone_0".into(), "attacker_0".into()],
         cells: vec![cell(2, 3), cell(9, 0)],
     });
+    round_trip(TeamStates { header: header(11), episode: 4, t: 6, states: vec![ts.clone(), ts.clone()] });
     round_trip(header(9));
     round_trip(Time { sec: -5, nanosec: 1 });
 }
@@ -500,6 +503,7 @@ fn typed_endpoints_announce_their_type_hash_in_user_data() {
     check::<msg::AgentSensor>();
     check::<msg::Action>();
     check::<msg::TeamState>();
+    check::<msg::TeamStates>();
     check::<msg::Deployment>();
     check::<std_types::OccupancyGrid>();
     check::<std_types::MarkerArray>();

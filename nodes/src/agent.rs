@@ -20,7 +20,7 @@ use futures::StreamExt as _;
 use gsg_core::attacker::{AttackerBrain, attractiveness};
 use gsg_core::{AgentId, Comm, Game, Move, PolicyContext, RandomPatrol, Role};
 use gsg_msgs::ros2_client::{Publisher, Subscription};
-use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, topics};
+use gsg_msgs::{Action, AgentSensor, Notify, Signal, TeamState, TeamStates, topics};
 
 use crate::common::{
     RosNode, count_published, from_msg_cell, header, log, merge, next_before, readers_seen, set_label, stopping,
@@ -94,6 +94,9 @@ pub struct AgentConfig {
     pub policy: Option<Box<dyn PatrolNet>>,
     /// How long a defender waits for its teammates' team states of a step.
     pub team_timeout: Duration,
+    /// Where a defender hears its teammates: each other's team/state, or the team relay's
+    /// team/states ([`crate::relay`]).
+    pub team: TeamMode,
     /// The node's ROS parameters (read-only).
     pub params: crate::common::Params,
 }
@@ -126,10 +129,33 @@ fn comm_of(code: u8) -> Option<Comm> {
     Comm::ALL.get(code as usize).copied()
 }
 
+/// Where the defenders hear each other (docs/ros2.md, "The team relay").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TeamMode {
+    /// Every defender reads every teammate's team/state (the contract's topic): n(n-1)
+    /// deliveries a step among n defenders.
+    #[default]
+    Direct,
+    /// Every defender writes team/state to the relay node and reads the relay's team/states, one
+    /// sample a step with the whole team's states: 2n deliveries a step.
+    Relay,
+}
+
+impl TeamMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            TeamMode::Direct => "direct",
+            TeamMode::Relay => "relay",
+        }
+    }
+}
+
 /// What an agent hears, merged from its subscriptions into one stream that it waits on.
 enum Inbound {
     Sensor(AgentSensor),
     Team(TeamState),
+    /// The team relay's sample: the states of one step (the defender's own among them).
+    Teams(TeamStates),
     /// A drone's signal or notify: heard (the subscriptions exist, so the graph shows them and
     /// the samples are taken), not used by the learned patrol's observation.
     Comm,
@@ -163,20 +189,20 @@ fn repeat<M: gsg_msgs::RosMessage>(publisher: &Publisher<M>, last: &Option<M>, r
 /// comes up, or a restart beside a dead one, costs this once).
 pub const TEAM_DISCOVERY_LIMIT: Duration = Duration::from_secs(2);
 
-/// Waits (up to [`TEAM_DISCOVERY_LIMIT`]) until this defender sees `others` writers and readers
-/// of team/state besides its own, so its first team state reaches them and theirs reach it. A
-/// teammate matched later still gets the periodic resend (`RESEND` below).
-fn await_team(rn: &RosNode, team_pub: &Publisher<TeamState>, team_sub: &Subscription<TeamState>, others: usize) {
+/// Waits (up to [`TEAM_DISCOVERY_LIMIT`]) until `seen` (writers heard from, readers of this
+/// defender's team state) reaches `others` each — the teammates, or the relay — so its first team
+/// state reaches them and theirs reach it. A teammate matched later still gets the periodic
+/// resend (`RESEND` below).
+fn await_team(seen: impl Fn() -> (usize, usize), others: usize, whom: &str) {
     let start = Instant::now();
     loop {
-        let writers = writers_seen(&rn.node, team_sub, topics::TEAM_STATE);
-        let readers = readers_seen(&rn.node, team_pub, topics::TEAM_STATE);
+        let (writers, readers) = seen();
         if writers >= others && readers >= others {
             return;
         }
         if start.elapsed() >= TEAM_DISCOVERY_LIMIT || stopping() {
             log(&format!(
-                "going on after {} ms seeing {writers} of {others} teammates' team-state writers and {readers} readers",
+                "going on after {} ms seeing {writers} of {others} {whom} writers and {readers} readers",
                 start.elapsed().as_millis()
             ));
             return;
@@ -195,23 +221,45 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
     let sensor_sub: Subscription<AgentSensor> = rn.lockstep_subscription(&topics::sensor(&name))?;
     let team_pub: Publisher<TeamState> = rn.publisher(topics::TEAM_STATE)?;
-    let team_sub: Subscription<TeamState> = rn.lockstep_subscription(topics::TEAM_STATE)?;
-    await_team(&rn, &team_pub, &team_sub, nd + nr - 1);
+    // Direct: every teammate's team/state; relay: the relay's team/states only.
+    let (team_sub, relay_sub): (Option<Subscription<TeamState>>, Option<Subscription<TeamStates>>) = match cfg.team {
+        TeamMode::Direct => (Some(rn.lockstep_subscription(topics::TEAM_STATE)?), None),
+        TeamMode::Relay => (None, Some(rn.lockstep_subscription(topics::TEAM_STATES)?)),
+    };
+    match (&team_sub, &relay_sub) {
+        (Some(sub), _) => await_team(
+            || (writers_seen(&rn.node, sub, topics::TEAM_STATE), readers_seen(&rn.node, &team_pub, topics::TEAM_STATE)),
+            nd + nr - 1,
+            "teammates' team-state",
+        ),
+        (None, Some(sub)) => await_team(
+            || {
+                (
+                    writers_seen(&rn.node, sub, topics::TEAM_STATES),
+                    readers_seen(&rn.node, &team_pub, topics::TEAM_STATE),
+                )
+            },
+            1,
+            "team-relay",
+        ),
+        (None, None) => unreachable!("one of the two is subscribed"),
+    }
     // Announced only now: the world starts once it sees every action topic (world::run).
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
-    let signal_sub: Subscription<Signal> = rn.subscription(topics::DRONES_SIGNAL)?;
-    let notify_sub: Subscription<Notify> = rn.subscription(topics::DRONES_NOTIFY)?;
+    let signal_sub: Subscription<Signal> = rn.lockstep_subscription(topics::DRONES_SIGNAL)?;
+    let notify_sub: Subscription<Notify> = rn.lockstep_subscription(topics::DRONES_NOTIFY)?;
     let signal_pub: Option<Publisher<Signal>> =
         if id.role == Role::Drone { Some(rn.publisher(topics::DRONES_SIGNAL)?) } else { None };
     let notify_pub: Option<Publisher<Notify>> =
         if id.role == Role::Drone { Some(rn.publisher(topics::DRONES_NOTIFY)?) } else { None };
     log(&format!(
-        "ready ({}; team timeout {} ms)",
+        "ready ({}; team timeout {} ms; team {})",
         match brain {
             Some(p) => format!("learned policy {}", p.describe()),
             None => "random patrol".into(),
         },
-        cfg.team_timeout.as_millis()
+        cfg.team_timeout.as_millis(),
+        cfg.team.name()
     ));
 
     let mut observer = TeamObserver::new(Arc::clone(&game), id);
@@ -242,12 +290,18 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             inbox.remove(&last);
         }
     };
-    let mut events = merge(vec![
+    let mut streams = vec![
         inbound(&sensor_sub, "sensor", Inbound::Sensor),
-        inbound(&team_sub, "team/state", Inbound::Team),
         inbound(&signal_sub, "drones/signal", |_| Inbound::Comm),
         inbound(&notify_sub, "drones/notify", |_| Inbound::Comm),
-    ]);
+    ];
+    if let Some(sub) = &team_sub {
+        streams.push(inbound(sub, "team/state", Inbound::Team));
+    }
+    if let Some(sub) = &relay_sub {
+        streams.push(inbound(sub, "team/states", Inbound::Teams));
+    }
+    let mut events = merge(streams);
     // Sensor messages that arrived while this agent waited for its team.
     let mut pending: VecDeque<AgentSensor> = VecDeque::new();
 
@@ -278,6 +332,12 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                     Some(Inbound::Sensor(s)) => s,
                     Some(Inbound::Team(m)) => {
                         file_team(&mut inbox, &mut spoke, m);
+                        continue;
+                    }
+                    Some(Inbound::Teams(ms)) => {
+                        for m in ms.states {
+                            file_team(&mut inbox, &mut spoke, m);
+                        }
                         continue;
                     }
                     Some(Inbound::Comm) => continue,
@@ -342,6 +402,11 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             }
             match next_before(&mut events, deadline.min(last_sent + RESEND)) {
                 Some(Inbound::Team(m)) => file_team(&mut inbox, &mut spoke, m),
+                Some(Inbound::Teams(ms)) => {
+                    for m in ms.states {
+                        file_team(&mut inbox, &mut spoke, m);
+                    }
+                }
                 // This step's sensor again: a teammate may have lost my team state.
                 Some(Inbound::Sensor(again)) if (again.episode, again.t) == (s.episode, s.t) && !again.done => {
                     repeat(&team_pub, &last_ts, topics::TEAM_STATE);
@@ -443,7 +508,7 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
     let sensor_sub: Subscription<AgentSensor> = rn.lockstep_subscription(&topics::sensor(&name))?;
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
-    let signal_sub: Subscription<Signal> = rn.subscription(topics::DRONES_SIGNAL)?;
+    let signal_sub: Subscription<Signal> = rn.lockstep_subscription(topics::DRONES_SIGNAL)?;
     log("ready (heuristic attacker)");
     let mut episode: Option<u64> = None;
     let mut acted: Option<(u64, u32)> = None;
@@ -466,7 +531,7 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
                 log(&why);
                 continue;
             }
-            Some(Inbound::Team(_)) | None => continue,
+            Some(Inbound::Team(_) | Inbound::Teams(_)) | None => continue,
         };
         let Some(pos) = sensor_position(&s, &name, grid).map_err(|why| log(&why)).ok() else { continue };
         if s.done {

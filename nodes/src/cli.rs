@@ -139,6 +139,9 @@ enum Node {
     Allocator(AllocatorArgs),
     /// The clock node `/gsg/clock`: `/clock` (rosgraph_msgs/msg/Clock, sim time) from the world's states.
     Clock,
+    /// The team relay `/gsg/team_relay` (`gsg launch --team relay`): the defenders' team/state in,
+    /// one team/states sample per step out.
+    TeamRelay(TeamRelayArgs),
     /// The recorder node `/gsg/recorder`: every `/gsg` topic and `/clock` into a rosbag2 bag (MCAP).
     Recorder(RecorderArgs),
     /// The Foxglove bridge `/gsg/foxglove`: every recorded topic live on a Foxglove websocket server
@@ -303,6 +306,35 @@ pub struct AgentArgs {
     /// How long a defender waits for its teammates' team states of a step.
     #[arg(long, default_value_t = 300)]
     team_timeout_ms: u64,
+    /// Where a defender hears its teammates: `direct` (each other's /gsg/team/state) or `relay`
+    /// (the team relay's /gsg/team/states; docs/ros2.md, "The team relay").
+    #[arg(long, value_enum, default_value = "direct")]
+    team: TeamArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum TeamArg {
+    Direct,
+    Relay,
+}
+
+impl From<TeamArg> for crate::agent::TeamMode {
+    fn from(t: TeamArg) -> Self {
+        match t {
+            TeamArg::Direct => crate::agent::TeamMode::Direct,
+            TeamArg::Relay => crate::agent::TeamMode::Relay,
+        }
+    }
+}
+
+#[derive(ClapArgs)]
+pub struct TeamRelayArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// The defenders' team timeout: the relay sends a step with the states heard so far after
+    /// 0.8 of it.
+    #[arg(long, default_value_t = 300)]
+    team_timeout_ms: u64,
 }
 
 #[derive(ClapArgs)]
@@ -415,6 +447,7 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 ("id".to_string(), PV::Integer(g.id as i64)),
                 ("policy".to_string(), PV::String(path_param(&g.policy))),
                 ("team_timeout_ms".to_string(), PV::Integer(g.team_timeout_ms as i64)),
+                ("team".to_string(), PV::String(crate::agent::TeamMode::from(g.team).name().to_string())),
             ]);
             let policy = match (&g.policy, networks) {
                 (None, _) => None,
@@ -427,9 +460,22 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 id,
                 policy,
                 team_timeout: Duration::from_millis(g.team_timeout_ms),
+                team: g.team.into(),
             });
             crate::common::print_published();
             r
+        }
+        Node::TeamRelay(r) => {
+            let l = r.scenario.load()?;
+            let mut params = crate::common::scenario_params(&r.scenario.scenario, &l.game);
+            params.push(("team_timeout_ms".to_string(), PV::Integer(r.team_timeout_ms as i64)));
+            let res = crate::relay::run(crate::relay::RelayConfig {
+                params,
+                game: l.game,
+                team_timeout: Duration::from_millis(r.team_timeout_ms),
+            });
+            crate::common::print_published();
+            res
         }
         Node::Clock => {
             let r = crate::clock::run();

@@ -37,6 +37,7 @@ pub mod pace;
 pub mod plan;
 pub mod protocol;
 pub mod recorder;
+pub mod relay;
 pub mod replay;
 pub mod ros_types;
 pub mod security;

@@ -48,6 +48,8 @@ pub struct GraphOptions {
     /// topics), set through [`crate::common::DDS_COPIES_VAR`]; `None`: the nodes inherit the
     /// launcher's environment (unset: once).
     pub copies: Option<u8>,
+    /// Where the defenders hear each other: directly, or through the `team_relay` node.
+    pub team: crate::agent::TeamMode,
 }
 
 /// What the world does when an agent's action is late (docs/ros2.md, "Loss and partitions").
@@ -105,6 +107,9 @@ impl PlannedNode {
     }
 }
 
+/// The team relay's node name (`gsg launch --team relay`).
+pub const RELAY: &str = "team_relay";
+
 /// The team timeout a defender gets for a world step timeout: 0.6 of it, at least 1 ms.
 pub fn team_timeout_ms(step_timeout_ms: u64) -> u64 {
     (step_timeout_ms * 3 / 5).max(1)
@@ -146,13 +151,23 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
     if !o.no_clock {
         nodes.push(node("clock", "clock", false));
     }
+    let team_timeout_ms = o.lockstep.timeouts_ms(o.step_timeout_ms).1.to_string();
+    if o.team == crate::agent::TeamMode::Relay {
+        let mut n = node(RELAY, "team-relay", false);
+        scenario(&mut n);
+        n.opt("--team-timeout-ms", &team_timeout_ms);
+        nodes.push(n);
+    }
     for id in game.agent_ids() {
         let defender = id.role != gsg_core::Role::Attacker;
         let mut n = node(id.to_string(), "agent", defender && o.policy.is_some());
         n.opt("--role", id.role.name()).opt("--id", id.index.to_string());
         scenario(&mut n);
         if defender {
-            n.opt("--team-timeout-ms", o.lockstep.timeouts_ms(o.step_timeout_ms).1.to_string());
+            n.opt("--team-timeout-ms", &team_timeout_ms);
+            if o.team == crate::agent::TeamMode::Relay {
+                n.opt("--team", "relay");
+            }
             match &o.policy {
                 Some(p) => n.opt("--policy", p),
                 None => n.arg("--random-patrol"),
@@ -248,6 +263,24 @@ mod tests {
         let exact = graph(&game, &o);
         assert_eq!(flag(&exact, "world", "--step-timeout-ms"), "30000");
         assert_eq!(flag(&exact, "ranger_1", "--team-timeout-ms"), "30000");
+    }
+
+    #[test]
+    fn the_team_relay_starts_before_the_agents_and_only_defenders_use_it() {
+        let game = gsg_scenario::load("ms-10").unwrap().game;
+        let mut o = opts();
+        assert!(!graph(&game, &o).iter().any(|n| n.name == RELAY || words(n).contains(&"--team".to_string())));
+        o.team = crate::agent::TeamMode::Relay;
+        let plan = graph(&game, &o);
+        let at = |name: &str| plan.iter().position(|n| n.name == name).unwrap();
+        assert!(at("clock") < at(RELAY) && at(RELAY) < at("drone_0"));
+        let relay = &plan[at(RELAY)];
+        assert_eq!((relay.kind, relay.network, relay.respawn), ("team-relay", false, true));
+        assert!(words(relay).windows(2).any(|w| w == ["--team-timeout-ms", "300"]));
+        for n in &plan {
+            let relayed = words(n).windows(2).any(|w| w == ["--team", "relay"]);
+            assert_eq!(relayed, n.name.starts_with("drone") || n.name.starts_with("ranger"), "{}", n.name);
+        }
     }
 
     #[test]

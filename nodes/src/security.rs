@@ -4,8 +4,8 @@
 //! per node: [`create_keystore`]), and how a node finds its enclave from ROS 2's environment
 //! variables ([`enclave_from_env`], pure). RustDDS's `security` feature does the protocol.
 //!
-//! Invariant: an attacker's enclave can neither read `/gsg/drones/notify` or `/gsg/team/state`
-//! nor write any action topic but its own; only the world writes sensors and reads actions.
+//! Invariant: an attacker's enclave can neither read `/gsg/drones/notify`, `/gsg/team/state` or
+//! `/gsg/team/states` nor write any action topic but its own; only the world writes sensors and reads actions.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -50,8 +50,8 @@ fn rt(relative: &str) -> String {
 /// `None` for a name the graph has no rule for (it gets no enclave).
 pub fn access(game: &Game, name: &str) -> Option<Access> {
     use gsg_msgs::topics::{
-        DEPLOYMENT, DRONES_NOTIFY, DRONES_SIGNAL, EPISODE_SUMMARY, GET_DEPLOYMENT, TEAM_STATE, WORLD_STATE, action,
-        sensor,
+        DEPLOYMENT, DRONES_NOTIFY, DRONES_SIGNAL, EPISODE_SUMMARY, GET_DEPLOYMENT, TEAM_STATE, TEAM_STATES,
+        WORLD_STATE, action, sensor,
     };
     let mut a = Access::default();
     // Every ROS 2 node: its discovery info, /rosout, parameter events and its own parameter services.
@@ -86,6 +86,11 @@ pub fn access(game: &Game, name: &str) -> Option<Access> {
             a.subscribe.push(rt(WORLD_STATE));
             a.publish.push("rt/clock".into());
         }
+        // The team relay: the defenders' team states in, the team's sample out.
+        crate::plan::RELAY => {
+            a.subscribe.push(rt(TEAM_STATE));
+            a.publish.push(rt(TEAM_STATES));
+        }
         // Trusted observers: every gsg topic and /clock, writing none.
         "recorder" | "foxglove" => a.subscribe.push("rt/gsg/*".into()),
         _ => {
@@ -98,10 +103,11 @@ pub fn access(game: &Game, name: &str) -> Option<Access> {
                         a.publish.push(rt(t));
                         a.subscribe.push(rt(t));
                     }
+                    a.subscribe.push(rt(TEAM_STATES));
                 }
                 Role::Ranger => {
                     a.publish.push(rt(TEAM_STATE));
-                    for t in [TEAM_STATE, DRONES_SIGNAL, DRONES_NOTIFY] {
+                    for t in [TEAM_STATE, TEAM_STATES, DRONES_SIGNAL, DRONES_NOTIFY] {
                         a.subscribe.push(rt(t));
                     }
                 }
@@ -501,9 +507,24 @@ mod tests {
     }
 
     #[test]
+    fn only_the_team_relay_writes_team_states_and_only_defenders_read_them() {
+        let g = game();
+        let relay = access(&g, crate::plan::RELAY).unwrap();
+        let gsg = |v: &[String]| v.iter().filter(|t| t.starts_with("rt/gsg/")).cloned().collect::<Vec<_>>();
+        assert_eq!(gsg(&relay.publish), ["rt/gsg/team/states"]);
+        assert_eq!(gsg(&relay.subscribe), ["rt/gsg/team/state"]);
+        for id in g.agent_ids() {
+            let a = access(&g, &id.to_string()).unwrap();
+            assert!(!a.publish.iter().any(|t| t.ends_with("team/states")), "{id}");
+            let reads = a.subscribe.iter().any(|t| t.ends_with("team/states"));
+            assert_eq!(reads, id.role != Role::Attacker, "{id}");
+        }
+    }
+
+    #[test]
     fn only_the_world_writes_sensors_and_reads_actions() {
         let g = game();
-        for n in ["world", "allocator", "clock", "recorder", "drone_0", "ranger_1", "attacker_1"] {
+        for n in ["world", "allocator", "clock", "recorder", "team_relay", "drone_0", "ranger_1", "attacker_1"] {
             let a = access(&g, n).unwrap();
             let writes_sensor = a.publish.iter().any(|t| t.ends_with("/sensor"));
             let reads_action = a.subscribe.iter().any(|t| t.ends_with("/action"));

@@ -3,6 +3,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Subcommand;
 use gsg_core::{DroneAction, Env, Move, PatrolPolicy, PolicyContext, RandomPatrol};
+use gsg_nodes::agent::TeamMode;
 use std::path::PathBuf;
 
 #[derive(Subcommand)]
@@ -64,6 +65,9 @@ pub enum Command {
         /// --scenario S`), as `gsg launch --secure`.
         #[arg(long, value_name = "KEYSTORE")]
         secure: Option<std::path::PathBuf>,
+        /// How the defenders hear each other, as `gsg launch --team`.
+        #[arg(long, value_enum, default_value = "direct")]
+        team: gsg_nodes::cli::TeamArg,
         #[arg(long)]
         json: bool,
     },
@@ -117,6 +121,10 @@ pub enum Command {
         grids: Vec<usize>,
         #[arg(long, value_delimiter = ',', default_value = "5,10,17,30")]
         agents: Vec<usize>,
+        /// The team modes to run each configuration with (`gsg launch --team`), in turn:
+        /// `direct,relay` measures both side by side.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "direct")]
+        teams: Vec<gsg_nodes::cli::TeamArg>,
         /// Episodes per configuration (episode 0 is the warm-up on both sides).
         #[arg(long, default_value_t = 4)]
         episodes: u64,
@@ -152,10 +160,14 @@ pub fn run(a: Command) -> Result<()> {
         Command::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
         Command::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
         Command::Nearest { embedding, scenario, queries, json } => bench_nearest(&embedding, &scenario, queries, json),
-        Command::Dds { scenario, episodes, seed, policy, record, phases, secure, json } => {
-            bench_dds(DdsRun { scenario: &scenario, episodes, seed, policy, record, phases, secure }, json)
+        Command::Dds { scenario, episodes, seed, policy, record, phases, secure, team, json } => bench_dds(
+            DdsRun { scenario: &scenario, episodes, seed, policy, record, phases, secure, team: team.into() },
+            json,
+        ),
+        Command::Scale { grids, agents, teams, episodes, out, json } => {
+            let teams: Vec<TeamMode> = teams.into_iter().map(Into::into).collect();
+            bench_scale(&grids, &agents, &teams, episodes, out, json)
         }
-        Command::Scale { grids, agents, episodes, out, json } => bench_scale(&grids, &agents, episodes, out, json),
     }
 }
 
@@ -631,7 +643,14 @@ fn agent_split(n: usize) -> Result<(usize, usize, usize)> {
     Ok((n - rangers - attackers, rangers, attackers))
 }
 
-fn bench_scale(grids: &[usize], agents: &[usize], episodes: u64, out: Option<PathBuf>, json: bool) -> Result<()> {
+fn bench_scale(
+    grids: &[usize],
+    agents: &[usize],
+    teams: &[TeamMode],
+    episodes: u64,
+    out: Option<PathBuf>,
+    json: bool,
+) -> Result<()> {
     let dir = std::env::temp_dir().join(format!("gsg-bench-scale-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut rows = Vec::new();
@@ -645,42 +664,47 @@ fn bench_scale(grids: &[usize], agents: &[usize], episodes: u64, out: Option<Pat
             sc.validate().with_context(|| format!("grid {grid}, {n} agents"))?;
             let path = dir.join(format!("{}.toml", sc.name));
             std::fs::write(&path, toml::to_string(&sc)?).with_context(|| format!("writing {}", path.display()))?;
-            eprintln!("bench scale: grid {grid}, {drones}/{rangers}/{attackers} agents ...");
             let scenario = path.display().to_string();
-            let v = measure_dds(DdsRun {
-                scenario: &scenario,
-                episodes,
-                seed: 0,
-                policy: None,
-                record: false,
-                phases: true,
-                secure: None,
-            })?;
-            let rate = |k: &str| v[k]["steps_per_s"].as_f64().unwrap_or(0.0);
-            let sent = v["phases"]["udp_datagrams_per_step"]["sent"].as_f64();
-            rows.push(serde_json::json!({
-                "grid": grid, "agents": n, "drones": drones, "rangers": rangers, "attackers": attackers,
-                "processes": v["graph"]["processes"], "in_process_steps_per_s": rate("in_process"),
-                "dds_steps_per_s": rate("dds"), "datagrams_sent_per_step": sent,
-                "missing_actions": v["dds"]["missing_actions"],
-            }));
+            for &team in teams {
+                eprintln!("bench scale: grid {grid}, {drones}/{rangers}/{attackers} agents, team {} ...", team.name());
+                let v = measure_dds(DdsRun {
+                    scenario: &scenario,
+                    episodes,
+                    seed: 0,
+                    policy: None,
+                    record: false,
+                    phases: true,
+                    secure: None,
+                    team,
+                })?;
+                let rate = |k: &str| v[k]["steps_per_s"].as_f64().unwrap_or(0.0);
+                let sent = v["phases"]["udp_datagrams_per_step"]["sent"].as_f64();
+                rows.push(serde_json::json!({
+                    "grid": grid, "agents": n, "drones": drones, "rangers": rangers, "attackers": attackers,
+                    "team": team.name(),
+                    "processes": v["graph"]["processes"], "in_process_steps_per_s": rate("in_process"),
+                    "dds_steps_per_s": rate("dds"), "datagrams_sent_per_step": sent,
+                    "missing_actions": v["dds"]["missing_actions"],
+                }));
+            }
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
     let mut md = String::from(
-        "| grid | agents (drones/rangers/attackers) | processes | in-process steps/s | DDS graph steps/s | in-process / DDS | UDP datagrams sent per step | missing actions |\n|---|---|---|---|---|---|---|---|\n",
+        "| grid | agents (drones/rangers/attackers) | team | processes | in-process steps/s | DDS graph steps/s | in-process / DDS | UDP datagrams sent per step | missing actions |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in &rows {
         let (a, b) =
             (r["in_process_steps_per_s"].as_f64().unwrap_or(0.0), r["dds_steps_per_s"].as_f64().unwrap_or(0.0));
         let sent = r["datagrams_sent_per_step"].as_f64().map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
         md.push_str(&format!(
-            "| {} | {} ({}/{}/{}) | {} | {a:.0} | {b:.1} | {:.0}x | {sent} | {} |\n",
+            "| {} | {} ({}/{}/{}) | {} | {} | {a:.0} | {b:.1} | {:.0}x | {sent} | {} |\n",
             r["grid"],
             r["agents"],
             r["drones"],
             r["rangers"],
             r["attackers"],
+            r["team"].as_str().unwrap_or("direct"),
             r["processes"],
             a / b.max(1e-9),
             r["missing_actions"]
@@ -695,14 +719,25 @@ fn bench_scale(grids: &[usize], agents: &[usize], episodes: u64, out: Option<Pat
         std::fs::write(out.join("scale.md"), &md).with_context(|| format!("writing {}", out.display()))?;
         std::fs::write(out.join("scale.json"), serde_json::to_string_pretty(&report)?)?;
         let mut series = Vec::new();
+        let point = |r: &serde_json::Value, key: &str| {
+            (r["agents"].as_f64().unwrap_or(0.0), r[key].as_f64().unwrap_or(0.0).max(1e-3).log10())
+        };
         for &grid in grids {
-            for (label, key) in [("in-process", "in_process_steps_per_s"), ("DDS", "dds_steps_per_s")] {
+            // In-process does not depend on the team mode: its first run's rows.
+            let first = teams.first().map(|t| t.name()).unwrap_or("direct");
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r["grid"] == grid && r["team"] == first)
+                .map(|r| point(r, "in_process_steps_per_s"))
+                .collect();
+            series.push((format!("{grid}x{grid} in-process"), pts));
+            for team in teams {
                 let pts: Vec<(f64, f64)> = rows
                     .iter()
-                    .filter(|r| r["grid"] == grid)
-                    .map(|r| (r["agents"].as_f64().unwrap_or(0.0), r[key].as_f64().unwrap_or(0.0).max(1e-3).log10()))
+                    .filter(|r| r["grid"] == grid && r["team"] == team.name())
+                    .map(|r| point(r, "dds_steps_per_s"))
                     .collect();
-                series.push((format!("{grid}x{grid} {label}"), pts));
+                series.push((format!("{grid}x{grid} DDS, team {}", team.name()), pts));
             }
         }
         let title = "Cost growth: steps per second (log10)";
@@ -728,11 +763,13 @@ struct DdsRun<'a> {
     phases: bool,
     /// A DDS Security keystore (`gsg launch --secure`).
     secure: Option<PathBuf>,
+    /// How the defenders hear each other (`gsg launch --team`).
+    team: TeamMode,
 }
 
 /// Plays `run`; the report as JSON (`gsg bench dds --json`).
 fn measure_dds(run: DdsRun<'_>) -> Result<serde_json::Value> {
-    let DdsRun { scenario, episodes, seed, policy, record, phases, secure } = run;
+    let DdsRun { scenario, episodes, seed, policy, record, phases, secure, team } = run;
     use std::io::BufRead;
     use std::process::Command;
     use std::time::Instant;
@@ -771,6 +808,7 @@ fn measure_dds(run: DdsRun<'_>) -> Result<serde_json::Value> {
     if let Some(k) = &secure {
         cmd.arg("--secure").arg(k);
     }
+    cmd.args(["--team", team.name()]);
     let bag_dir = std::env::temp_dir().join(format!("gsg-bench-record-{}", std::process::id()));
     if record {
         let _ = std::fs::remove_dir_all(&bag_dir);
@@ -853,7 +891,8 @@ fn measure_dds(run: DdsRun<'_>) -> Result<serde_json::Value> {
         "policy": policy_name,
         "episodes": episodes,
         "graph": {"drones": g.n_drones(), "rangers": g.n_rangers(), "attackers": g.n_attackers(),
-                  "processes": 3 + g.n_drones() + g.n_rangers() + g.n_attackers()},
+                  "processes": 3 + usize::from(team == TeamMode::Relay) + g.n_drones() + g.n_rangers() + g.n_attackers(),
+                  "team": team.name()},
         "in_process": {"steps": steps_in, "seconds": in_secs, "steps_per_s": rate_in,
                        "timed": "episodes 1.., batch-1 decisions, one libtorch thread"},
         "dds": {"steps": dds_steps, "seconds": dds_secs, "steps_per_s": rate_dds,

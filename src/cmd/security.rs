@@ -28,11 +28,13 @@ pub fn run(a: Command) -> Result<()> {
         Command::Keystore { dir, scenario, days } => {
             anyhow::ensure!((1..=36_500).contains(&days), "--days {days}: between 1 and 36500");
             let l = gsg_nodes::cli::load_scenario(&scenario, None, None)?;
-            // Every node a launch of this scenario can start, the recorder and the bridge included.
+            // Every node a launch of this scenario can start, the recorder, the bridge and the
+            // team relay included.
             let options = gsg_nodes::plan::GraphOptions {
                 scenario: scenario.clone(),
                 record: Some(PathBuf::from("bag")),
                 foxglove: Some(0),
+                team: gsg_nodes::agent::TeamMode::Relay,
                 ..Default::default()
             };
             let nodes = gsg_nodes::plan::graph(&l.game, &options);

@@ -6,9 +6,11 @@
 # its loopback; /gsg/team/state may carry only the heartbeats piggy-backed on its DATA (final
 # flag set) and the one each writer sends a reader when it matches it. Unpatched RustDDS 0.15.1
 # sent about 180 periodic ones a second there (10 Hz to every reader).
-# Then the same graph with `--copies 2` (third_party/patches/rustdds-0.15.1-best-effort-copies.diff):
-# each team-state sample must reach each best-effort reader twice, each signal or notify sample
-# (reliable readers) once, and without it (the first run) each team state once.
+# Then the same graph with `--copies 2` (third_party/patches/rustdds-0.15.1-best-effort-copies.diff)
+# and the clock node: each team-state sample must reach each best-effort reader twice, each world
+# state the clock's reliable reader once, and without it (the first run) each team state once.
+# (Until 2026-12-24 the reliable readers checked were the agents' of drones/signal and notify,
+# which are best effort since.)
 #
 # Usage: tests/peers/heartbeat_census.sh [SECONDS]   (default 8); GSG_BIN=path to skip the build.
 set -euo pipefail
@@ -24,9 +26,9 @@ fi
 netns_up heartbeat_census
 out="$(mktemp)"
 trap 'rm -f "$out" "$out.1" "$out.2"' EXIT
-census() { # COPIES: the census JSON of SECONDS of the ms-10 graph launched with --copies COPIES
+census() { # COPIES [FLAG...]: the census JSON of SECONDS of the ms-10 graph launched with --copies COPIES
   python3 "$repo/scripts/probes/rtps_census.py" "$seconds" -- \
-    "$GSG_BIN" launch --host-network --scenario ms-10 --episodes 100000 --no-clock --copies "$1" >"$out" 2>/dev/null || true
+    "$GSG_BIN" launch --host-network --scenario ms-10 --episodes 100000 --copies "$1" "${@:2}" >"$out" 2>/dev/null || true
   sed -n '/^{/,$p' "$out"
 }
 share() { # COPIES TOPIC... : the share of (sample, destination) pairs of TOPICs sent exactly COPIES times
@@ -39,7 +41,7 @@ k = sum(d.get(t, {}).get(want, 0) for t in topics)
 print(f"{k / n:.3f} {n}" if n else "0 0")
 ' "$1" "${@:2}"
 }
-census 1 >"$out.1"
+census 1 --no-clock >"$out.1"
 python3 -c '
 import json, sys
 d = json.load(sys.stdin)
@@ -58,8 +60,8 @@ print("heartbeat_census: ok")
 census 2 >"$out.2"
 read -r once1 n1 <<<"$(share "$out.1" 1 rt/gsg/team/state)"
 read -r twice n2 <<<"$(share "$out.2" 2 rt/gsg/team/state)"
-read -r once2 n3 <<<"$(share "$out.2" 1 rt/gsg/drones/signal rt/gsg/drones/notify)"
-echo "heartbeat_census: copies 1: $once1 of $n1 team-state deliveries sent once; copies 2: $twice of $n2 sent twice, $once2 of $n3 signal/notify deliveries (reliable readers) sent once"
+read -r once2 n3 <<<"$(share "$out.2" 1 rt/gsg/world/state)"
+echo "heartbeat_census: copies 1: $once1 of $n1 team-state deliveries sent once; copies 2: $twice of $n2 sent twice, $once2 of $n3 world-state deliveries (the clock's reliable reader) sent once"
 python3 -c "import sys; a, b, c, n1, n2, n3 = map(float, sys.argv[1:]); sys.exit(0 if a >= 0.95 and b >= 0.9 and c >= 0.9 and min(n1, n2) >= 500 and n3 >= 20 else 1)" \
   "$once1" "$twice" "$once2" "$n1" "$n2" "$n3" || { echo "heartbeat_census: copies not as asked"; exit 1; }
 echo "heartbeat_census: copies ok"

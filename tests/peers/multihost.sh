@@ -11,7 +11,8 @@
 # Loss: GSG_LOSS_PERCENT=L drops L% of the UDP datagrams arriving at each host (nftables, `numgen
 # random`, inside the hosts' namespaces only); GSG_STEP_TIMEOUT_MS sets the world's step timeout
 # (default 20000); GSG_LOCKSTEP=exact|realtime and GSG_RESEND_MS as `gsg launch --lockstep`,
-# `--resend-ms`; GSG_DDS_COPIES=N as `gsg launch --copies N`; GSG_RATE=HZ paces the world (`--rate`). Partition: GSG_PARTITION=H:AT:FOR cuts
+# `--resend-ms`; GSG_DDS_COPIES=N as `gsg launch --copies N`; GSG_TEAM=relay as `gsg launch --team
+# relay` (the team relay runs on host a); GSG_RATE=HZ paces the world (`--rate`). Partition: GSG_PARTITION=H:AT:FOR cuts
 # host H (a, b or c) off for FOR seconds, AT seconds after host a started (every datagram in and
 # out of H dropped), then heals it; H:AT:FOR:out drops only what H sends (H hears the others,
 # they do not hear H), and AT 0 cuts it before any host starts. GSG_SECURE=1 runs the graph
@@ -67,7 +68,9 @@ cleanup() {
 pids=()
 trap cleanup EXIT
 common=(--host-network --scenario ss-10 --episodes "$episodes" --seed 7 --policy "$root/policies/ss-10" --step-timeout-ms "${GSG_STEP_TIMEOUT_MS:-20000}"
-  --lockstep "${GSG_LOCKSTEP:-realtime}" --resend-ms "${GSG_RESEND_MS:-5}" ${GSG_RATE:+--rate "$GSG_RATE"})
+  --lockstep "${GSG_LOCKSTEP:-realtime}" --resend-ms "${GSG_RESEND_MS:-5}" ${GSG_RATE:+--rate "$GSG_RATE"} --team "${GSG_TEAM:-direct}")
+a_nodes=world,allocator,clock
+if [ "${GSG_TEAM:-direct}" = relay ]; then a_nodes+=,team_relay; fi
 if [ "${GSG_SECURE:-0}" = 1 ]; then
   "$GSG_BIN" security keystore "$logs/keystore" --scenario ss-10 --days 1 >"$logs/keystore.log" 2>&1 \
     || { echo "multihost: FAILED (gsg security keystore)"; cat "$logs/keystore.log"; exit 1; }
@@ -110,7 +113,7 @@ if [ -n "${GSG_PARTITION:-}" ]; then
   ) &
   pids+=($!)
 fi
-timeout 300 ip netns exec a env GSG_STEP_TIMING=1 "$GSG_BIN" launch "${common[@]}" --only world,allocator,clock --trace "$logs/dds.jsonl" \
+timeout 300 ip netns exec a env GSG_STEP_TIMING=1 "$GSG_BIN" launch "${common[@]}" --only "$a_nodes" --trace "$logs/dds.jsonl" \
   >"$logs/a.log" 2>&1
 a_rc=$?
 wall_ms=$(( ($(date +%s%N) - start_ns) / 1000000 ))
@@ -123,7 +126,7 @@ steps=$(sed -n 's/^summary .*"steps":\([0-9]*\).*/\1/p' "$logs/a.log" | awk '{ s
 resent=$(sed -n 's/^summary .*"resent_sensors":\([0-9]*\).*/\1/p' "$logs/a.log" | awk '{ s += $1 } END { print s + 0 }')
 # Steps per second from episode 1 on (the world's step stamps; episode 0 has the discovery).
 rate=$(awk '$1 == "timing" && $2 == "world" && $3 == "step" && $4 >= 1 { n++; if (!f) f = $6; l = $6 } END { if (n > 1) printf "%.1f", (n - 1) / ((l - f) / 1e9); else print "n/a" }' "$logs/a.log")
-echo "---- host a (world, allocator, clock): exit $a_rc, $summaries/$episodes summaries, $steps steps, $missing missing actions, $resent sensors sent again, $rate steps/s from episode 1, ${wall_ms} ms from host a's start (start-up included); lockstep ${GSG_LOCKSTEP:-realtime}, copies ${GSG_DDS_COPIES:-1}"
+echo "---- host a (world, allocator, clock): exit $a_rc, $summaries/$episodes summaries, $steps steps, $missing missing actions, $resent sensors sent again, $rate steps/s from episode 1, ${wall_ms} ms from host a's start (start-up included); lockstep ${GSG_LOCKSTEP:-realtime}, copies ${GSG_DDS_COPIES:-1}, team ${GSG_TEAM:-direct}"
 if [ "${GSG_LOSS_PERCENT:-0}" != 0 ]; then
   for h in a b c; do
     echo "---- host $h dropped (${GSG_LOSS_PERCENT}% of UDP in): $(ip netns exec "$h" nft list chain inet loss input | grep -o 'packets [0-9]*')"

@@ -91,6 +91,12 @@ EXPECTED = {
         ("missing_actions", "uint32", False),
         ("rejected_messages", "uint32", False),
     ],
+    "gsg_msgs/msg/TeamStates": [
+        HEADER,
+        ("episode", "uint64", False),
+        ("t", "uint32", False),
+        ("states", "gsg_msgs/TeamState", True),
+    ],
     "gsg_msgs/msg/Deployment": [
         HEADER,
         ("episode", "uint64", False),

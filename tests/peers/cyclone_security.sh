@@ -54,9 +54,9 @@ cd "$root"
 # Cyclone had processed the final handshake message (fixed by the vendored
 # key-exchange-after-final patch: 0 of 17 runs failed, 4 of 10 before); the listener's (the
 # world never sees Cyclone's final handshake message, 3 of 17 runs) is mitigated by the
-# stateless-reader-depth patch (0 of 5 runs since: too few to be sure; docs/ros2.md,
-# "Security"), so the peers start first and there are up to three attempts; three failures fail
-# the test.
+# stateless-reader-depth patch (0 of 25 runs since, 2026-12-22 and 24, graph first; docs/ros2.md,
+# "Security"). The peers still start first and there are up to three attempts (each failed one
+# is printed); three failures fail the test.
 attempt() {
   # Cyclone's peers start before the graph (2026-12-20: 5 of 6 first attempts passed that way).
   CYCLONEDDS_URI="$(uri recorder)" "$VENV/bin/python" "$here/cyclone_secure_peer.py" listen 25 >"$work/listen.out" 2>&1 &

@@ -63,10 +63,11 @@ impl TeamRelay {
         row.states.iter().map(Option::is_some).collect()
     }
 
-    /// Files defender `k`'s state `m` (arrived at `now`); returns the step to publish now, if any:
-    /// the step once every waited-for defender is heard, and a step already sent again whenever a
-    /// state of it arrives (late, or repeated because a defender missed the relay's sample).
-    pub fn offer(&mut self, k: usize, m: TeamState, now: Instant) -> Option<(u64, u32)> {
+    /// Files defender `k`'s state `m` (arrived at `now`); returns the sample to publish now, if
+    /// any: the step once every waited-for defender is heard, and a step already sent again when a
+    /// state of it arrives late, or is repeated (a defender missed the relay's sample) at least
+    /// [`REPEAT_GAP`] after the step last went out.
+    pub fn offer(&mut self, k: usize, m: TeamState, now: Instant) -> Option<TeamStates> {
         if k >= self.team {
             return None;
         }
@@ -91,25 +92,26 @@ impl TeamRelay {
         if let Some(at) = row.sent {
             if fresh || now.saturating_duration_since(at) >= REPEAT_GAP {
                 row.sent = Some(now);
-                return Some(key);
+                return self.sample(key);
             }
             return None;
         }
         if self.wait.complete(NOBODY, &Self::heard(row)) {
-            return Some(self.sent(key, now));
+            return self.sent(key, now);
         }
         None
     }
 
-    /// The steps whose wait ran out by `now` (sent with the states heard so far), earliest first.
-    pub fn expired(&mut self, now: Instant) -> Vec<(u64, u32)> {
+    /// The samples of the steps whose wait ran out by `now` (with the states heard so far),
+    /// earliest first.
+    pub fn expired(&mut self, now: Instant) -> Vec<TeamStates> {
         let due: Vec<(u64, u32)> = self
             .rows
             .iter()
             .filter(|(_, r)| r.sent.is_none() && now.saturating_duration_since(r.opened) >= self.timeout)
             .map(|(&k, _)| k)
             .collect();
-        due.into_iter().map(|k| self.sent(k, now)).collect()
+        due.into_iter().filter_map(|k| self.sent(k, now)).collect()
     }
 
     /// When the next unsent step's wait runs out.
@@ -117,20 +119,21 @@ impl TeamRelay {
         self.rows.values().filter(|r| r.sent.is_none()).map(|r| r.opened + self.timeout).min()
     }
 
-    /// Marks `key` sent for the first time: its defenders' attendance counts for [`TeamWait`], and
-    /// the steps sent before it are over (a defender got this step's sensor, so the world has
-    /// finished every earlier step). An earlier step not yet sent waits for its own timeout.
-    fn sent(&mut self, key: (u64, u32), now: Instant) -> (u64, u32) {
-        if let Some(row) = self.rows.get_mut(&key) {
-            row.sent = Some(now);
-            let heard = Self::heard(row);
-            self.wait.record(NOBODY, &heard);
-        }
+    /// Marks `key` sent for the first time and returns its sample: its defenders' attendance
+    /// counts for [`TeamWait`], and the steps sent before it are over (a defender got this step's
+    /// sensor, so the world has finished every earlier step). An earlier step not yet sent waits
+    /// for its own timeout.
+    fn sent(&mut self, key: (u64, u32), now: Instant) -> Option<TeamStates> {
+        let row = self.rows.get_mut(&key)?;
+        row.sent = Some(now);
+        let heard = Self::heard(row);
+        self.wait.record(NOBODY, &heard);
+        let sample = self.sample(key);
         self.rows.retain(|&k, r| k >= key || r.sent.is_none());
-        key
+        sample
     }
 
-    /// The sample of step `key`: the states heard, in defender order.
+    /// The sample of step `key` (open or sent, not yet closed): the states heard, in defender order.
     pub fn sample(&self, key: (u64, u32)) -> Option<TeamStates> {
         let row = self.rows.get(&key)?;
         let states: Vec<TeamState> = row.states.iter().flatten().cloned().collect();
@@ -163,13 +166,9 @@ pub fn run(cfg: RelayConfig) -> Result<()> {
     log(&format!("relaying team/state to team/states for {team} defenders (wait {} ms)", timeout.as_millis()));
     let mut relay = TeamRelay::new(team, timeout);
     let mut stream = Box::pin(states_sub.async_stream());
-    let publish = |relay: &TeamRelay, key: (u64, u32)| {
-        if let Some(s) = relay.sample(key) {
-            match relay_pub.publish(s) {
-                Ok(()) => count_published(topics::TEAM_STATES),
-                Err(e) => log(&format!("publishing team/states failed: {e:?}")),
-            }
-        }
+    let publish = |s: TeamStates| match relay_pub.publish(s) {
+        Ok(()) => count_published(topics::TEAM_STATES),
+        Err(e) => log(&format!("publishing team/states failed: {e:?}")),
     };
     while !stopping() {
         let until = relay.next_deadline().unwrap_or_else(|| Instant::now() + Duration::from_millis(100));
@@ -179,15 +178,15 @@ pub fn run(cfg: RelayConfig) -> Result<()> {
                     log(&format!("ignored a team state from unknown agent {:?}", m.agent_id));
                     continue;
                 };
-                if let Some(key) = relay.offer(k, m, Instant::now()) {
-                    publish(&relay, key);
+                if let Some(s) = relay.offer(k, m, Instant::now()) {
+                    publish(s);
                 }
             }
             Some(Err(e)) => log(&format!("undecodable sample on team/state: {e:?}")),
             None => {}
         }
-        for key in relay.expired(Instant::now()) {
-            publish(&relay, key);
+        for s in relay.expired(Instant::now()) {
+            publish(s);
         }
     }
     Ok(())
@@ -203,21 +202,30 @@ mod tests {
 
     const MS: Duration = Duration::from_millis(1);
 
+    /// The step of a sample.
+    fn key(s: Option<TeamStates>) -> Option<(u64, u32)> {
+        s.map(|s| (s.episode, s.t))
+    }
+
+    fn keys(v: Vec<TeamStates>) -> Vec<(u64, u32)> {
+        v.into_iter().map(|s| (s.episode, s.t)).collect()
+    }
+
     #[test]
     fn a_step_goes_out_once_every_defender_is_heard_and_again_on_a_repeat() {
         let t0 = Instant::now();
         let mut r = TeamRelay::new(3, 100 * MS);
-        assert_eq!(r.offer(0, state(0, 0, 0), t0), None);
-        assert_eq!(r.offer(2, state(2, 0, 0), t0), None);
-        assert_eq!(r.offer(1, state(1, 0, 0), t0), Some((0, 0)));
+        assert_eq!(key(r.offer(0, state(0, 0, 0), t0)), None);
+        assert_eq!(key(r.offer(2, state(2, 0, 0), t0)), None);
+        assert_eq!(key(r.offer(1, state(1, 0, 0), t0)), Some((0, 0)));
         let s = r.sample((0, 0)).unwrap();
         assert_eq!(s.states.iter().map(|m| m.agent_id.as_str()).collect::<Vec<_>>(), ["drone_0", "drone_1", "drone_2"]);
         // A repeated state (a defender lost the relay's sample): the same sample again, once for
         // the repeats that come together.
-        assert_eq!(r.offer(1, state(1, 0, 0), t0), None, "within REPEAT_GAP of the first");
+        assert_eq!(key(r.offer(1, state(1, 0, 0), t0)), None, "within REPEAT_GAP of the first");
         let later = t0 + REPEAT_GAP;
-        assert_eq!(r.offer(1, state(1, 0, 0), later), Some((0, 0)));
-        assert_eq!(r.offer(0, state(0, 0, 0), later), None);
+        assert_eq!(key(r.offer(1, state(1, 0, 0), later)), Some((0, 0)));
+        assert_eq!(key(r.offer(0, state(0, 0, 0), later)), None);
         assert_eq!(r.sample((0, 0)).unwrap(), s);
         assert!(r.expired(t0 + 1000 * MS).is_empty(), "nothing left unsent");
     }
@@ -229,43 +237,54 @@ mod tests {
         let mut r = TeamRelay::new(2, timeout);
         let mut now = t0;
         for t in 0..crate::agent::SILENT_AFTER {
-            assert_eq!(r.offer(0, state(0, 0, t), now), None);
+            assert_eq!(key(r.offer(0, state(0, 0, t), now)), None);
             assert_eq!(r.next_deadline(), Some(now + timeout));
             assert!(r.expired(now + timeout - MS).is_empty());
             now += timeout;
-            assert_eq!(r.expired(now), vec![(0, t)]);
+            assert_eq!(keys(r.expired(now)), vec![(0, t)]);
             assert_eq!(r.sample((0, t)).unwrap().states.len(), 1, "the partial step");
         }
         assert!(!r.waits_for(1));
         let t = crate::agent::SILENT_AFTER;
-        assert_eq!(r.offer(0, state(0, 0, t), now), Some((0, t)), "not waited for: at once");
+        assert_eq!(key(r.offer(0, state(0, 0, t), now)), Some((0, t)), "not waited for: at once");
         // It speaks again (late for step t: the step goes out again with it), and is waited for.
-        assert_eq!(r.offer(1, state(1, 0, t), now), Some((0, t)));
+        assert_eq!(key(r.offer(1, state(1, 0, t), now)), Some((0, t)));
         assert_eq!(r.sample((0, t)).unwrap().states.len(), 2);
         assert!(r.waits_for(1));
-        assert_eq!(r.offer(0, state(0, 0, t + 1), now), None);
+        assert_eq!(key(r.offer(0, state(0, 0, t + 1), now)), None);
+    }
+
+    #[test]
+    fn steps_whose_wait_runs_out_together_all_go_out() {
+        let t0 = Instant::now();
+        let mut r = TeamRelay::new(2, 100 * MS);
+        assert_eq!(key(r.offer(0, state(0, 0, 1), t0)), None);
+        assert_eq!(key(r.offer(0, state(0, 0, 2), t0 + MS)), None);
+        let out = r.expired(t0 + 101 * MS);
+        assert_eq!(keys(out.clone()), vec![(0, 1), (0, 2)], "the later one does not close the earlier one first");
+        assert!(out.iter().all(|s| s.states.len() == 1 && s.states[0].agent_id == "drone_0"));
     }
 
     #[test]
     fn a_sent_step_closes_the_earlier_ones_and_bad_input_is_bounded() {
         let t0 = Instant::now();
         let mut r = TeamRelay::new(2, 100 * MS);
-        assert_eq!(r.offer(0, state(0, 0, 4), t0), None);
-        assert_eq!(r.offer(0, state(0, 0, 5), t0), None);
-        assert_eq!(r.offer(1, state(1, 0, 5), t0), Some((0, 5)));
+        assert_eq!(key(r.offer(0, state(0, 0, 4), t0)), None);
+        assert_eq!(key(r.offer(0, state(0, 0, 5), t0)), None);
+        assert_eq!(key(r.offer(1, state(1, 0, 5), t0)), Some((0, 5)));
         assert!(r.sample((0, 4)).is_some(), "step 4 was not sent: it waits for its timeout");
-        assert_eq!(r.offer(0, state(0, 0, 6), t0), None);
-        assert_eq!(r.offer(1, state(1, 0, 6), t0), Some((0, 6)));
+        assert_eq!(key(r.offer(0, state(0, 0, 6), t0)), None);
+        assert_eq!(key(r.offer(1, state(1, 0, 6), t0)), Some((0, 6)));
         assert!(r.sample((0, 5)).is_none(), "step 5 is over once step 6 went out");
-        assert_eq!(r.expired(t0 + 100 * MS), vec![(0, 4)]);
-        assert_eq!(r.offer(7, state(7, 0, 6), t0), None, "no such defender");
+        assert_eq!(keys(r.expired(t0 + 100 * MS)), vec![(0, 4)]);
+        assert_eq!(key(r.offer(7, state(7, 0, 6), t0)), None, "no such defender");
         // A flood of far-future steps keeps at most MAX_OPEN_STEPS open, the earliest first.
         for t in 0..(2 * MAX_OPEN_STEPS as u32) {
             r.offer(0, state(0, 1_000_000, t), t0);
         }
         assert!(r.rows.len() <= MAX_OPEN_STEPS);
         assert!(r.sample((0, 6)).is_some(), "the real step is kept");
-        assert_eq!(r.offer(1, state(1, 0, 7), t0), None);
+        assert_eq!(key(r.offer(1, state(1, 0, 7), t0)), None);
         assert!(r.rows.contains_key(&(0, 7)), "an earlier step still gets in");
     }
 }

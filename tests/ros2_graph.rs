@@ -49,6 +49,32 @@ fn launch_three_episodes(seed: &str, policy: &str, trace: &str, extra: &[&str]) 
     run(&args)
 }
 
+/// `gsg launch` of `episodes` of `scenario` (seed `seed`) with the shipped patrol `policy`
+/// (a folder under policies/), traced into `trace`, with a generous step timeout, the
+/// summaries checked (one per episode, no missing action), then the same episodes in-process:
+/// the two traces must be equal. Returns the launch's stderr.
+fn shipped_graph_equals_in_process(scenario: &str, episodes: &str, seed: &str, policy: &str, extra: &[&str]) -> String {
+    let d = tmpdir(&format!("{scenario}-{policy}-{seed}"));
+    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
+    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies").join(policy).display().to_string();
+    let t = dds.display().to_string();
+    let mut args = vec!["launch", "--host-network", "--scenario", scenario, "--episodes", episodes, "--seed", seed];
+    args.extend(["--policy", &policy, "--trace", &t, "--step-timeout-ms", "20000"]);
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    let out = ok(&o, &format!("gsg launch {}", extra.join(" ")));
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    let s = summaries(&out);
+    assert_eq!(s.len().to_string(), episodes, "one summary per episode:\n{out}");
+    assert!(s.iter().all(|x| x["missing_actions"] == 0 && x["rejected_messages"] == 0), "{out}");
+    simulate(
+        &["--scenario", scenario, "--episodes", episodes, "--seed", seed, "--defender", "learned", "--policy", &policy],
+        &sim,
+    );
+    assert_same_trace(&dds, &sim);
+    err
+}
+
 #[test]
 fn launch_equals_in_process_with_a_learned_policy() {
     if !in_netns("launch_equals_in_process_with_a_learned_policy") {
@@ -74,35 +100,7 @@ fn the_big_25_graph_plays_its_shipped_policy_as_in_process() {
     if !in_netns("the_big_25_graph_plays_its_shipped_policy_as_in_process") {
         return;
     }
-    let d = tmpdir("big-25");
-    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
-    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/big-25").display().to_string();
-    let t = dds.display().to_string();
-    let o = run(&[
-        "launch",
-        "--host-network",
-        "--scenario",
-        "big-25",
-        "--episodes",
-        "2",
-        "--seed",
-        "7",
-        "--policy",
-        &policy,
-        "--trace",
-        &t,
-        "--step-timeout-ms",
-        "20000",
-    ]);
-    let out = ok(&o, "gsg launch");
-    let s = summaries(&out);
-    assert_eq!(s.len(), 2, "one summary per episode:\n{out}");
-    assert!(s.iter().all(|x| x["missing_actions"] == 0), "{out}");
-    simulate(
-        &["--scenario", "big-25", "--episodes", "2", "--seed", "7", "--defender", "learned", "--policy", &policy],
-        &sim,
-    );
-    assert_same_trace(&dds, &sim);
+    shipped_graph_equals_in_process("big-25", "2", "7", "big-25", &[]);
 }
 
 fn learned_policy_graph_equals_in_process(name: &str, config: Option<&str>) {
@@ -706,45 +704,16 @@ fn the_team_relay_graph_plays_as_in_process_and_does_not_wait_for_the_absent() {
     if !in_netns("the_team_relay_graph_plays_as_in_process_and_does_not_wait_for_the_absent") {
         return;
     }
-    let d = tmpdir("team-relay");
-    let (dds, sim) = (d.join("dds.jsonl"), d.join("sim.jsonl"));
-    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/ms-10").display().to_string();
-    let t = dds.display().to_string();
-    let o = run(&[
-        "launch",
-        "--host-network",
-        "--scenario",
-        "ms-10",
-        "--episodes",
-        "3",
-        "--seed",
-        "5",
-        "--policy",
-        &policy,
-        "--trace",
-        &t,
-        "--step-timeout-ms",
-        "20000",
-        "--team",
-        "relay",
-    ]);
-    let out = ok(&o, "gsg launch --team relay");
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = shipped_graph_equals_in_process("ms-10", "3", "5", "ms-10", &["--team", "relay"]);
     assert!(err.contains("[team_relay] relaying team/state to team/states for 5 defenders"), "{err}");
     assert_eq!(err.matches("; team relay)").count(), 5, "every defender uses the relay:\n{err}");
-    let s = summaries(&out);
-    assert_eq!(s.len(), 3, "{out}");
-    assert!(s.iter().all(|x| x["missing_actions"] == 0 && x["rejected_messages"] == 0), "{out}");
-    simulate(
-        &["--scenario", "ms-10", "--episodes", "3", "--seed", "5", "--defender", "learned", "--policy", &policy],
-        &sim,
-    );
-    assert_same_trace(&dds, &sim);
 
+    let d = tmpdir("team-relay-absent");
+    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/ss-10").display().to_string();
     let trace = d.join("absent.jsonl");
     let o = Command::new(GSG)
         .args(["launch", "--host-network", "--scenario", "ss-10", "--episodes", "1", "--seed", "4", "--team", "relay"])
-        .args(["--trace", trace.to_str().unwrap(), "--policy", &policy.replace("ms-10", "ss-10")])
+        .args(["--trace", trace.to_str().unwrap(), "--policy", &policy])
         .args(["--step-timeout-ms", "1000", "--startup-timeout-s", "5", "--without", "drone_2"])
         .output()
         .expect("run gsg launch");

@@ -201,3 +201,43 @@ fn an_action_from_a_real_enclave_reaches_the_world_and_a_missing_enclave_is_name
     let e = common::stderr(&o);
     assert!(e.contains("ranger_1") && e.contains("gsg security keystore"), "{e}");
 }
+
+/// `--secure` with `--team relay`: the team relay authenticates on its own enclave (the keystore
+/// always has it), only it may write /gsg/team/states, and the secured relay graph plays
+/// exactly the in-process episodes.
+#[test]
+fn a_secured_graph_with_the_team_relay_equals_in_process() {
+    if !in_netns("a_secured_graph_with_the_team_relay_equals_in_process") {
+        return;
+    }
+    let (d, ks) = keystore("secured-relay");
+    assert!(ks.join("enclaves/gsg/team_relay/permissions.p7s").is_file(), "the relay's enclave");
+    let trace = d.join("relay.jsonl");
+    let t = trace.display().to_string();
+    let extra = ["--policy", "policies/ss-10", "--trace", &t, "--step-timeout-ms", "20000", "--team", "relay"];
+    let c = spawn(
+        &[
+            ["launch", "--host-network", "--scenario", "ss-10", "--episodes", "3", "--seed", "6"].as_slice(),
+            ["--secure", &ks.display().to_string()].as_slice(),
+            extra.as_slice(),
+        ]
+        .concat(),
+        None,
+    );
+    let o = c.wait_with_output().expect("wait");
+    let out = ok(&o, "gsg launch --secure --team relay");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("[team_relay] DDS Security on"), "{err}");
+    let s = summaries(&out);
+    assert_eq!(s.len(), 3, "{out}\n{err}");
+    assert!(s.iter().all(|x| x["missing_actions"] == 0), "{out}");
+    let sim = d.join("sim.jsonl");
+    ok(
+        &run_words(
+            "simulate --scenario ss-10 --episodes 3 --seed 6 --defender learned --policy policies/ss-10 --trace",
+            &[&sim.display().to_string()],
+        ),
+        "gsg simulate",
+    );
+    assert_eq!(std::fs::read_to_string(&trace).unwrap(), std::fs::read_to_string(&sim).unwrap(), "secured relay trace");
+}

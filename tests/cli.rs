@@ -171,32 +171,48 @@ fn bench_env_prints_json_last() {
     assert_eq!((v["observations_per_step"].as_u64(), v["observation_floats_per_step"].as_u64()), (Some(5), Some(4500)));
 }
 
-/// `gsg bench scale` on the smallest park: one graph per configuration (its own network
-/// namespace, as `gsg launch` makes it), the table, JSON and plot written.
+/// `gsg bench scale` on the smallest park: one graph per configuration and team mode (its own
+/// network namespace, as `gsg launch` makes it), the table, JSON and plot written.
 #[test]
 fn bench_scale_runs_each_configuration_side_by_side() {
     let dir = tmpdir("bench-scale");
-    let o = gsg(&["bench", "scale", "--grids", "5", "--agents", "3", "--episodes", "2", "--json", "--out"]
-        .iter()
-        .copied()
-        .chain([dir.to_str().unwrap()])
-        .collect::<Vec<_>>());
+    let o = gsg(&[
+        "bench",
+        "scale",
+        "--grids",
+        "5",
+        "--agents",
+        "3",
+        "--teams",
+        "direct,relay",
+        "--episodes",
+        "2",
+        "--json",
+        "--out",
+    ]
+    .iter()
+    .copied()
+    .chain([dir.to_str().unwrap()])
+    .collect::<Vec<_>>());
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value =
         serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().last().unwrap()).unwrap();
     let rows = v["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 1, "{v:#}");
-    let r = &rows[0];
-    assert_eq!(
-        (r["grid"].as_u64(), r["drones"].as_u64(), r["rangers"].as_u64(), r["attackers"].as_u64()),
-        (Some(5), Some(1), Some(1), Some(1))
-    );
-    // World, allocator, clock and one process per agent.
-    assert_eq!(r["processes"], 6, "{r}");
-    assert!(r["dds_steps_per_s"].is_f64() && r["in_process_steps_per_s"].is_f64(), "{r}");
-    assert!(r["datagrams_sent_per_step"].is_f64(), "the graph's datagrams are counted: {r}");
+    assert_eq!(rows.len(), 2, "one row per team mode: {v:#}");
+    for (r, (team, processes)) in rows.iter().zip([("direct", 6), ("relay", 7)]) {
+        assert_eq!(
+            (r["grid"].as_u64(), r["drones"].as_u64(), r["rangers"].as_u64(), r["attackers"].as_u64()),
+            (Some(5), Some(1), Some(1), Some(1))
+        );
+        // World, allocator, clock, one process per agent (and the relay).
+        assert_eq!((r["team"].as_str(), r["processes"].as_u64()), (Some(team), Some(processes)), "{r}");
+        assert!(r["dds_steps_per_s"].is_f64() && r["in_process_steps_per_s"].is_f64(), "{r}");
+        assert!(r["datagrams_sent_per_step"].is_f64(), "the graph's datagrams are counted: {r}");
+    }
     let md = std::fs::read_to_string(dir.join("scale.md")).unwrap();
-    assert_eq!(md.lines().filter(|l| l.starts_with("| 5 | 3 (1/1/1) | 6 |")).count(), 1, "{md}");
+    for row in ["| 5 | 3 (1/1/1) | direct | 6 |", "| 5 | 3 (1/1/1) | relay | 7 |"] {
+        assert_eq!(md.lines().filter(|l| l.starts_with(row)).count(), 1, "{md}");
+    }
     assert!(dir.join("scale.png").is_file() && dir.join("scale.json").is_file());
     let e = gsg(&["bench", "scale", "--agents", "2"]);
     assert!(!e.status.success() && stderr(&e).contains("2 agents"), "{}", stderr(&e));
@@ -519,7 +535,7 @@ fn a_keystore_is_made_for_a_scenario_and_launch_secure_checks_it_first() {
     let o = gsg(&["security", "keystore", &k, "--scenario", "ss-10"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout).to_string();
-    assert!(out.contains("created CA") && out.contains("11 enclaves"), "{out}");
+    assert!(out.contains("created CA") && out.contains("12 enclaves"), "{out}");
     // The plan carries each node's enclave; a second run keeps the CAs.
     let o = gsg(&["launch", "--scenario", "ss-10", "--plan", "--secure", &k]);
     assert!(o.status.success(), "{}", stderr(&o));

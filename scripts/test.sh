@@ -42,6 +42,8 @@ stage "DDS peers: message classes generated from msgs/*.msg (Cyclone DDS, python
 stage "DDS wire smoke: ros2-client <-> Cyclone DDS in a private network namespace"
 tests/peers/wire_smoke.sh 8
 tests/peers/service_smoke.sh 8
+stage "DDS discovery burst: processes creating endpoints while hundreds of remote writers are discovered do not deadlock (the vendored RustDDS patch), in a private network namespace"
+tests/peers/discovery_burst.sh 10
 stage "RTPS census: no periodic heartbeats to best-effort readers, and --copies 2 sends each per-step sample twice to best-effort readers only (the vendored RustDDS patches), counted on the graph's loopback"
 tests/peers/heartbeat_census.sh 8
 stage "ROS 2 graph <-> Cyclone DDS: node list, every topic, a tele-operated ranger, the allocator service (both mappings)"

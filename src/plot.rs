@@ -7,7 +7,8 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 /// The colours of a chart's series (bars or lines), in order; repeated past the last.
-const SERIES: [RGBColor; 9] = [
+/// Distinct up to 12 series (the scale plot's 4 grids x in-process and two team modes).
+const SERIES: [RGBColor; 12] = [
     RGBColor(200, 40, 40),
     RGBColor(40, 90, 200),
     RGBColor(40, 150, 60),
@@ -17,6 +18,9 @@ const SERIES: [RGBColor; 9] = [
     RGBColor(150, 90, 40),
     RGBColor(20, 20, 20),
     RGBColor(0, 170, 170),
+    RGBColor(230, 80, 160),
+    RGBColor(120, 150, 20),
+    RGBColor(20, 40, 110),
 ];
 
 static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");

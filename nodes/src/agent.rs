@@ -129,8 +129,8 @@ fn comm_of(code: u8) -> Option<Comm> {
     Comm::ALL.get(code as usize).copied()
 }
 
-/// Where the defenders hear each other (docs/ros2.md, "The team relay").
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// Where the defenders hear each other (docs/ros2.md, "The team relay"); also the `--team` flag.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum TeamMode {
     /// Every defender reads every teammate's team/state (the contract's topic): n(n-1)
     /// deliveries a step among n defenders.
@@ -139,6 +139,19 @@ pub enum TeamMode {
     /// Every defender writes team/state to the relay node and reads the relay's team/states, one
     /// sample a step with the whole team's states: 2n deliveries a step.
     Relay,
+}
+
+/// The drones' comm topics an agent reads, `(drones/signal, drones/notify)`. Direct: the
+/// contract's readers (signal: attackers and defenders; notify: defenders). Relay: the attackers'
+/// signal only, since the relay's team/states carries every drone's comm (`last_comm`) to every
+/// defender; that takes the defenders' share of the comm fan-out off each step (docs/ros2.md,
+/// "The team relay"). No agent acts on these samples: the world decides who saw a signal.
+pub fn comm_readers(role: Role, team: TeamMode) -> (bool, bool) {
+    match (role, team) {
+        (Role::Attacker, _) => (true, false),
+        (_, TeamMode::Direct) => (true, true),
+        (_, TeamMode::Relay) => (false, false),
+    }
 }
 
 impl TeamMode {
@@ -153,9 +166,9 @@ impl TeamMode {
 /// What an agent hears, merged from its subscriptions into one stream that it waits on.
 enum Inbound {
     Sensor(AgentSensor),
-    Team(TeamState),
-    /// The team relay's sample: the states of one step (the defender's own among them).
-    Teams(TeamStates),
+    /// Team states: one teammate's (`team/state`) or the relay's step (`team/states`, the
+    /// defender's own among them).
+    Team(Vec<TeamState>),
     /// A drone's signal or notify: heard (the subscriptions exist, so the graph shows them and
     /// the samples are taken), not used by the learned patrol's observation.
     Comm,
@@ -246,8 +259,11 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
     }
     // Announced only now: the world starts once it sees every action topic (world::run).
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
-    let signal_sub: Subscription<Signal> = rn.lockstep_subscription(topics::DRONES_SIGNAL)?;
-    let notify_sub: Subscription<Notify> = rn.lockstep_subscription(topics::DRONES_NOTIFY)?;
+    let (reads_signal, reads_notify) = comm_readers(id.role, cfg.team);
+    let signal_sub: Option<Subscription<Signal>> =
+        if reads_signal { Some(rn.lockstep_subscription(topics::DRONES_SIGNAL)?) } else { None };
+    let notify_sub: Option<Subscription<Notify>> =
+        if reads_notify { Some(rn.lockstep_subscription(topics::DRONES_NOTIFY)?) } else { None };
     let signal_pub: Option<Publisher<Signal>> =
         if id.role == Role::Drone { Some(rn.publisher(topics::DRONES_SIGNAL)?) } else { None };
     let notify_pub: Option<Publisher<Notify>> =
@@ -290,16 +306,18 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             inbox.remove(&last);
         }
     };
-    let mut streams = vec![
-        inbound(&sensor_sub, "sensor", Inbound::Sensor),
-        inbound(&signal_sub, "drones/signal", |_| Inbound::Comm),
-        inbound(&notify_sub, "drones/notify", |_| Inbound::Comm),
-    ];
+    let mut streams = vec![inbound(&sensor_sub, "sensor", Inbound::Sensor)];
+    if let Some(sub) = &signal_sub {
+        streams.push(inbound(sub, "drones/signal", |_| Inbound::Comm));
+    }
+    if let Some(sub) = &notify_sub {
+        streams.push(inbound(sub, "drones/notify", |_| Inbound::Comm));
+    }
     if let Some(sub) = &team_sub {
-        streams.push(inbound(sub, "team/state", Inbound::Team));
+        streams.push(inbound(sub, "team/state", |m| Inbound::Team(vec![m])));
     }
     if let Some(sub) = &relay_sub {
-        streams.push(inbound(sub, "team/states", Inbound::Teams));
+        streams.push(inbound(sub, "team/states", |m: TeamStates| Inbound::Team(m.states)));
     }
     let mut events = merge(streams);
     // Sensor messages that arrived while this agent waited for its team.
@@ -330,12 +348,8 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 let until = if last_ts.is_some() { last_sent + RESEND } else { Instant::now() + RESEND };
                 match next_before(&mut events, until) {
                     Some(Inbound::Sensor(s)) => s,
-                    Some(Inbound::Team(m)) => {
-                        file_team(&mut inbox, &mut spoke, m);
-                        continue;
-                    }
-                    Some(Inbound::Teams(ms)) => {
-                        for m in ms.states {
+                    Some(Inbound::Team(ms)) => {
+                        for m in ms {
                             file_team(&mut inbox, &mut spoke, m);
                         }
                         continue;
@@ -401,9 +415,8 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 break;
             }
             match next_before(&mut events, deadline.min(last_sent + RESEND)) {
-                Some(Inbound::Team(m)) => file_team(&mut inbox, &mut spoke, m),
-                Some(Inbound::Teams(ms)) => {
-                    for m in ms.states {
+                Some(Inbound::Team(ms)) => {
+                    for m in ms {
                         file_team(&mut inbox, &mut spoke, m);
                     }
                 }
@@ -508,17 +521,19 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     let mut rn = RosNode::start_with(&name, cfg.params.clone())?;
     let sensor_sub: Subscription<AgentSensor> = rn.lockstep_subscription(&topics::sensor(&name))?;
     let action_pub: Publisher<Action> = rn.publisher(&topics::action(&name))?;
-    let signal_sub: Subscription<Signal> = rn.lockstep_subscription(topics::DRONES_SIGNAL)?;
+    let signal_sub: Option<Subscription<Signal>> =
+        if comm_readers(id.role, cfg.team).0 { Some(rn.lockstep_subscription(topics::DRONES_SIGNAL)?) } else { None };
     log("ready (heuristic attacker)");
     let mut episode: Option<u64> = None;
     let mut acted: Option<(u64, u32)> = None;
     let mut last_action: Option<Action> = None;
     let mut errors = 0u32;
     let mut signals = 0usize;
-    let mut events = merge(vec![
-        inbound(&sensor_sub, "sensor", Inbound::Sensor),
-        inbound(&signal_sub, "drones/signal", |_| Inbound::Comm),
-    ]);
+    let mut streams = vec![inbound(&sensor_sub, "sensor", Inbound::Sensor)];
+    if let Some(sub) = &signal_sub {
+        streams.push(inbound(sub, "drones/signal", |_| Inbound::Comm));
+    }
+    let mut events = merge(streams);
     while !stopping() {
         let s = match next_before(&mut events, Instant::now() + Duration::from_millis(100)) {
             Some(Inbound::Sensor(s)) => s,
@@ -531,7 +546,7 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
                 log(&why);
                 continue;
             }
-            Some(Inbound::Team(_) | Inbound::Teams(_)) | None => continue,
+            Some(Inbound::Team(_)) | None => continue,
         };
         let Some(pos) = sensor_position(&s, &name, grid).map_err(|why| log(&why)).ok() else { continue };
         if s.done {
@@ -602,6 +617,17 @@ fn send_action(publisher: &Publisher<Action>, msg: Action) -> Action {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn comm_readers_are_the_contracts_direct_and_only_the_attackers_signal_with_the_relay() {
+        for team in [TeamMode::Direct, TeamMode::Relay] {
+            assert_eq!(comm_readers(Role::Attacker, team), (true, false), "attackers never read notify");
+        }
+        for role in [Role::Drone, Role::Ranger] {
+            assert_eq!(comm_readers(role, TeamMode::Direct), (true, true));
+            assert_eq!(comm_readers(role, TeamMode::Relay), (false, false), "the relay's team/states carries comms");
+        }
+    }
 
     #[test]
     fn a_teammate_silent_for_three_steps_is_not_waited_for_until_it_speaks() {

@@ -309,22 +309,7 @@ pub struct AgentArgs {
     /// Where a defender hears its teammates: `direct` (each other's /gsg/team/state) or `relay`
     /// (the team relay's /gsg/team/states; docs/ros2.md, "The team relay").
     #[arg(long, value_enum, default_value = "direct")]
-    team: TeamArg,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum TeamArg {
-    Direct,
-    Relay,
-}
-
-impl From<TeamArg> for crate::agent::TeamMode {
-    fn from(t: TeamArg) -> Self {
-        match t {
-            TeamArg::Direct => crate::agent::TeamMode::Direct,
-            TeamArg::Relay => crate::agent::TeamMode::Relay,
-        }
-    }
+    team: crate::agent::TeamMode,
 }
 
 #[derive(ClapArgs)]
@@ -447,7 +432,7 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 ("id".to_string(), PV::Integer(g.id as i64)),
                 ("policy".to_string(), PV::String(path_param(&g.policy))),
                 ("team_timeout_ms".to_string(), PV::Integer(g.team_timeout_ms as i64)),
-                ("team".to_string(), PV::String(crate::agent::TeamMode::from(g.team).name().to_string())),
+                ("team".to_string(), PV::String(g.team.name().to_string())),
             ]);
             let policy = match (&g.policy, networks) {
                 (None, _) => None,
@@ -460,7 +445,7 @@ pub fn run(a: Args, networks: Option<&dyn Networks>) -> Result<()> {
                 id,
                 policy,
                 team_timeout: Duration::from_millis(g.team_timeout_ms),
-                team: g.team.into(),
+                team: g.team,
             });
             crate::common::print_published();
             r

@@ -67,7 +67,7 @@ pub enum Command {
         secure: Option<std::path::PathBuf>,
         /// How the defenders hear each other, as `gsg launch --team`.
         #[arg(long, value_enum, default_value = "direct")]
-        team: gsg_nodes::cli::TeamArg,
+        team: TeamMode,
         #[arg(long)]
         json: bool,
     },
@@ -124,7 +124,7 @@ pub enum Command {
         /// The team modes to run each configuration with (`gsg launch --team`), in turn:
         /// `direct,relay` measures both side by side.
         #[arg(long, value_enum, value_delimiter = ',', default_value = "direct")]
-        teams: Vec<gsg_nodes::cli::TeamArg>,
+        teams: Vec<TeamMode>,
         /// Episodes per configuration (episode 0 is the warm-up on both sides).
         #[arg(long, default_value_t = 4)]
         episodes: u64,
@@ -160,12 +160,10 @@ pub fn run(a: Command) -> Result<()> {
         Command::Payoff { scenario, episodes, batches, json } => bench_payoff(&scenario, episodes, &batches, json),
         Command::Nodes { scenario, episodes, rounds, json } => bench_nodes(&scenario, episodes, rounds, json),
         Command::Nearest { embedding, scenario, queries, json } => bench_nearest(&embedding, &scenario, queries, json),
-        Command::Dds { scenario, episodes, seed, policy, record, phases, secure, team, json } => bench_dds(
-            DdsRun { scenario: &scenario, episodes, seed, policy, record, phases, secure, team: team.into() },
-            json,
-        ),
+        Command::Dds { scenario, episodes, seed, policy, record, phases, secure, team, json } => {
+            bench_dds(DdsRun { scenario: &scenario, episodes, seed, policy, record, phases, secure, team }, json)
+        }
         Command::Scale { grids, agents, teams, episodes, out, json } => {
-            let teams: Vec<TeamMode> = teams.into_iter().map(Into::into).collect();
             bench_scale(&grids, &agents, &teams, episodes, out, json)
         }
     }

@@ -64,7 +64,7 @@ pub struct Args {
     /// /gsg/team/state, n(n-1) deliveries a step) or `relay` (a `team_relay` node gathers them
     /// and sends one /gsg/team/states sample a step, 2n deliveries; docs/ros2.md, "The team relay").
     #[arg(long, value_enum, default_value = "direct")]
-    team: gsg_nodes::cli::TeamArg,
+    team: gsg_nodes::agent::TeamMode,
     /// The world's startup timeout (allocator and agents discovered).
     #[arg(long, default_value_t = 60)]
     startup_timeout_s: u64,
@@ -268,7 +268,7 @@ pub fn run(mut a: Args) -> Result<()> {
         resend_ms: a.resend_ms,
         copies: a.copies,
         secure: a.secure.clone(),
-        team: a.team.into(),
+        team: a.team,
     };
     let nodes = gsg_nodes::plan::select(gsg_nodes::plan::graph(g, &options), &a.only, &a.without)
         .map_err(anyhow::Error::msg)?;

@@ -726,3 +726,50 @@ fn the_team_relay_graph_plays_as_in_process_and_does_not_wait_for_the_absent() {
     assert!(steps > 3 && misses.iter().all(|m| m.agent == "drone_2"), "only drone_2 misses: {misses:?}\n{err}");
     assert_eq!(misses.len() as u64, steps, "{out}");
 }
+
+/// Who reads the drones' comms, from the graph's own discovery (`agent::comm_readers`): with the
+/// direct exchange the contract's readers (signal: attackers and defenders; notify: defenders),
+/// with the relay the attackers' signal only. ms-10: 3 drones, 2 rangers, 2 attackers; each
+/// agent subscribes its comm topics right after announcing its action topic, so once every
+/// action writer is seen (and a settle) the counts are final.
+#[test]
+fn with_the_team_relay_only_the_attackers_read_the_drones_comms() {
+    if !in_netns("with_the_team_relay_only_the_attackers_read_the_drones_comms") {
+        return;
+    }
+    let agents = ["drone_0", "drone_1", "drone_2", "ranger_0", "ranger_1", "attacker_0", "attacker_1"];
+    for (team, signal_readers, notify_readers) in [("direct", 2 + 5, 5), ("relay", 2, 0)] {
+        // A fresh participant per graph: it knows none of the previous graph's endpoints.
+        let census =
+            gsg_nodes::common::RosNode::start_with(&format!("comm_census_{team}"), Vec::new()).expect("census");
+        let node = &census.node;
+        let mut child = Command::new(GSG)
+            .args(["launch", "--host-network", "--scenario", "ms-10", "--episodes", "1000000", "--team", team])
+            .args(["--no-clock", "--step-timeout-ms", "200"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start gsg launch");
+        let log = collect_stderr(&mut child);
+        let graph = KillOnDrop(child);
+        wait_until(
+            &format!("every action writer and the drones' comm writers ({team})"),
+            Duration::from_secs(90),
+            &log,
+            || {
+                agents.iter().all(|a| node.publisher_count(&format!("/gsg/{a}/action")) == 1)
+                    && node.publisher_count("/gsg/drones/signal") == 3
+                    && node.publisher_count("/gsg/drones/notify") == 3
+            },
+        );
+        std::thread::sleep(Duration::from_secs(2));
+        let seen = (node.subscription_count("/gsg/drones/signal"), node.subscription_count("/gsg/drones/notify"));
+        assert_eq!(
+            seen,
+            (signal_readers, notify_readers),
+            "readers of (drones/signal, drones/notify) with --team {team}"
+        );
+        drop(graph);
+        std::thread::sleep(Duration::from_secs(1));
+    }
+}

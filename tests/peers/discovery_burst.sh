@@ -6,8 +6,8 @@
 # one topic and re-make their participant every second, while CHURN processes
 # (msgs/examples/discovery_burst.rs) create readers on that topic and writers on others for
 # SECONDS. Exits 0 only if every churn process made its endpoints to the end; an endpoint creation
-# that does not return in 10 s is the deadlock (exit 3 of the example). Unpatched, each of 3 churn
-# processes hung within 2-5 s in every try (4 of 4 runs, 2026-12-25).
+# that does not return in 10 s is the deadlock (exit 3 of the example). Unpatched (release build),
+# each of 3 churn processes hung within a few seconds in every try (4 of 4 runs, 2026-12-25).
 #
 # Usage: tests/peers/discovery_burst.sh [SECONDS] [WRITERS] [CHURN]
 #   BURST_BIN=path  use this binary instead of building it (cargo build -p gsg-msgs --example discovery_burst)

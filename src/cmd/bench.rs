@@ -130,6 +130,10 @@ pub enum Command {
         episodes: u64,
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Measure nothing: write scale.md and scale.png again from `--out`'s scale.json
+        /// (e.g. after a change to the plot).
+        #[arg(long, requires = "out")]
+        replot: bool,
         #[arg(long)]
         json: bool,
     },
@@ -163,7 +167,14 @@ pub fn run(a: Command) -> Result<()> {
         Command::Dds { scenario, episodes, seed, policy, record, phases, secure, team, json } => {
             bench_dds(DdsRun { scenario: &scenario, episodes, seed, policy, record, phases, secure, team }, json)
         }
-        Command::Scale { grids, agents, teams, episodes, out, json } => {
+        Command::Scale { out: Some(out), replot: true, json, .. } => {
+            let path = out.join("scale.json");
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            let report: serde_json::Value =
+                serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+            write_scale(&report, &out, json).with_context(|| format!("re-plotting {}", path.display()))
+        }
+        Command::Scale { grids, agents, teams, episodes, out, json, .. } => {
             bench_scale(&grids, &agents, &teams, episodes, out, json)
         }
     }
@@ -376,8 +387,10 @@ fn bench_nearest(dir: &std::path::Path, scenario: &str, queries: usize, json: bo
     if size == 0 {
         anyhow::bail!("{}: the defender side has no sampled allocations to search", dir.display());
     }
-    gsg_learn::tch::manual_seed(0);
-    let q = Tensor::randn([queries as i64, k as i64], (Kind::Float, Device::Cpu)).tanh();
+    let q = {
+        let _rng = gsg_learn::torch_rng::seeded(0);
+        Tensor::randn([queries as i64, k as i64], (Kind::Float, Device::Cpu)).tanh()
+    };
     let one = |i: usize| q.get(i as i64).unsqueeze(0);
     let _ = space.nearest(&one(0));
     let t = Instant::now();
@@ -688,10 +701,34 @@ fn bench_scale(
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
+    let report = serde_json::json!({
+        "episodes": episodes, "seed": 0, "patrol": "random", "base": "ms-10 (rules, rewards, density kind)",
+        "rows": rows,
+    });
+    match &out {
+        Some(out) => {
+            std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+            std::fs::write(out.join("scale.json"), serde_json::to_string_pretty(&report)?)
+                .with_context(|| format!("writing {}", out.display()))?;
+            write_scale(&report, out, json)
+        }
+        None => {
+            if json {
+                println!("{report}");
+            } else {
+                print!("{}", scale_table(&rows));
+            }
+            Ok(())
+        }
+    }
+}
+
+/// The scale table, one row per measured configuration.
+fn scale_table(rows: &[serde_json::Value]) -> String {
     let mut md = String::from(
         "| grid | agents (drones/rangers/attackers) | team | processes | in-process steps/s | DDS graph steps/s | in-process / DDS | UDP datagrams sent per step | missing actions |\n|---|---|---|---|---|---|---|---|---|\n",
     );
-    for r in &rows {
+    for r in rows {
         let (a, b) =
             (r["in_process_steps_per_s"].as_f64().unwrap_or(0.0), r["dds_steps_per_s"].as_f64().unwrap_or(0.0));
         let sent = r["datagrams_sent_per_step"].as_f64().map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
@@ -708,39 +745,70 @@ fn bench_scale(
             r["missing_actions"]
         ));
     }
-    let report = serde_json::json!({
-        "episodes": episodes, "seed": 0, "patrol": "random", "base": "ms-10 (rules, rewards, density kind)",
-        "rows": rows,
-    });
-    if let Some(out) = &out {
-        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-        std::fs::write(out.join("scale.md"), &md).with_context(|| format!("writing {}", out.display()))?;
-        std::fs::write(out.join("scale.json"), serde_json::to_string_pretty(&report)?)?;
-        let mut series = Vec::new();
-        let point = |r: &serde_json::Value, key: &str| {
-            (r["agents"].as_f64().unwrap_or(0.0), r[key].as_f64().unwrap_or(0.0).max(1e-3).log10())
-        };
-        for &grid in grids {
-            // In-process does not depend on the team mode: its first run's rows.
-            let first = teams.first().map(|t| t.name()).unwrap_or("direct");
+    md
+}
+
+/// Writes `out`/scale.md and scale.png from a scale report (`gsg bench scale`'s JSON): one line
+/// per grid and transport, and for each team mode a dashed linear-cost reference (steps/s
+/// proportional to 1/agents) through that mode's first grid at its fewest agents.
+fn write_scale(report: &serde_json::Value, out: &std::path::Path, json: bool) -> Result<()> {
+    let rows = report["rows"].as_array().context("the scale report has no rows")?;
+    let md = scale_table(rows);
+    std::fs::write(out.join("scale.md"), &md).with_context(|| format!("writing {}", out.display()))?;
+    let mut grids: Vec<u64> = Vec::new();
+    let mut teams: Vec<String> = Vec::new();
+    for r in rows {
+        let grid = r["grid"].as_u64().context("a scale row without its grid")?;
+        let team = r["team"].as_str().unwrap_or("direct").to_string();
+        if !grids.contains(&grid) {
+            grids.push(grid);
+        }
+        if !teams.contains(&team) {
+            teams.push(team);
+        }
+    }
+    let team_of = |r: &serde_json::Value| r["team"].as_str().unwrap_or("direct").to_string();
+    let point = |r: &serde_json::Value, key: &str| {
+        (r["agents"].as_f64().unwrap_or(0.0), r[key].as_f64().unwrap_or(0.0).max(1e-3).log10())
+    };
+    let mut series = Vec::new();
+    for &grid in &grids {
+        // In-process does not depend on the team mode: its first mode's rows.
+        let pts: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r["grid"] == grid && team_of(r) == teams[0])
+            .map(|r| point(r, "in_process_steps_per_s"))
+            .collect();
+        series.push((format!("{grid}x{grid} in-process"), pts));
+        for team in &teams {
             let pts: Vec<(f64, f64)> = rows
                 .iter()
-                .filter(|r| r["grid"] == grid && r["team"] == first)
-                .map(|r| point(r, "in_process_steps_per_s"))
+                .filter(|r| r["grid"] == grid && team_of(r) == *team)
+                .map(|r| point(r, "dds_steps_per_s"))
                 .collect();
-            series.push((format!("{grid}x{grid} in-process"), pts));
-            for team in teams {
-                let pts: Vec<(f64, f64)> = rows
-                    .iter()
-                    .filter(|r| r["grid"] == grid && r["team"] == team.name())
-                    .map(|r| point(r, "dds_steps_per_s"))
-                    .collect();
-                series.push((format!("{grid}x{grid} DDS, team {}", team.name()), pts));
-            }
+            series.push((format!("{grid}x{grid} DDS, team {team}"), pts));
         }
-        let title = "Cost growth: steps per second (log10)";
-        crate::plot::curves(&out.join("scale.png"), title, "agents", "log10 steps/s", &series, 1)?;
     }
+    let mut references = Vec::new();
+    for team in &teams {
+        let mine: Vec<&serde_json::Value> =
+            rows.iter().filter(|r| r["grid"] == grids[0] && team_of(r) == *team).collect();
+        let Some(first) = mine.iter().min_by_key(|r| r["agents"].as_u64().unwrap_or(u64::MAX)) else { continue };
+        let (n0, r0) = (first["agents"].as_f64().unwrap_or(1.0), first["dds_steps_per_s"].as_f64().unwrap_or(0.0));
+        if r0 <= 0.0 {
+            continue;
+        }
+        let pts = mine.iter().map(|r| r["agents"].as_f64().unwrap_or(n0)).map(|n| (n, (r0 * n0 / n).log10())).collect();
+        references.push((format!("linear cost from {0}x{0} {team} at {n0} agents", grids[0]), pts));
+    }
+    let title = "Cost growth: steps per second (log10)";
+    crate::plot::curves_with_references(
+        &out.join("scale.png"),
+        [title, "agents", "log10 steps/s"],
+        (&series, 1),
+        &references,
+        plotters::prelude::SeriesLabelPosition::MiddleRight,
+    )?;
     if json {
         println!("{report}");
     } else {

@@ -134,6 +134,7 @@ pub struct GaussianActor {
 
 impl GaussianActor {
     pub fn new(n_in: usize, hidden: usize, k: usize, min_variance: f64) -> GaussianActor {
+        let _rng = crate::torch_rng::hold();
         let vs = nn::VarStore::new(Device::Cpu);
         let r = vs.root();
         let fc = nn::linear(&r / "fc", n_in as i64, hidden as i64, Default::default());
@@ -210,6 +211,7 @@ pub struct CategoricalActor {
 
 impl CategoricalActor {
     pub fn new(n_in: usize, hidden: usize, agents: usize, cells: usize) -> CategoricalActor {
+        let _rng = crate::torch_rng::hold();
         let vs = nn::VarStore::new(Device::Cpu);
         let r = vs.root();
         let fc = nn::linear(&r / "fc", n_in as i64, hidden as i64, Default::default());
@@ -350,6 +352,7 @@ pub struct Critic {
 
 impl Critic {
     pub fn new(n_in: usize, hidden: usize, lr: f64) -> Result<Critic, tch::TchError> {
+        let _rng = crate::torch_rng::hold();
         let vs = nn::VarStore::new(Device::Cpu);
         let fc = nn::linear(vs.root() / "fc", n_in as i64, hidden as i64, Default::default());
         let out = nn::linear(vs.root() / "out", hidden as i64, 1, Default::default());

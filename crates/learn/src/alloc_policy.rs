@@ -327,7 +327,7 @@ impl LearnedAllocation {
         uniform_defender: bool,
         seed: u64,
     ) -> LearnedAllocation {
-        tch::manual_seed(seed as i64);
+        let _rng = crate::torch_rng::seeded(seed as i64);
         let cells = game.cells();
         let actor = |space: &AllocationSpace, hidden: usize| match space.representation {
             Representation::Cells => {

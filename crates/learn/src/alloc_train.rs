@@ -111,8 +111,11 @@ impl AllocTrainer {
         if algo == AllocAlgo::Lp {
             return Err(TrainError::NotGradient(algo));
         }
+        // The actors' seed reaches the critic's weights too.
+        let rng = crate::torch_rng::hold();
         let policy = LearnedAllocation::new(Arc::clone(&game), &config, embedding, algo == AllocAlgo::Random, seed);
         let critic = Critic::new(game.cells(), config.hidden_defender(&game), config.critic_lr)?;
+        drop(rng);
         let sim = PayoffSimulator::new(Arc::clone(&game), patrol, seed, config.samples);
         Ok(AllocTrainer {
             memory_d: StrategyMemory::new(10_000),

@@ -379,7 +379,7 @@ impl PatrolTrainer {
             }
         }
         tch::set_num_threads(config.threads as i32);
-        tch::manual_seed(seed as i64);
+        let rng = crate::torch_rng::seeded(seed as i64);
         let n = game.n();
         let drones = RoleLearner::new(
             &config,
@@ -397,6 +397,7 @@ impl PatrolTrainer {
             2,
             device,
         )?;
+        drop(rng);
         let e = config.parallel_episodes;
         let venv = VecEnv::new(Arc::clone(&game), seed, e);
         Ok(PatrolTrainer {

@@ -137,7 +137,7 @@ impl AllocationSpace {
         let representation = config.representation(side);
         let k = config.embedding_size(&game, side);
         let ae = (representation == Representation::Autoencoder).then(|| {
-            tch::manual_seed(torch_seed(config.seed, side));
+            let _rng = crate::torch_rng::seeded(torch_seed(config.seed, side));
             let vs = nn::VarStore::new(Device::Cpu);
             let d = input_len(&game, side) as i64;
             let enc = nn::linear(vs.root() / "encoder", d, k as i64, Default::default());
@@ -478,7 +478,10 @@ mod tests {
         let s = space(Side::Defender, 3000, CodeScale::Spread);
         let k = s.embedding_size();
         assert_eq!(k, 30);
-        let q = Tensor::randn([64, k as i64], (Kind::Float, Device::Cpu)).tanh();
+        let q = {
+            let _rng = crate::torch_rng::hold();
+            Tensor::randn([64, k as i64], (Kind::Float, Device::Cpu)).tanh()
+        };
         let fast = s.nearest(&q);
         let qv: Vec<f32> = Vec::try_from(q.flatten(0, -1)).unwrap();
         let mut disagreements = 0;

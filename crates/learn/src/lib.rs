@@ -16,6 +16,7 @@ pub mod policy;
 pub mod qnet;
 pub mod replay;
 pub mod shipped;
+pub mod torch_rng;
 pub use tch;
 
 /// The instruction set libtorch's CPU kernels may use, pinned for every process that runs a

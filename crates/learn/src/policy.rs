@@ -393,7 +393,10 @@ mod tests {
         write_manifest(&dir, &m).unwrap();
         let (p, notes) = LearnedPatrol::load(&dir, &s).unwrap();
         assert!(notes.is_empty());
-        let x = Tensor::randn([2, 9, 10, 10], (tch::Kind::Float, Device::Cpu));
+        let x = {
+            let _rng = crate::torch_rng::hold();
+            Tensor::randn([2, 9, 10, 10], (tch::Kind::Float, Device::Cpu))
+        };
         let a = d.net.forward(&x);
         let b = p.drone.net.forward(&x);
         assert_eq!(f64::try_from((a - b).abs().max()).unwrap(), 0.0);

@@ -141,6 +141,7 @@ impl QNetwork {
     /// `bias`), with tch's default (PyTorch-like) initialisation.
     pub fn new(path: &nn::Path, config: QNetConfig) -> Result<Self, QNetError> {
         config.validate()?;
+        let _rng = crate::torch_rng::hold();
         let conv = nn::ConvConfig { stride: 1, padding: 0, ..Default::default() };
         let obs_channels = config.input_channels() as i64;
         Ok(Self {
@@ -253,12 +254,13 @@ mod tests {
 
     fn obs(batch: i64, grid: usize) -> Tensor {
         let n = grid as i64;
+        let _rng = crate::torch_rng::hold();
         Tensor::randn([batch, gsg_core::CHANNELS as i64, n, n], (Kind::Float, Device::Cpu))
     }
 
     #[test]
     fn the_dueling_head_is_value_plus_centred_advantage() {
-        tch::manual_seed(3);
+        let _rng = crate::torch_rng::seeded(3);
         let (vs, net) = build(QNetConfig::drone(10).with_dueling(true));
         let names: std::collections::BTreeSet<String> = vs.variables().into_keys().collect();
         assert!(names.contains("value.weight") && names.contains("advantage.bias") && !names.contains("fc3.weight"));
@@ -280,7 +282,7 @@ mod tests {
 
     #[test]
     fn forward_shapes_drone_and_ranger() {
-        tch::manual_seed(1);
+        let _rng = crate::torch_rng::seeded(1);
         for grid in [15, 10] {
             for (config, actions) in [(QNetConfig::drone(grid), 15), (QNetConfig::ranger(grid), 5)] {
                 let (_vs, net) = build(config);
@@ -317,7 +319,7 @@ mod tests {
 
     #[test]
     fn adam_reduces_mse_and_reaches_every_parameter() {
-        tch::manual_seed(7);
+        let _rng = crate::torch_rng::seeded(7);
         let config = QNetConfig::drone(10);
         let (vs, net) = build(config);
         let x = obs(8, config.grid);
@@ -383,7 +385,7 @@ mod tests {
 
     #[test]
     fn a_crop_view_shrinks_the_input_and_is_named_in_files() {
-        tch::manual_seed(2);
+        let _rng = crate::torch_rng::seeded(2);
         let config = QNetConfig::drone(50).with_view(ObsView::Crop { radius: 5 });
         let (_vs, net) = build(config);
         assert_eq!((config.input_channels(), config.input_side(), config.input_len()), (19, 11, 19 * 121));

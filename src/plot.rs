@@ -23,6 +23,12 @@ const SERIES: [RGBColor; 12] = [
     RGBColor(20, 40, 110),
 ];
 
+/// A chart's line: its label and points.
+pub type Series = (String, Vec<(f64, f64)>);
+
+/// Reference lines (dashed): black and a mid grey.
+const REFERENCE_SHADES: [RGBColor; 2] = [RGBColor(0, 0, 0), RGBColor(150, 150, 150)];
+
 static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
 pub(crate) fn register_font() {
@@ -279,6 +285,20 @@ pub fn curves(
     series: &[(String, Vec<(f64, f64)>)],
     window: usize,
 ) -> Result<()> {
+    curves_with_references(path, [title, x_label, y_label], (series, window), &[], SeriesLabelPosition::LowerRight)
+}
+
+/// [`curves`] (`labels`: title, x and y; `smoothed`: the series and their window) plus
+/// unsmoothed reference lines (e.g. a cost model), dashed in grey shades, and the legend where
+/// the chart leaves room for it.
+pub fn curves_with_references(
+    path: &Path,
+    labels: [&str; 3],
+    smoothed: (&[Series], usize),
+    references: &[Series],
+    legend: SeriesLabelPosition,
+) -> Result<()> {
+    let ([title, x_label, y_label], (series, window)) = (labels, smoothed);
     register_font();
     let w = window.max(1);
     let smooth: Vec<(String, Vec<(f64, f64)>)> = series
@@ -293,7 +313,7 @@ pub fn curves(
             (name.clone(), avg)
         })
         .collect();
-    let all: Vec<(f64, f64)> = smooth.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    let all: Vec<(f64, f64)> = smooth.iter().chain(references).flat_map(|(_, p)| p.iter().copied()).collect();
     if all.is_empty() {
         return Err(anyhow!("no points to plot"));
     }
@@ -316,7 +336,7 @@ pub fn curves(
     chart
         .configure_mesh()
         .x_desc(x_label)
-        .y_desc(format!("{y_label} (moving average, {w})"))
+        .y_desc(if w > 1 { format!("{y_label} (moving average, {w})") } else { y_label.to_string() })
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
@@ -328,12 +348,20 @@ pub fn curves(
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
+    for (k, (name, pts)) in references.iter().enumerate() {
+        let c = REFERENCE_SHADES[k % REFERENCE_SHADES.len()];
+        chart
+            .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, c.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], c.stroke_width(2)));
+    }
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::LowerRight)
+        .position(legend)
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
     root.present().with_context(|| format!("writing {}", path.display()))?;

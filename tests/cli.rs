@@ -214,6 +214,16 @@ fn bench_scale_runs_each_configuration_side_by_side() {
         assert_eq!(md.lines().filter(|l| l.starts_with(row)).count(), 1, "{md}");
     }
     assert!(dir.join("scale.png").is_file() && dir.join("scale.json").is_file());
+    // `--replot` measures nothing: the same table and a plot again from scale.json alone.
+    std::fs::remove_file(dir.join("scale.md")).unwrap();
+    std::fs::remove_file(dir.join("scale.png")).unwrap();
+    let r = gsg(&["bench", "scale", "--replot", "--out", dir.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert_eq!(std::fs::read_to_string(dir.join("scale.md")).unwrap(), md);
+    assert!(dir.join("scale.png").is_file());
+    std::fs::write(dir.join("scale.json"), "{\"rows\": 3}").unwrap();
+    let r = gsg(&["bench", "scale", "--replot", "--out", dir.to_str().unwrap()]);
+    assert!(!r.status.success() && stderr(&r).contains("no rows"), "{}", stderr(&r));
     let e = gsg(&["bench", "scale", "--agents", "2"]);
     assert!(!e.status.success() && stderr(&e).contains("2 agents"), "{}", stderr(&e));
     std::fs::remove_dir_all(&dir).ok();

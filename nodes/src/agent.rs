@@ -180,14 +180,22 @@ fn inbound<'a, M: 'static + serde::de::DeserializeOwned>(
     sub: &'a Subscription<M>,
     what: &'static str,
     wrap: fn(M) -> Inbound,
+    gaps: &Gaps,
 ) -> futures::stream::LocalBoxStream<'a, Inbound> {
+    let gaps = gaps.clone();
     sub.async_stream()
         .map(move |r| match r {
-            Ok((m, _)) => wrap(m),
+            Ok((m, info)) => {
+                gaps.borrow_mut().seen(crate::common::writer_key(&info), info.sequence_number());
+                wrap(m)
+            }
             Err(e) => Inbound::Bad(format!("undecodable sample on {what}: {e:?}")),
         })
         .boxed_local()
 }
+
+/// The sequence-number gaps of the samples an agent reads (`--copies auto`'s loss evidence).
+type Gaps = std::rc::Rc<std::cell::RefCell<crate::auto_copies::SeqGaps>>;
 
 /// Publishes `last` again (a repeated sensor's answer: the same sample, so idempotent).
 fn repeat<M: gsg_msgs::RosMessage>(publisher: &Publisher<M>, last: &Option<M>, relative: &str) {
@@ -306,18 +314,19 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             inbox.remove(&last);
         }
     };
-    let mut streams = vec![inbound(&sensor_sub, "sensor", Inbound::Sensor)];
+    let gaps = Gaps::default();
+    let mut streams = vec![inbound(&sensor_sub, "sensor", Inbound::Sensor, &gaps)];
     if let Some(sub) = &signal_sub {
-        streams.push(inbound(sub, "drones/signal", |_| Inbound::Comm));
+        streams.push(inbound(sub, "drones/signal", |_| Inbound::Comm, &gaps));
     }
     if let Some(sub) = &notify_sub {
-        streams.push(inbound(sub, "drones/notify", |_| Inbound::Comm));
+        streams.push(inbound(sub, "drones/notify", |_| Inbound::Comm, &gaps));
     }
     if let Some(sub) = &team_sub {
-        streams.push(inbound(sub, "team/state", |m| Inbound::Team(vec![m])));
+        streams.push(inbound(sub, "team/state", |m| Inbound::Team(vec![m]), &gaps));
     }
     if let Some(sub) = &relay_sub {
-        streams.push(inbound(sub, "team/states", |m: TeamStates| Inbound::Team(m.states)));
+        streams.push(inbound(sub, "team/states", |m: TeamStates| Inbound::Team(m.states), &gaps));
     }
     let mut events = merge(streams);
     // Sensor messages that arrived while this agent waited for its team.
@@ -341,6 +350,9 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
         }
     };
 
+    // `--copies auto`'s evidence: gaps in the samples read, and this step's sensor again.
+    let mut auto = crate::common::auto_copies_from_env();
+    let mut resent = false;
     while !stopping() {
         let s = match pending.pop_front() {
             Some(s) => s,
@@ -378,7 +390,12 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
             // the same team state and action again; receivers keep the first of each.
             repeat(&team_pub, &last_ts, topics::TEAM_STATE);
             repeat(&action_pub, &last_action, &topics::action(&name));
+            resent = true;
             continue;
+        }
+        if acted.is_some() {
+            let gap = gaps.borrow_mut().take_lost() > 0;
+            crate::common::auto_copies_step(&mut auto, gap, std::mem::take(&mut resent));
         }
         if observer.episode() != Some(s.episode) || s.episode_start {
             observer.begin(s.episode);
@@ -424,6 +441,7 @@ fn run_defender(cfg: AgentConfig) -> Result<()> {
                 Some(Inbound::Sensor(again)) if (again.episode, again.t) == (s.episode, s.t) && !again.done => {
                     repeat(&team_pub, &last_ts, topics::TEAM_STATE);
                     last_sent = Instant::now();
+                    resent = true;
                 }
                 Some(Inbound::Sensor(next)) => pending.push_back(next),
                 Some(Inbound::Comm) => {}
@@ -529,11 +547,15 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
     let mut last_action: Option<Action> = None;
     let mut errors = 0u32;
     let mut signals = 0usize;
-    let mut streams = vec![inbound(&sensor_sub, "sensor", Inbound::Sensor)];
+    let gaps = Gaps::default();
+    let mut streams = vec![inbound(&sensor_sub, "sensor", Inbound::Sensor, &gaps)];
     if let Some(sub) = &signal_sub {
-        streams.push(inbound(sub, "drones/signal", |_| Inbound::Comm));
+        streams.push(inbound(sub, "drones/signal", |_| Inbound::Comm, &gaps));
     }
     let mut events = merge(streams);
+    // `--copies auto`'s evidence: gaps in the samples read, and this step's sensor again.
+    let mut auto = crate::common::auto_copies_from_env();
+    let mut resent = false;
     while !stopping() {
         let s = match next_before(&mut events, Instant::now() + Duration::from_millis(100)) {
             Some(Inbound::Sensor(s)) => s,
@@ -555,7 +577,12 @@ fn run_attacker(cfg: AgentConfig) -> Result<()> {
         if acted == Some((s.episode, s.t)) {
             // This step's sensor again: the same action again (the world keeps the first).
             repeat(&action_pub, &last_action, &topics::action(&name));
+            resent = true;
             continue;
+        }
+        if acted.is_some() {
+            let gap = gaps.borrow_mut().take_lost() > 0;
+            crate::common::auto_copies_step(&mut auto, gap, std::mem::take(&mut resent));
         }
         if s.episode_start || episode != Some(s.episode) {
             episode = Some(s.episode);

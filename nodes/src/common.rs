@@ -38,21 +38,76 @@ pub fn domain_id() -> Result<u16> {
 }
 
 /// The environment variable that sets how many times a node sends each fresh sample's datagram to
-/// a best-effort reader (gsg's per-step readers: sensors, actions, team state), 1 to
-/// [`MAX_DDS_COPIES`]; `gsg launch --copies N` sets it for every node (docs/ros2.md, "Loss and
-/// partitions").
+/// a best-effort reader (gsg's per-step readers: sensors, actions, team state): 1 to
+/// [`MAX_DDS_COPIES`], or `auto` ([`crate::auto_copies`]; the default); `gsg launch --copies
+/// N|auto` sets it for every node (docs/ros2.md, "Loss and partitions").
 pub const DDS_COPIES_VAR: &str = "GSG_DDS_COPIES";
 pub const MAX_DDS_COPIES: u8 = 8;
 
-/// [`DDS_COPIES_VAR`]'s value: unset or empty is 1; anything but 1..=[`MAX_DDS_COPIES`] is an
-/// error naming the variable.
-pub fn dds_copies(value: Option<&str>) -> Result<u8> {
+/// How many copies of each fresh per-step sample a node sends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Copies {
+    /// Always this many (1..=[`MAX_DDS_COPIES`]).
+    Fixed(u8),
+    /// From the losses the node sees ([`crate::auto_copies::AutoCopies`]), starting at one.
+    Auto,
+}
+
+impl std::fmt::Display for Copies {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Copies::Fixed(n) => write!(f, "{n}"),
+            Copies::Auto => write!(f, "auto"),
+        }
+    }
+}
+
+impl std::str::FromStr for Copies {
+    type Err = String;
+    fn from_str(v: &str) -> std::result::Result<Self, String> {
+        match v.trim() {
+            "auto" => Ok(Copies::Auto),
+            t => match t.parse::<u8>() {
+                Ok(n) if (1..=MAX_DDS_COPIES).contains(&n) => Ok(Copies::Fixed(n)),
+                _ => Err(format!("{v:?} is not a number of copies (1..={MAX_DDS_COPIES}) or auto")),
+            },
+        }
+    }
+}
+
+/// [`DDS_COPIES_VAR`]'s value: unset or empty is `auto` (the default); anything but
+/// 1..=[`MAX_DDS_COPIES`] or `auto` is an error naming the variable.
+pub fn dds_copies(value: Option<&str>) -> Result<Copies> {
     match value.map(str::trim) {
-        None | Some("") => Ok(1),
-        Some(v) => match v.parse::<u8>() {
-            Ok(n) if (1..=MAX_DDS_COPIES).contains(&n) => Ok(n),
-            _ => Err(anyhow!("{DDS_COPIES_VAR}={v:?} is not a number of copies (1..={MAX_DDS_COPIES})")),
-        },
+        None | Some("") => Ok(Copies::Auto),
+        Some(v) => v.parse().map_err(|e: String| anyhow!("{DDS_COPIES_VAR}={e}")),
+    }
+}
+
+/// The adaptive copy count of this node when [`DDS_COPIES_VAR`] is `auto` (a node that sends
+/// per-step samples keeps one and reports each step to it).
+pub fn auto_copies_from_env() -> Option<crate::auto_copies::AutoCopies> {
+    matches!(dds_copies(std::env::var(DDS_COPIES_VAR).ok().as_deref()), Ok(Copies::Auto))
+        .then(|| crate::auto_copies::AutoCopies::new(crate::auto_copies::AUTO_MAX))
+}
+
+/// The writer of a received sample, as [`crate::auto_copies::SeqGaps`] keys it (the GID's first
+/// 16 bytes: the writer's GUID).
+pub fn writer_key(info: &ros2_client::MessageInfo) -> [u8; 16] {
+    let mut k = [0u8; 16];
+    let g = info.publisher_gid();
+    let b = g.as_bytes();
+    let n = b.len().min(16);
+    k[..n].copy_from_slice(&b[..n]);
+    k
+}
+
+/// Reports one ended step to `auto` (if any), with a sequence `gap` and a `resend` or not
+/// ([`crate::auto_copies::AutoCopies::step`]): applies and logs a change of the copy count.
+pub fn auto_copies_step(auto: &mut Option<crate::auto_copies::AutoCopies>, gap: bool, resend: bool) {
+    if let Some(c) = auto.as_mut().and_then(|a| a.step(gap, resend)) {
+        rustdds::set_best_effort_copies(c);
+        log(&format!("copies auto: now {c} per fresh per-step sample"));
     }
 }
 
@@ -64,10 +119,14 @@ pub fn dds_copies(value: Option<&str>) -> Result<u8> {
 /// up rather than leave the graph without the node.
 pub fn new_context(node: &str) -> Result<Context> {
     let domain = domain_id()?;
-    let copies = dds_copies(std::env::var(DDS_COPIES_VAR).ok().as_deref())?;
-    rustdds::set_best_effort_copies(copies);
-    if copies > 1 {
-        log(&format!("sending each fresh sample {copies} times to best-effort readers ({DDS_COPIES_VAR})"));
+    match dds_copies(std::env::var(DDS_COPIES_VAR).ok().as_deref())? {
+        Copies::Fixed(n) => {
+            rustdds::set_best_effort_copies(n);
+            if n > 1 {
+                log(&format!("sending each fresh sample {n} times to best-effort readers ({DDS_COPIES_VAR})"));
+            }
+        }
+        Copies::Auto => rustdds::set_best_effort_copies(1),
     }
     let enclave = crate::security::enclave_from_env(node, |k| std::env::var(k).ok(), |p| p.is_file())?;
     match &enclave {
@@ -428,11 +487,16 @@ mod tests {
 
     #[test]
     fn copies_come_from_the_variable_and_bad_values_name_it() {
-        assert_eq!(dds_copies(None).unwrap(), 1);
-        assert_eq!(dds_copies(Some(" ")).unwrap(), 1);
-        assert_eq!(dds_copies(Some("3")).unwrap(), 3);
-        assert_eq!(dds_copies(Some("8")).unwrap(), MAX_DDS_COPIES);
-        for bad in ["0", "9", "two", "-1", "300"] {
+        assert_eq!(dds_copies(None).unwrap(), Copies::Auto);
+        assert_eq!(dds_copies(Some(" ")).unwrap(), Copies::Auto);
+        assert_eq!(dds_copies(Some("1")).unwrap(), Copies::Fixed(1));
+        assert_eq!(dds_copies(Some("3")).unwrap(), Copies::Fixed(3));
+        assert_eq!(dds_copies(Some("8")).unwrap(), Copies::Fixed(MAX_DDS_COPIES));
+        assert_eq!(dds_copies(Some(" auto")).unwrap(), Copies::Auto);
+        for c in [Copies::Auto, Copies::Fixed(2)] {
+            assert_eq!(c.to_string().parse::<Copies>().unwrap(), c);
+        }
+        for bad in ["0", "9", "two", "-1", "300", "Auto"] {
             let e = dds_copies(Some(bad)).unwrap_err().to_string();
             assert!(e.contains(DDS_COPIES_VAR) && e.contains(bad), "{e}");
         }

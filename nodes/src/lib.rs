@@ -25,6 +25,7 @@
 
 pub mod agent;
 pub mod allocator;
+pub mod auto_copies;
 pub mod cli;
 pub mod clock;
 pub mod collect;

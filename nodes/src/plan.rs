@@ -44,10 +44,10 @@ pub struct GraphOptions {
     /// Run every node with DDS Security on this keystore (`gsg security keystore`): each node
     /// gets ROS 2's security variables for its enclave `/gsg/<name>` ([`crate::security::launch_env`]).
     pub secure: Option<PathBuf>,
-    /// Every node sends each fresh sample this many times to best-effort readers (the per-step
-    /// topics), set through [`crate::common::DDS_COPIES_VAR`]; `None`: the nodes inherit the
-    /// launcher's environment (unset: once).
-    pub copies: Option<u8>,
+    /// Every node sends each fresh sample this many times (or `auto`) to best-effort readers (the
+    /// per-step topics), set through [`crate::common::DDS_COPIES_VAR`]; `None`: the nodes inherit
+    /// the launcher's environment (unset: `auto`).
+    pub copies: Option<crate::common::Copies>,
     /// Where the defenders hear each other: directly, or through the `team_relay` node.
     pub team: crate::agent::TeamMode,
 }
@@ -233,6 +233,7 @@ pub fn select(mut nodes: Vec<PlannedNode>, only: &[String], without: &[String]) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::common::Copies;
 
     fn opts() -> GraphOptions {
         GraphOptions {
@@ -291,7 +292,7 @@ mod tests {
         assert!(graph(&game, &o).iter().all(|n| n.env.iter().all(|(k, _)| k != var)));
         o.record = Some("bag".into());
         // An explicit 1 is set too: it overrides a GSG_DDS_COPIES in the launcher's environment.
-        for c in [3u8, 1] {
+        for c in [Copies::Fixed(3), Copies::Fixed(1), Copies::Auto] {
             o.copies = Some(c);
             let nodes = graph(&game, &o);
             assert!(nodes.len() > game.agent_ids().len() + 2);

@@ -49,6 +49,10 @@ pub struct TeamRelay {
     timeout: Duration,
     wait: TeamWait,
     rows: BTreeMap<(u64, u32), Row>,
+    /// Steps first sent since [`TeamRelay::take_ended`] last reported.
+    ended: u64,
+    /// Whether a defender repeated its state of a step already sent since then.
+    repeated: bool,
 }
 
 /// No defender is "me" for the relay: it waits for all of them.
@@ -56,7 +60,7 @@ const NOBODY: usize = usize::MAX;
 
 impl TeamRelay {
     pub fn new(team: usize, timeout: Duration) -> TeamRelay {
-        TeamRelay { team, timeout, wait: TeamWait::new(team), rows: BTreeMap::new() }
+        TeamRelay { team, timeout, wait: TeamWait::new(team), rows: BTreeMap::new(), ended: 0, repeated: false }
     }
 
     fn heard(row: &Row) -> Vec<bool> {
@@ -90,6 +94,8 @@ impl TeamRelay {
             row.states[k] = Some(m);
         }
         if let Some(at) = row.sent {
+            // A repeat after the step went out: that defender may have lost the relay's sample.
+            self.repeated |= !fresh;
             if fresh || now.saturating_duration_since(at) >= REPEAT_GAP {
                 row.sent = Some(now);
                 return self.sample(key);
@@ -126,6 +132,7 @@ impl TeamRelay {
     fn sent(&mut self, key: (u64, u32), now: Instant) -> Option<TeamStates> {
         let row = self.rows.get_mut(&key)?;
         row.sent = Some(now);
+        self.ended += 1;
         let heard = Self::heard(row);
         self.wait.record(NOBODY, &heard);
         let sample = self.sample(key);
@@ -139,6 +146,16 @@ impl TeamRelay {
         let states: Vec<TeamState> = row.states.iter().flatten().cloned().collect();
         let first = states.first()?;
         Some(TeamStates { header: first.header.clone(), episode: key.0, t: key.1, states })
+    }
+
+    /// `--copies auto`'s per-step report: once a step has gone out since the last report, whether
+    /// a defender repeated its state of a step already sent meanwhile (`None` while no step has:
+    /// the repeat is kept for the next report).
+    pub fn take_ended(&mut self) -> Option<bool> {
+        (self.ended > 0).then(|| {
+            self.ended = 0;
+            std::mem::take(&mut self.repeated)
+        })
     }
 
     /// Whether defender `k` is still waited for.
@@ -165,6 +182,10 @@ pub fn run(cfg: RelayConfig) -> Result<()> {
     let timeout = relay_timeout(cfg.team_timeout);
     log(&format!("relaying team/state to team/states for {team} defenders (wait {} ms)", timeout.as_millis()));
     let mut relay = TeamRelay::new(team, timeout);
+    // `--copies auto`: the relay sends the defenders' per-step input, so it judges its copies
+    // as they do (gaps in what it reads; repeats of a sent step).
+    let mut auto = crate::common::auto_copies_from_env();
+    let mut gaps = crate::auto_copies::SeqGaps::default();
     let mut stream = Box::pin(states_sub.async_stream());
     let publish = |s: TeamStates| match relay_pub.publish(s) {
         Ok(()) => count_published(topics::TEAM_STATES),
@@ -173,7 +194,8 @@ pub fn run(cfg: RelayConfig) -> Result<()> {
     while !stopping() {
         let until = relay.next_deadline().unwrap_or_else(|| Instant::now() + Duration::from_millis(100));
         match next_before(&mut stream, until) {
-            Some(Ok((m, _))) => {
+            Some(Ok((m, info))) => {
+                gaps.seen(crate::common::writer_key(&info), info.sequence_number());
                 let Some(k) = AgentId::parse(&m.agent_id).and_then(|a| team_slot(&game, a)) else {
                     log(&format!("ignored a team state from unknown agent {:?}", m.agent_id));
                     continue;
@@ -187,6 +209,9 @@ pub fn run(cfg: RelayConfig) -> Result<()> {
         }
         for s in relay.expired(Instant::now()) {
             publish(s);
+        }
+        if let Some(repeated) = relay.take_ended() {
+            crate::common::auto_copies_step(&mut auto, gaps.take_lost() > 0, repeated);
         }
     }
     Ok(())
@@ -228,6 +253,29 @@ mod tests {
         assert_eq!(key(r.offer(0, state(0, 0, 0), later)), None);
         assert_eq!(r.sample((0, 0)).unwrap(), s);
         assert!(r.expired(t0 + 1000 * MS).is_empty(), "nothing left unsent");
+    }
+
+    /// The per-step report for `--copies auto`: one per step sent, with the repeats of sent steps
+    /// (not a defender's repeat before its step went out).
+    #[test]
+    fn each_sent_step_is_reported_once_with_the_repeats_after_it() {
+        let t0 = Instant::now();
+        let mut r = TeamRelay::new(2, 100 * MS);
+        assert_eq!(r.take_ended(), None);
+        r.offer(0, state(0, 0, 0), t0);
+        r.offer(0, state(0, 0, 0), t0);
+        assert_eq!(r.take_ended(), None, "not sent yet: nothing to report");
+        r.offer(1, state(1, 0, 0), t0);
+        assert_eq!(r.take_ended(), Some(false), "a repeat before the step went out is no evidence");
+        assert_eq!(r.take_ended(), None);
+        r.offer(1, state(1, 0, 0), t0 + REPEAT_GAP);
+        assert_eq!(r.take_ended(), None, "the repeat waits for the next step");
+        r.offer(0, state(0, 0, 1), t0);
+        r.offer(1, state(1, 0, 1), t0);
+        assert_eq!(r.take_ended(), Some(true));
+        r.offer(0, state(0, 0, 2), t0);
+        assert_eq!(keys(r.expired(t0 + 100 * MS)), vec![(0, 2)]);
+        assert_eq!(r.take_ended(), Some(false), "a step sent on its timeout counts too");
     }
 
     #[test]

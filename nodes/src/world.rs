@@ -399,6 +399,9 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
     // The step closed last: a repeat of its action (an answer to a resend) is not a rejection.
     let mut last_step: Option<(u64, usize)> = None;
     let mut last_got: Vec<Option<u8>> = vec![None; peers.len()];
+    // `--copies auto`'s evidence: gaps in the agents' action samples, and this step's resends.
+    let mut auto = crate::common::auto_copies_from_env();
+    let mut gaps = crate::auto_copies::SeqGaps::default();
     for episode in 0..cfg.episodes {
         if stopping() {
             break;
@@ -453,7 +456,8 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                 };
                 let p = &peers[k];
                 match sample {
-                    Ok((msg, _)) => {
+                    Ok((msg, info)) => {
+                        gaps.seen(crate::common::writer_key(&info), info.sequence_number());
                         if msg.agent_id == p.name {
                             collector.heard(k);
                         }
@@ -544,6 +548,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                 .done();
             degraded += u32::from(!missing_now.is_empty());
             resent += step.resent;
+            crate::common::auto_copies_step(&mut auto, gaps.take_lost() > 0, step.resent > 0);
             if let Some(tr) = tracer.as_mut() {
                 let mut line = trace::step_record(&world);
                 if let trace::TraceLine::Step(s) = &mut line {

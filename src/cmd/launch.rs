@@ -55,11 +55,12 @@ pub struct Args {
     resend_ms: u64,
     /// Every node sends each fresh per-step sample (sensor, action, team state: the topics whose
     /// gsg readers are best effort) this many times, so on a lossy link a sample is lost only if
-    /// every copy is; 1: once. Sets GSG_DDS_COPIES for every node; without the flag the nodes
-    /// inherit the launcher's GSG_DDS_COPIES (unset: 1). docs/ros2.md, "Loss and partitions".
-    #[arg(long, value_name = "N",
-          value_parser = clap::value_parser!(u8).range(1..=gsg_nodes::common::MAX_DDS_COPIES as i64))]
-    copies: Option<u8>,
+    /// every copy is; 1: once; `auto` (the default): each node from one up to 3 as it finds
+    /// samples lost, back to one on a clean link. Sets GSG_DDS_COPIES for every node; without
+    /// the flag the nodes inherit the launcher's GSG_DDS_COPIES (unset: auto). docs/ros2.md,
+    /// "Loss and partitions".
+    #[arg(long, value_name = "N|auto")]
+    copies: Option<gsg_nodes::common::Copies>,
     /// Where the defenders hear each other: `direct` (every defender reads every teammate's
     /// /gsg/team/state, n(n-1) deliveries a step) or `relay` (a `team_relay` node gathers them
     /// and sends one /gsg/team/states sample a step, 2n deliveries; docs/ros2.md, "The team relay").

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Lossy links and partitions on the three-host graph (tests/peers/multihost.sh), each run with a
 # report of what was injected, what was lost and what the trace shows:
-#   - 10% and 30% of UDP datagrams dropped at every host, exact lockstep (at 30% with each
-#     per-step sample sent twice, `--copies 2`): no missing action and the trace equals
-#     in-process (the world's step resend repairs every loss the copies do not cover);
+#   - 10% and 30% of UDP datagrams dropped at every host, exact lockstep (at 10% with the
+#     default `--copies auto`, which must raise the world's and some agent's copies; at 30% with
+#     each per-step sample sent twice, `--copies 2`): no missing action and the trace equals
+#     in-process (the world's step resend repairs every loss the copies do not cover); and 10%
+#     with the team relay (`--team relay`), whose copies must rise too;
 #   - each host cut off for 2 s mid-run and healed: exact lockstep holds the step (trace =
 #     in-process); realtime lockstep goes on with the cut-off agents' steps marked degraded;
 #   - the secured graph with the drones' host unheard for its first 15 s: trace = in-process.
@@ -27,7 +29,26 @@ run() {
     failed+=("$name")
   fi
 }
-run "10% loss, exact" GSG_LOSS_PERCENT=10 GSG_LOCKSTEP=exact
+keep="$(mktemp -d)"
+run "10% loss, exact (copies auto, the default)" GSG_LOSS_PERCENT=10 GSG_LOCKSTEP=exact GSG_MULTIHOST_KEEP="$keep"
+# `--copies auto` found the loss: the world and some agent went to a second copy.
+if grep -q '^\[world\] copies auto: now 2' "$keep/a.log" && cat "$keep/b.log" "$keep/c.log" | grep -q 'copies auto: now 2'; then
+  echo "copies auto: $(cat "$keep"/{a,b,c}.log | grep -c 'copies auto: now') changes (the world and the agents raised their copies)"
+else
+  echo "copies auto: no second copy at 10% loss"; grep -h 'copies auto' "$keep"/*.log || true
+  failed+=("copies auto at 10% loss")
+fi
+rm -rf "$keep"
+keep="$(mktemp -d)"
+run "10% loss, exact, the team relay (copies auto)" GSG_LOSS_PERCENT=10 GSG_LOCKSTEP=exact GSG_TEAM=relay GSG_MULTIHOST_KEEP="$keep"
+# The relay sends every defender's team input: it judges its copies as the agents do.
+if grep -q '^\[team_relay\] copies auto: now 2' "$keep/a.log"; then
+  echo "copies auto: the team relay raised its copies"
+else
+  echo "copies auto: the team relay kept one copy at 10% loss"; grep -h 'copies auto' "$keep"/*.log || true
+  failed+=("the team relay's copies at 10% loss")
+fi
+rm -rf "$keep"
 run "30% loss, exact, each per-step sample sent twice" GSG_LOSS_PERCENT=30 GSG_LOCKSTEP=exact GSG_DDS_COPIES=2
 for h in a b c; do
   run "host $h cut off 2 s, exact" GSG_PARTITION="$h:3:2" GSG_RATE=40 GSG_LOCKSTEP=exact
@@ -40,4 +61,4 @@ if [ "${#failed[@]}" -gt 0 ]; then
   echo "lossy: FAILED: ${failed[*]}"
   exit 1
 fi
-echo "lossy: ok (loss 10% and 30% (with two copies of each per-step sample), a 2 s partition of each host, and a secured graph with one host unheard for 15 s at start-up: trace = in-process in exact lockstep; realtime marks the degraded steps)"
+echo "lossy: ok (loss 10% (copies auto raised, the team relay's too) and 30% (with two copies of each per-step sample), a 2 s partition of each host, and a secured graph with one host unheard for 15 s at start-up: trace = in-process in exact lockstep; realtime marks the degraded steps)"

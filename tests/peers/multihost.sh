@@ -11,9 +11,9 @@
 # Loss: GSG_LOSS_PERCENT=L drops L% of the UDP datagrams arriving at each host (nftables, `numgen
 # random`, inside the hosts' namespaces only); GSG_STEP_TIMEOUT_MS sets the world's step timeout
 # (default 20000); GSG_LOCKSTEP=exact|realtime and GSG_RESEND_MS as `gsg launch --lockstep`,
-# `--resend-ms`; GSG_DDS_COPIES=N as `gsg launch --copies N`; GSG_TEAM=relay as `gsg launch --team
+# `--resend-ms`; GSG_DDS_COPIES=N|auto as `gsg launch --copies` (unset: auto); GSG_TEAM=relay as `gsg launch --team
 # relay` (the team relay runs on host a); GSG_RATE=HZ paces the world (`--rate`). Partition: GSG_PARTITION=H:AT:FOR cuts
-# host H (a, b or c) off for FOR seconds, AT seconds after host a started (every datagram in and
+# host H (a, b or c) off for FOR seconds, AT seconds after host a started (or 1 s after the world's first step if that comes later; every datagram in and
 # out of H dropped), then heals it; H:AT:FOR:out drops only what H sends (H hears the others,
 # they do not hear H), and AT 0 cuts it before any host starts. GSG_SECURE=1 runs the graph
 # under DDS Security (`gsg security keystore`, `gsg launch --secure`; every host reads the one
@@ -104,6 +104,14 @@ if [ -n "${GSG_PARTITION:-}" ]; then
   (
     if [ "$cut_at" != 0 ]; then
       sleep "$cut_at"
+      # A start-up slower than that (a loaded machine) would put the cut before the first step:
+      # then cut 1 s after the world's first step instead.
+      late=0
+      for _ in $(seq 1200); do
+        grep -q '^timing world step' "$logs/a.log" 2>/dev/null && break
+        late=1; sleep 0.1
+      done
+      [ "$late" = 0 ] || sleep 1
       cut_off "$cut_host" "$cut_dir"
       echo "partition: host $cut_host cut off ($cut_dir) at $(( ($(date +%s%N) - start_ns) / 1000000 )) ms" >>"$logs/partition.log"
     fi
@@ -126,7 +134,7 @@ steps=$(sed -n 's/^summary .*"steps":\([0-9]*\).*/\1/p' "$logs/a.log" | awk '{ s
 resent=$(sed -n 's/^summary .*"resent_sensors":\([0-9]*\).*/\1/p' "$logs/a.log" | awk '{ s += $1 } END { print s + 0 }')
 # Steps per second from episode 1 on (the world's step stamps; episode 0 has the discovery).
 rate=$(awk '$1 == "timing" && $2 == "world" && $3 == "step" && $4 >= 1 { n++; if (!f) f = $6; l = $6 } END { if (n > 1) printf "%.1f", (n - 1) / ((l - f) / 1e9); else print "n/a" }' "$logs/a.log")
-echo "---- host a (world, allocator, clock): exit $a_rc, $summaries/$episodes summaries, $steps steps, $missing missing actions, $resent sensors sent again, $rate steps/s from episode 1, ${wall_ms} ms from host a's start (start-up included); lockstep ${GSG_LOCKSTEP:-realtime}, copies ${GSG_DDS_COPIES:-1}, team ${GSG_TEAM:-direct}"
+echo "---- host a (world, allocator, clock): exit $a_rc, $summaries/$episodes summaries, $steps steps, $missing missing actions, $resent sensors sent again, $rate steps/s from episode 1, ${wall_ms} ms from host a's start (start-up included); lockstep ${GSG_LOCKSTEP:-realtime}, copies ${GSG_DDS_COPIES:-auto}, team ${GSG_TEAM:-direct}"
 if [ "${GSG_LOSS_PERCENT:-0}" != 0 ]; then
   for h in a b c; do
     echo "---- host $h dropped (${GSG_LOSS_PERCENT}% of UDP in): $(ip netns exec "$h" nft list chain inet loss input | grep -o 'packets [0-9]*')"

@@ -84,6 +84,7 @@ fn every_allocation_trainer_and_the_table() {
     args.extend(["--heatmap-episodes", "4", "--burn-in", "16", "--policies", &p, "--out", &r]);
     args.extend_from_slice(&TINY_BR);
     let md = ok(&run(&args), "gsg eval table");
+    assert!(md.contains("every start cell screened on 1 fresh episodes"), "{md}");
     for algo in ["random", "pg", "optgradfp", "lp", "copo"] {
         assert!(md.contains(&format!("| SS | {algo} | 1 |")), "{algo} missing:\n{md}");
     }
@@ -186,6 +187,8 @@ fn a_table_row_does_not_depend_on_the_rows_before_it() {
         let mut all: Vec<&str> = args.iter().chain(rest.iter()).copied().collect();
         all.extend(["--out", results.to_str().unwrap()]);
         ok(&run(&all), "gsg eval table");
+        let md = std::fs::read_to_string(results.join("10x10/table.md")).unwrap();
+        assert!(md.contains("no best-response search"), "the header must say no best response was searched:\n{md}");
         let csv = std::fs::read_to_string(results.join("10x10/table.csv")).unwrap();
         // Up to the co-trained utility's sd (the ratio to Random needs the Random row).
         csv.lines()

@@ -143,20 +143,19 @@ pub fn run(a: Args) -> Result<()> {
     let burn_in = a.burn_in.unwrap_or(BURN_IN_PER_SLOT * super::common::EVAL_BATCH as u64);
     let seeds: Vec<u64> = (1..=a.seeds).collect();
     let brc = a.br.config();
+    let strongest = if brc.screen_episodes > 0 {
+        format!(
+            "the lower of (a) a best-response attacker allocation (every start cell screened on {} fresh episodes, the {} best re-measured on {} held-out episodes, the winner measured on {} new ones; docs/allocation.md) and (b) the cross-play minimum over every algorithm's attacker policy",
+            brc.screen_episodes, brc.finalists, brc.remeasure_episodes, brc.final_episodes
+        )
+    } else {
+        "the cross-play minimum over every algorithm's attacker policy (no best-response search: `--exploit-episodes 0`, so the true worst case may be lower)".to_string()
+    };
     let mut md = format!(
         "# Allocation strategies, {0}x{0}\n\n`gsg eval table --grid {0} --settings {1} --algos {2} --episodes {3} --seeds {4} --exploit-episodes {5}`.\n\n\
-         **worst case**: the defender's utility against the strongest attacker we found — the lower of (a) a best-response attacker allocation (every start cell screened on {5} fresh episodes, the {6} best re-measured on {7} held-out episodes, the winner measured on {8} new ones; docs/allocation.md) and (b) the cross-play minimum over every algorithm's attacker policy. \
-         **co-trained** (the paper's Tables 1-2): against its own co-trained attacker policy. Mean ± sd over training seeds (no sd: one training seed). Every measurement restarts the simulator and plays {9} unmeasured burn-in episodes of that defender first. *worst / random*: worst case relative to Random's (below 1 is better than uniform).\n\n",
-        a.sel.grid,
-        a.sel.settings,
-        a.sel.algos,
-        a.episodes,
-        a.seeds,
-        brc.screen_episodes,
-        brc.finalists,
-        brc.remeasure_episodes,
-        brc.final_episodes,
-        burn_in
+         **worst case**: the defender's utility against the strongest attacker we found — {strongest}. \
+         **co-trained** (the paper's Tables 1-2): against its own co-trained attacker policy. Mean ± sd over training seeds (no sd: one training seed). Every measurement restarts the simulator and plays {6} unmeasured burn-in episodes of that defender first. *worst / random*: worst case relative to Random's (below 1 is better than uniform).\n\n",
+        a.sel.grid, a.sel.settings, a.sel.algos, a.episodes, a.seeds, brc.screen_episodes, burn_in
     );
     md += "| setting | algo | training seeds | **worst case** | vs best response | cross-play min | worst / random | co-trained | co-trained / random | time to converge (s) |\n|---|---|---|---|---|---|---|---|---|---|\n";
     let mut csv = String::from(

@@ -186,7 +186,7 @@ fn inbound<'a, M: 'static + serde::de::DeserializeOwned>(
     sub.async_stream()
         .map(move |r| match r {
             Ok((m, info)) => {
-                gaps.borrow_mut().seen(crate::common::writer_key(&info), info.sequence_number());
+                crate::common::sample_seen(&mut gaps.borrow_mut(), &info);
                 wrap(m)
             }
             Err(e) => Inbound::Bad(format!("undecodable sample on {what}: {e:?}")),

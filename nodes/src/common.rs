@@ -91,9 +91,15 @@ pub fn auto_copies_from_env() -> Option<crate::auto_copies::AutoCopies> {
         .then(|| crate::auto_copies::AutoCopies::new(crate::auto_copies::AUTO_MAX))
 }
 
+/// Counts a received sample in `gaps` by its writer and sequence number (`--copies auto`'s loss
+/// evidence).
+pub fn sample_seen(gaps: &mut crate::auto_copies::SeqGaps, info: &ros2_client::MessageInfo) {
+    gaps.seen(writer_key(info), info.sequence_number());
+}
+
 /// The writer of a received sample, as [`crate::auto_copies::SeqGaps`] keys it (the GID's first
 /// 16 bytes: the writer's GUID).
-pub fn writer_key(info: &ros2_client::MessageInfo) -> [u8; 16] {
+fn writer_key(info: &ros2_client::MessageInfo) -> [u8; 16] {
     let mut k = [0u8; 16];
     let g = info.publisher_gid();
     let b = g.as_bytes();

@@ -195,7 +195,7 @@ pub fn run(cfg: RelayConfig) -> Result<()> {
         let until = relay.next_deadline().unwrap_or_else(|| Instant::now() + Duration::from_millis(100));
         match next_before(&mut stream, until) {
             Some(Ok((m, info))) => {
-                gaps.seen(crate::common::writer_key(&info), info.sequence_number());
+                crate::common::sample_seen(&mut gaps, &info);
                 let Some(k) = AgentId::parse(&m.agent_id).and_then(|a| team_slot(&game, a)) else {
                     log(&format!("ignored a team state from unknown agent {:?}", m.agent_id));
                     continue;

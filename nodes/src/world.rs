@@ -457,7 +457,7 @@ pub fn run(cfg: WorldConfig) -> Result<u64> {
                 let p = &peers[k];
                 match sample {
                     Ok((msg, info)) => {
-                        gaps.seen(crate::common::writer_key(&info), info.sequence_number());
+                        crate::common::sample_seen(&mut gaps, &info);
                         if msg.agent_id == p.name {
                             collector.heard(k);
                         }

@@ -25,10 +25,10 @@ if [ "${GSG_CENSUS_IN_NETNS:-}" != 1 ]; then
 fi
 netns_up heartbeat_census
 out="$(mktemp)"
-trap 'rm -f "$out" "$out.1" "$out.2"' EXIT
+trap 'rm -f "$out" "$out.1" "$out.2" "$out.log1" "$out.log2"' EXIT
 census() { # COPIES [FLAG...]: the census JSON of SECONDS of the ms-10 graph launched with --copies COPIES
   python3 "$repo/scripts/probes/rtps_census.py" "$seconds" -- \
-    "$GSG_BIN" launch --host-network --scenario ms-10 --episodes 100000 --copies "$1" "${@:2}" >"$out" 2>/dev/null || true
+    "$GSG_BIN" launch --host-network --scenario ms-10 --episodes 100000 --copies "$1" "${@:2}" >"$out" 2>"$out.log$1" || true
   sed -n '/^{/,$p' "$out"
 }
 share() { # COPIES TOPIC... : the share of (sample, destination) pairs of TOPICs sent exactly COPIES times
@@ -63,5 +63,10 @@ read -r twice n2 <<<"$(share "$out.2" 2 rt/gsg/team/state)"
 read -r once2 n3 <<<"$(share "$out.2" 1 rt/gsg/world/state)"
 echo "heartbeat_census: copies 1: $once1 of $n1 team-state deliveries sent once; copies 2: $twice of $n2 sent twice, $once2 of $n3 world-state deliveries (the clock's reliable reader) sent once"
 python3 -c "import sys; a, b, c, n1, n2, n3 = map(float, sys.argv[1:]); sys.exit(0 if a >= 0.95 and b >= 0.9 and c >= 0.9 and min(n1, n2) >= 500 and n3 >= 20 else 1)" \
-  "$once1" "$twice" "$once2" "$n1" "$n2" "$n3" || { echo "heartbeat_census: copies not as asked"; exit 1; }
+  "$once1" "$twice" "$once2" "$n1" "$n2" "$n3" || {
+  echo "heartbeat_census: copies not as asked; the --copies 2 graph's clock said, then its last 40 lines:"
+  grep -i 'clock' "$out.log2" | head -n 20 || true
+  tail -n 40 "$out.log2"
+  exit 1
+}
 echo "heartbeat_census: copies ok"

@@ -322,9 +322,9 @@ fn planned_deployments_and_lp_policies_are_played_and_judged() {
     assert!(light("ss-10").contains("not a valid LP policy"));
 }
 
-/// `--jobs` evaluates settings on several threads, `--cache` keeps every measurement for the
-/// next run: every file is the same as one uncached thread's, and a second cached run measures
-/// nothing new.
+/// `--jobs` evaluates settings on several threads (2: one per setting; 4: two per setting,
+/// sharing its measurements), `--cache` keeps every measurement for the next run: every file is
+/// the same as one uncached thread's, and a second cached run measures nothing new.
 #[test]
 fn a_table_does_not_depend_on_its_jobs_or_its_cache() {
     let root = tmpdir("alloc-jobs");
@@ -346,7 +346,7 @@ fn a_table_does_not_depend_on_its_jobs_or_its_cache() {
     let one = files("one", &["--jobs", "1"]);
     assert!(String::from_utf8_lossy(&one[0]).contains("| MS | copo |"));
     assert!(one == files("two", &["--jobs", "2"]), "--jobs 2 wrote different files from --jobs 1");
-    assert!(one == files("cached", &["--jobs", "2", "--cache", &c]), "a cached run wrote different files");
+    assert!(one == files("cached", &["--jobs", "4", "--cache", &c]), "a cached run on 4 threads wrote different files");
     // Per setting: 6 co-trained figures (2 algorithms x 3 training seeds), 4 best responses (one
     // to Random's uniform defender, 3 to coPO's), 6 cross-play pairs (2 per training seed).
     let entries = || std::fs::read_dir(&cache).unwrap().count();

@@ -99,7 +99,9 @@ pub struct Args {
     /// not use (measurements of policies since replaced).
     #[arg(long, requires = "cache")]
     prune_cache: bool,
-    /// Settings evaluated at once, one thread each (the files do not depend on it).
+    /// Threads: settings evaluated at once (up to their number), and the rest shared out among
+    /// them for each setting's measurements; each thread has its own simulator and networks
+    /// (the files do not depend on it).
     #[arg(long, default_value_t = 1)]
     jobs: usize,
 }
@@ -108,8 +110,8 @@ fn draw(p: &AllocationPolicy, side: Side) -> impl Fn(u64, u64) -> SideCells + '_
     move |s, e| p.sample(side, s, e)
 }
 
-struct Entry {
-    policy: AllocationPolicy,
+struct Entry<'p> {
+    policy: &'p AllocationPolicy,
     /// The policy files' sha256 (`MeasureCache::digest`).
     digest: String,
     cotrained: Vec<f64>,
@@ -166,8 +168,12 @@ pub fn run(a: Args) -> Result<()> {
         a.sel.grid, a.episodes, a.seeds, burn_in
     );
     let mut xcsv = String::from("setting,defender,attacker,utility_mean,utility_sd,training_seeds\n");
-    let sections =
-        run_settings(&settings, a.jobs, |setting| section(&a, &algos, setting, &out, burn_in, &seeds, &brc))?;
+    // Settings at once, and threads per setting for its measurements.
+    let outer = a.jobs.clamp(1, settings.len().max(1));
+    let inner = (a.jobs / outer).max(1);
+    let sections = par_map(&settings, outer, &|| Ok(()), |(), setting| {
+        section(&a, &algos, setting, &out, burn_in, &seeds, &brc, inner)
+    })?;
     let mut panels = Vec::new();
     let mut notes = String::new();
     let mut exploit_json = serde_json::Map::new();
@@ -212,23 +218,122 @@ struct Section {
     exploit: Vec<(String, serde_json::Value)>,
 }
 
-/// Runs `f` for every setting on up to `jobs` threads (each with its own simulator and
-/// networks); the sections come back in the settings' order, so the files do not depend on
-/// `jobs`.
-fn run_settings<F>(settings: &[String], jobs: usize, f: F) -> Result<Vec<Section>>
+/// A policy folder of a setting: where it is, the policy, its files' digest.
+type Loaded = (PathBuf, AllocationPolicy, String);
+
+/// One measurement of a setting's table; the string names it in the progress lines.
+enum Job<'p> {
+    /// A defender against its co-trained attacker, per evaluation seed.
+    Cotrained(&'p AllocationPolicy, String),
+    /// The best-response search against a defender (`alloc_eval::worst_case`).
+    BestResponse(&'p AllocationPolicy, String),
+    /// One policy's defender against another's attacker, the mean over evaluation seeds.
+    Cross(&'p AllocationPolicy, &'p AllocationPolicy, String),
+}
+
+/// What a [`Job`] measured.
+enum Measured {
+    PerSeed(Vec<f64>),
+    BestResponse(BestResponse),
+    Mean(f64),
+}
+
+impl Job<'_> {
+    fn what(&self) -> &str {
+        match self {
+            Job::Cotrained(_, w) | Job::BestResponse(_, w) | Job::Cross(_, _, w) => w,
+        }
+    }
+
+    /// Measures on `sim` (each measurement restarts it and burns in first, so the value does
+    /// not depend on what `sim` played before), or reads the value kept under `key`.
+    #[allow(clippy::too_many_arguments)]
+    fn measure(
+        &self,
+        sim: &mut PayoffSimulator,
+        cache: &MeasureCache,
+        key: &str,
+        seeds: &[u64],
+        episodes: u64,
+        burn_in: u64,
+        brc: &BestResponseConfig,
+    ) -> Result<Measured> {
+        Ok(match self {
+            Job::Cotrained(p, _) => Measured::PerSeed(cache.get_or(key, || {
+                let (dd, aa) = (draw(p, Side::Defender), draw(p, Side::Attacker));
+                alloc_eval::utility_per_seed(sim, &dd, &aa, seeds, episodes, burn_in)
+            })?),
+            Job::BestResponse(p, tag) => Measured::BestResponse(cache.get_or(key, || {
+                let dd = draw(p, Side::Defender);
+                alloc_eval::worst_case(sim, &dd, brc, burn_in, &mut |m| eprintln!("{tag}: {m}"))
+            })?),
+            Job::Cross(d, at, _) => Measured::Mean(cache.get_or(key, || {
+                let (dd, aa) = (draw(d, Side::Defender), draw(at, Side::Attacker));
+                alloc_eval::mean(&alloc_eval::utility_per_seed(sim, &dd, &aa, seeds, episodes, burn_in))
+            })?),
+        })
+    }
+}
+
+impl Measured {
+    fn describe(&self) -> String {
+        match self {
+            Measured::PerSeed(v) => format!("co-trained {:.3}", alloc_eval::mean(v)),
+            Measured::BestResponse(b) => {
+                format!("best response {:?} {:.3} ± {:.3}", b.attackers, b.value, b.value_se)
+            }
+            Measured::Mean(m) => format!("{m:.3}"),
+        }
+    }
+
+    fn per_seed(&self) -> Result<Vec<f64>> {
+        match self {
+            Measured::PerSeed(v) => Ok(v.clone()),
+            _ => bail!("a co-trained measurement came back as another kind"),
+        }
+    }
+
+    fn best_response(&self) -> Result<BestResponse> {
+        match self {
+            Measured::BestResponse(b) => Ok(b.clone()),
+            _ => bail!("a best-response measurement came back as another kind"),
+        }
+    }
+
+    fn mean(&self) -> Result<f64> {
+        match self {
+            Measured::Mean(m) => Ok(*m),
+            _ => bail!("a cross-play measurement came back as another kind"),
+        }
+    }
+}
+
+/// `f` of every item on up to `threads` threads, each with its own state from `init` (made on
+/// the thread, at its first item); the results in the items' order, so nothing written depends
+/// on `threads`. The first error in that order is returned.
+fn par_map<I, S, T, G, F>(items: &[I], threads: usize, init: &G, f: F) -> Result<Vec<T>>
 where
-    F: Fn(&str) -> Result<Section> + Sync,
+    I: Sync,
+    T: Send,
+    G: Fn() -> Result<S> + Sync,
+    F: Fn(&mut S, &I) -> Result<T> + Sync,
 {
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let slots: Vec<std::sync::Mutex<Option<Result<Section>>>> =
-        settings.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    let slots: Vec<std::sync::Mutex<Option<Result<T>>>> = items.iter().map(|_| std::sync::Mutex::new(None)).collect();
     std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, settings.len().max(1)) {
+        for _ in 0..threads.clamp(1, items.len().max(1)) {
             scope.spawn(|| {
+                let mut state: Option<S> = None;
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                    let Some(setting) = settings.get(i) else { break };
-                    let r = f(setting);
+                    let Some(item) = items.get(i) else { break };
+                    let r = match &mut state {
+                        Some(s) => f(s, item),
+                        None => match init() {
+                            Ok(s) => f(state.insert(s), item),
+                            Err(e) => Err(e),
+                        },
+                    };
                     *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
                 }
             });
@@ -236,11 +341,11 @@ where
     });
     slots
         .into_iter()
-        .zip(settings)
-        .map(|(slot, s)| {
+        .enumerate()
+        .map(|(i, slot)| {
             slot.into_inner()
                 .unwrap_or_else(|e| e.into_inner())
-                .unwrap_or_else(|| Err(anyhow::anyhow!("{s}: the evaluation thread stopped")))
+                .unwrap_or_else(|| Err(anyhow::anyhow!("item {i}: its thread stopped")))
         })
         .collect()
 }
@@ -254,14 +359,18 @@ fn section(
     burn_in: u64,
     seeds: &[u64],
     brc: &BestResponseConfig,
+    threads: usize,
 ) -> Result<Section> {
     let mut sec = Section::default();
     let name = format!("{setting}-{}", a.sel.grid);
     let l = super::common::load_scenario(&name, None, None)?;
     let patrol_dir = a.patrol_policies.join(&name);
-    let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)
-        .with_context(|| format!("loading the patrol policy {}", patrol_dir.display()))?;
-    let mut sim = PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, super::common::EVAL_BATCH);
+    let load_patrol = || -> Result<PayoffSimulator> {
+        let (patrol, _) = LearnedPatrol::load(&patrol_dir, &l.scenario)
+            .with_context(|| format!("loading the patrol policy {}", patrol_dir.display()))?;
+        Ok(PayoffSimulator::new(l.game.clone(), Patrol::Learned(Box::new(patrol)), 7, super::common::EVAL_BATCH))
+    };
+    let mut sim = load_patrol()?;
     let cache = MeasureCache::scoped(a.cache.as_deref(), &name)?;
     // What every measurement of this setting shares; each key adds the policies' digests.
     let common = format!(
@@ -270,11 +379,8 @@ fn section(
         a.episodes,
         super::common::EVAL_BATCH
     );
-    let mut table: Vec<(AllocAlgo, Vec<Entry>)> = Vec::new();
-    // Progress: defenders measured of the setting's total.
-    let total: usize =
-        algos.iter().map(|al| super::common::seed_dirs(&a.policies.join(&name).join(al.name())).len()).sum();
-    let mut done = 0usize;
+    // The policies, by algorithm and training seed.
+    let mut loaded: Vec<(AllocAlgo, Vec<Loaded>)> = Vec::new();
     for &algo in algos {
         let dir = a.policies.join(&name).join(algo.name());
         let dirs = super::common::seed_dirs(&dir);
@@ -282,53 +388,84 @@ fn section(
             eprintln!("{name}: no {algo} policy at {} — skipped", dir.display());
             continue;
         }
-        let mut entries = Vec::new();
+        let mut policies = Vec::new();
         for d in dirs {
             let policy = super::common::allocation_policy(&d, &l.game)?;
             if policy.algo != algo {
                 bail!("{}: the policy is {}, the folder says {algo}", d.display(), policy.algo);
             }
             let digest = MeasureCache::digest(&d)?;
-            let dd = draw(&policy, Side::Defender);
-            let cotrained = cache.get_or(&format!("{common}|policy {digest}"), || {
-                let aa = draw(&policy, Side::Attacker);
-                alloc_eval::utility_per_seed(&mut sim, &dd, &aa, seeds, a.episodes, burn_in)
-            })?;
-            // The best response depends on the defender only: Random's defender is uniform
-            // whatever its training seed, so its search runs once.
-            let uniform = matches!(&policy.source, PolicySource::Learned(l) if l.uniform_defender());
-            let defender = if uniform { "uniform".to_string() } else { digest.clone() };
-            let br = if brc.screen_episodes > 0 {
-                cache
-                    .get_or(&format!("{common}|best response to {defender}|{brc:?}"), || {
-                        let tag = format!("{name} {algo} {}", d.display());
-                        alloc_eval::worst_case(&mut sim, &dd, brc, burn_in, &mut |m| eprintln!("{tag}: {m}"))
-                    })
-                    .map(Some)?
-            } else {
-                None
-            };
-            drop(dd);
-            done += 1;
-            eprintln!(
-                "[{done}/{total}] {name} {algo} ({}): co-trained {:.3}{}",
-                d.display(),
-                alloc_eval::mean(&cotrained),
-                br.as_ref()
-                    .map(|b| format!(", best response {:?} {:.3} ± {:.3}", b.attackers, b.value, b.value_se))
-                    .unwrap_or_default()
-            );
+            policies.push((d, policy, digest));
+        }
+        loaded.push((algo, policies));
+    }
+    // Every measurement of the table, each distinct key once, the long searches first.
+    let cotrained_key = |digest: &str| format!("{common}|policy {digest}");
+    let br_key = |p: &AllocationPolicy, digest: &str| {
+        // The best response depends on the defender only: Random's defender is uniform
+        // whatever its training seed, so its search runs once.
+        let uniform = matches!(&p.source, PolicySource::Learned(l) if l.uniform_defender());
+        let defender = if uniform { "uniform" } else { digest };
+        format!("{common}|best response to {defender}|{brc:?}")
+    };
+    let cross_key = |d: &str, at: &str| format!("{common}|defender {d}|attacker {at}");
+    let mut jobs: Vec<(String, Job<'_>)> = Vec::new();
+    if brc.screen_episodes > 0 {
+        for (algo, ps) in &loaded {
+            for (d, p, digest) in ps {
+                jobs.push((br_key(p, digest), Job::BestResponse(p, format!("{name} {algo} {}", d.display()))));
+            }
+        }
+    }
+    for (algo, ps) in &loaded {
+        for (d, p, digest) in ps {
+            jobs.push((cotrained_key(digest), Job::Cotrained(p, format!("{name} {algo} {}", d.display()))));
+        }
+    }
+    let k_max = loaded.iter().map(|(_, e)| e.len()).max().unwrap_or(0);
+    let n = loaded.len();
+    if !a.no_crossplay {
+        for k in 0..k_max {
+            for (i, (ai, di)) in loaded.iter().enumerate() {
+                let Some((_, dp, dd)) = di.get(k) else { continue };
+                for (j, (aj, at)) in loaded.iter().enumerate() {
+                    let Some((_, ap, ad)) = at.get(k) else { continue };
+                    if i != j {
+                        let what = format!("{name} training seed {k}: {ai} defender vs {aj} attacker");
+                        jobs.push((cross_key(dd, ad), Job::Cross(dp, ap, what)));
+                    }
+                }
+            }
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    jobs.retain(|(key, _)| seen.insert(key.clone()));
+    let total = jobs.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let measured = par_map(&jobs, threads, &load_patrol, |sim, (key, job)| {
+        let m = job.measure(sim, &cache, key, seeds, a.episodes, burn_in, brc)?;
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+        eprintln!("[{n}/{total}] {}: {}", job.what(), m.describe());
+        Ok(m)
+    })?;
+    let values: std::collections::HashMap<&str, &Measured> =
+        jobs.iter().map(|(k, _)| k.as_str()).zip(measured.iter()).collect();
+    let get = |key: &str| values.get(key).copied().with_context(|| format!("{name}: a measurement is missing"));
+    let mut table: Vec<(AllocAlgo, Vec<Entry<'_>>)> = Vec::new();
+    for (algo, ps) in &loaded {
+        let mut entries = Vec::new();
+        for (d, policy, digest) in ps {
+            let cotrained = get(&cotrained_key(digest))?.per_seed()?;
+            let br = if brc.screen_episodes > 0 { Some(get(&br_key(policy, digest))?.best_response()?) } else { None };
             if let Some(b) = &br {
                 sec.exploit.push((format!("{name}/{algo}/{}", d.display()), serde_json::to_value(b)?));
             }
-            let converge_s = read_timing(&d).and_then(|t| t.time_to_converge_s);
-            entries.push(Entry { policy, digest, cotrained, br, converge_s });
+            let converge_s = read_timing(d).and_then(|t| t.time_to_converge_s);
+            entries.push(Entry { policy, digest: digest.clone(), cotrained, br, converge_s });
         }
-        table.push((algo, entries));
+        table.push((*algo, entries));
     }
     // Cross-play per training seed: every defender against every attacker of that seed.
-    let k_max = table.iter().map(|(_, e)| e.len()).max().unwrap_or(0);
-    let n = table.len();
     let mut cross: Vec<Vec<Vec<f64>>> = vec![vec![vec![]; n]; n];
     if !a.no_crossplay {
         for k in 0..k_max {
@@ -339,18 +476,11 @@ fn section(
                     let v = if i == j {
                         alloc_eval::mean(&di.cotrained)
                     } else {
-                        let key = format!("{common}|defender {}|attacker {}", di.digest, aj.digest);
-                        cache.get_or(&key, || {
-                            let (dd, aa) = (draw(&di.policy, Side::Defender), draw(&aj.policy, Side::Attacker));
-                            alloc_eval::mean(&alloc_eval::utility_per_seed(
-                                &mut sim, &dd, &aa, seeds, a.episodes, burn_in,
-                            ))
-                        })?
+                        get(&cross_key(&di.digest, &aj.digest))?.mean()?
                     };
                     cross[i][j].push(v);
                 }
             }
-            eprintln!("{name}: cross-play of training seed {k} done");
         }
     }
     // Rows.

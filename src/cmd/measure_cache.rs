@@ -28,8 +28,9 @@ pub struct MeasureCache {
     /// Prefix of this cache's file names (e.g. the setting), so that one setting's entries can
     /// be pruned without touching another's.
     scope: String,
-    /// File names read or written so far (what `prune` keeps).
-    used: std::cell::RefCell<std::collections::BTreeSet<String>>,
+    /// File names read or written so far (what `prune` keeps); shared by the threads of one
+    /// setting's measurements.
+    used: std::sync::Mutex<std::collections::BTreeSet<String>>,
 }
 
 #[derive(Serialize, serde::Deserialize)]
@@ -83,7 +84,7 @@ impl MeasureCache {
     /// policies no longer shipped), returning how many. Call it after a complete run only.
     pub fn prune(&self) -> Result<usize> {
         let Some(dir) = &self.dir else { return Ok(0) };
-        let used = self.used.borrow();
+        let used = self.used.lock().unwrap_or_else(|e| e.into_inner());
         // This scope's entries only: the scope, then exactly the 32 hex digits of a key's hash
         // (so scope `ss-15` leaves `ss-15-b0.25-k0.25-...` alone).
         let ours = |name: &str| {
@@ -126,7 +127,7 @@ impl MeasureCache {
     pub fn get_or<T: Serialize + DeserializeOwned>(&self, key: &str, measure: impl FnOnce() -> T) -> Result<T> {
         let Some(dir) = &self.dir else { return Ok(measure()) };
         let name = format!("{}{}.json", self.scope, &hex(&Sha256::digest(key.as_bytes()))[..32]);
-        self.used.borrow_mut().insert(name.clone());
+        self.used.lock().unwrap_or_else(|e| e.into_inner()).insert(name.clone());
         let file = dir.join(name);
         if let Ok(text) = std::fs::read_to_string(&file) {
             let stored = serde_json::from_str::<Stored>(&text)

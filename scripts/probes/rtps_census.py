@@ -8,7 +8,9 @@ by destination (multicast / unicast, discovery / user port), by submessage kind 
 HEARTBEAT, ACKNACK, ...), DATA by writer kind, the destinations each user sample went to, and
 DATA / HEARTBEAT (periodic: final flag clear) / ACKNACK counts per writer's topic (topic names
 from the SEDP announcements seen), and per topic how often one user sample's DATA reached one
-destination (1, 2, ...: `--copies` or repairs). It only listens on the namespace's own loopback. Used by
+destination (1, 2, ...: `--copies` or repairs), and `capture_drops`: datagrams the kernel dropped
+because this capture fell behind (the counts are then short; a missed SEDP announcement leaves
+its writer's topic unnamed, as `user? <entity>`). It only listens on the namespace's own loopback. Used by
 BENCHMARKS.md (issue 12) and tests/peers/heartbeat_census.sh.
 """
 import collections
@@ -25,6 +27,11 @@ SUBMSG = {0x01: "PAD", 0x06: "ACKNACK", 0x07: "HEARTBEAT", 0x08: "GAP", 0x09: "I
           0x12: "NACK_FRAG", 0x13: "HEARTBEAT_FRAG", 0x15: "DATA", 0x16: "DATA_FRAG",
           0x30: "SEC_PREFIX", 0x31: "SEC_POSTFIX", 0x32: "SEC_BODY", 0x33: "SRTPS_PREFIX",
           0x34: "SRTPS_POSTFIX"}
+
+
+# Linux socket options Python's socket module does not name.
+SO_RCVBUFFORCE, SOL_PACKET, PACKET_STATISTICS = 33, 263, 6
+CAPTURE_BUFFER = 64 << 20
 
 
 def parse(payload):
@@ -96,6 +103,13 @@ def main():
     subprocess.run(["ip", "link", "set", "lo", "multicast", "on"], check=True)
     subprocess.run(["ip", "route", "add", "224.0.0.0/4", "dev", "lo"], check=False)
     sock = socket.socket(socket.AF_PACKET, socket.SOCK_DGRAM, socket.htons(0x0800))
+    # A large buffer, so that a burst (discovery at start-up, when the SEDP announcements that
+    # name the topics pass once) is not dropped while this thread is behind; the kernel's count
+    # of what it dropped anyway is reported.
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, CAPTURE_BUFFER)
+    except OSError:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, CAPTURE_BUFFER)
     sock.bind(("lo", 0))
     sock.settimeout(0.2)
     stop = threading.Event()
@@ -164,6 +178,8 @@ def main():
     time.sleep(0.3)
     stop.set()
     t.join()
+    # struct tpacket_stats {tp_packets, tp_drops}: since the socket opened (reading resets it).
+    _packets, drops = struct.unpack("II", sock.getsockopt(SOL_PACKET, PACKET_STATISTICS, 8))
     fan = collections.Counter(len(d) for d in dests_per_sample.values())
     builtin = {"000100c2": "SPDP", "000003c2": "SEDP publications", "000004c2": "SEDP subscriptions",
                "000200c2": "participant message"}
@@ -184,6 +200,7 @@ def main():
                                         sorted(by_topic.items(), key=lambda x: -sum(x[1].values()))},
         "user_samples_by_destination_count": {str(k): v for k, v in sorted(fan.items())},
         "data_sends_per_sample_and_destination_by_topic": {t: dict(c) for t, c in sorted(copies.items())},
+        "capture_drops": drops,
         "exit": proc.returncode,
     }, indent=1))
 

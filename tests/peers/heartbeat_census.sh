@@ -57,16 +57,36 @@ if periodic > 60:
     sys.exit(f"heartbeat_census: {periodic} periodic heartbeats to best-effort readers (at most 60 expected)")
 print("heartbeat_census: ok")
 ' <"$out.1"
-census 2 >"$out.2"
-read -r once1 n1 <<<"$(share "$out.1" 1 rt/gsg/team/state)"
-read -r twice n2 <<<"$(share "$out.2" 2 rt/gsg/team/state)"
-read -r once2 n3 <<<"$(share "$out.2" 1 rt/gsg/world/state)"
-echo "heartbeat_census: copies 1: $once1 of $n1 team-state deliveries sent once; copies 2: $twice of $n2 sent twice, $once2 of $n3 world-state deliveries (the clock's reliable reader) sent once"
-python3 -c "import sys; a, b, c, n1, n2, n3 = map(float, sys.argv[1:]); sys.exit(0 if a >= 0.95 and b >= 0.9 and c >= 0.9 and min(n1, n2) >= 500 and n3 >= 20 else 1)" \
-  "$once1" "$twice" "$once2" "$n1" "$n2" "$n3" || {
-  echo "heartbeat_census: copies not as asked; the --copies 2 graph's clock said, then its last 40 lines:"
-  grep -i 'clock' "$out.log2" | head -n 20 || true
-  tail -n 40 "$out.log2"
-  exit 1
+capture_note() { # FILE: the capture's own losses, and the writers whose topic it never learnt
+  python3 -c '
+import json, sys
+d = json.load(open(sys.argv[1]))
+unnamed = {t: sum(c.values()) for t, c in d["submessages_by_writer_topic"].items() if t.startswith("user?")}
+drops, named = d.get("capture_drops", "?"), unnamed or "none"
+print(f"capture dropped {drops} datagrams; writers of unknown topic: {named}")
+' "$1"
 }
+copies_ok() { # prints the figures; true when --copies 2 sent as asked
+  read -r once1 n1 <<<"$(share "$out.1" 1 rt/gsg/team/state)"
+  read -r twice n2 <<<"$(share "$out.2" 2 rt/gsg/team/state)"
+  read -r once2 n3 <<<"$(share "$out.2" 1 rt/gsg/world/state)"
+  echo "heartbeat_census: copies 1: $once1 of $n1 team-state deliveries sent once; copies 2: $twice of $n2 sent twice, $once2 of $n3 world-state deliveries (the clock's reliable reader) sent once; $(capture_note "$out.2")"
+  python3 -c "import sys; a, b, c, n1, n2, n3 = map(float, sys.argv[1:]); sys.exit(0 if a >= 0.95 and b >= 0.9 and c >= 0.9 and min(n1, n2) >= 500 and n3 >= 20 else 1)" \
+    "$once1" "$twice" "$once2" "$n1" "$n2" "$n3"
+}
+census 2 >"$out.2"
+if ! copies_ok; then
+  # A capture that fell behind can miss the one SEDP announcement naming a topic (seen once in
+  # ten runs: 0 world-state deliveries counted): that is the probe's loss, not the graph's, so
+  # such a run is measured once more; a graph that sends wrongly fails either way.
+  drops="$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1])).get("capture_drops", 0))' "$out.2")"
+  if [ "$drops" != 0 ] && { census 2 >"$out.2"; copies_ok; }; then
+    echo "heartbeat_census: the first --copies 2 capture dropped $drops datagrams; measured again: ok"
+  else
+    echo "heartbeat_census: copies not as asked; the --copies 2 graph's clock said, then its last 40 lines:"
+    grep -i 'clock' "$out.log2" | head -n 20 || true
+    tail -n 40 "$out.log2"
+    exit 1
+  fi
+fi
 echo "heartbeat_census: copies ok"

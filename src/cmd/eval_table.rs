@@ -768,3 +768,39 @@ pub fn run_exploit(a: ExploitArgs) -> Result<()> {
 fn cells(c: &[gsg_core::Cell]) -> String {
     c.iter().map(|c| format!("[{}, {}]", c.row, c.col)).collect::<Vec<_>>().join(" ")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::par_map;
+
+    #[test]
+    fn par_map_keeps_the_items_order_and_makes_one_state_per_thread() {
+        let items: Vec<u64> = (0..200).collect();
+        let inits = std::sync::atomic::AtomicUsize::new(0);
+        let init = || {
+            inits.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            Ok(0u64)
+        };
+        for threads in [1, 3, 500] {
+            inits.store(0, std::sync::atomic::Ordering::SeqCst);
+            // Each thread's state counts the items it ran: the values must not depend on it.
+            let out = par_map(&items, threads, &init, |seen: &mut u64, &x| {
+                *seen += 1;
+                Ok(x * x)
+            })
+            .unwrap();
+            assert_eq!(out, items.iter().map(|x| x * x).collect::<Vec<_>>());
+            let made = inits.load(std::sync::atomic::Ordering::SeqCst);
+            assert!((1..=threads.min(items.len())).contains(&made), "{made} states on {threads} threads");
+        }
+        // The first failing item in order is the error, whichever thread met it first.
+        let e =
+            par_map(&items, 4, &init, |_, &x| if x % 50 == 7 { anyhow::bail!("item {x}") } else { Ok(x) }).unwrap_err();
+        assert_eq!(e.to_string(), "item 7");
+        // A failed state fails its thread's items and names why.
+        let e = par_map(&items, 2, &|| -> anyhow::Result<u64> { anyhow::bail!("no simulator") }, |_, &x| Ok(x))
+            .unwrap_err();
+        assert_eq!(e.to_string(), "no simulator");
+        assert!(par_map(&[] as &[u64], 4, &init, |_, &x| Ok(x)).unwrap().is_empty());
+    }
+}

@@ -9,7 +9,9 @@
 # Usage: tests/peers/multihost.sh [EPISODES]   (default 5); GSG_BIN=path to skip the build. Needs root
 # (network namespaces joined by veth pairs).
 # Loss: GSG_LOSS_PERCENT=L drops L% of the UDP datagrams arriving at each host (nftables, `numgen
-# random`, inside the hosts' namespaces only); GSG_STEP_TIMEOUT_MS sets the world's step timeout
+# random`, inside the hosts' namespaces only); GSG_LOSS_HOSTS="b" (default "a b c") picks the
+# hosts, GSG_LOSS_DIRECTION=out drops L% of what they send to the bridge instead (a link lossy
+# one way; their own loopback spared); GSG_STEP_TIMEOUT_MS sets the world's step timeout
 # (default 20000); GSG_LOCKSTEP=exact|realtime and GSG_RESEND_MS as `gsg launch --lockstep`,
 # `--resend-ms`; GSG_DDS_COPIES=N|auto as `gsg launch --copies` (unset: auto); GSG_TEAM=relay as `gsg launch --team
 # relay` (the team relay runs on host a); GSG_RATE=HZ paces the world (`--rate`). Partition: GSG_PARTITION=H:AT:FOR cuts
@@ -47,12 +49,17 @@ for h in a b c; do
   ip -n "$h" addr add "10.77.0.$i/24" dev eth0
   ip -n "$h" link set eth0 up multicast on
   ip -n "$h" route add 224.0.0.0/4 dev eth0
-  if [ "${GSG_LOSS_PERCENT:-0}" != 0 ]; then
+  if [ "${GSG_LOSS_PERCENT:-0}" != 0 ] && [[ " ${GSG_LOSS_HOSTS:-a b c} " == *" $h "* ]]; then
+    if [ "${GSG_LOSS_DIRECTION:-in}" = out ]; then
+      hook=(output 'oifname "eth0" ')
+    else
+      hook=(input '')
+    fi
     ip netns exec "$h" nft -f - <<NFT
 table inet loss {
-  chain input {
-    type filter hook input priority 0; policy accept;
-    meta l4proto udp numgen random mod 100 < ${GSG_LOSS_PERCENT} counter drop
+  chain loss {
+    type filter hook ${hook[0]} priority 0; policy accept;
+    ${hook[1]}meta l4proto udp numgen random mod 100 < ${GSG_LOSS_PERCENT} counter drop
   }
 }
 NFT
@@ -136,8 +143,8 @@ resent=$(sed -n 's/^summary .*"resent_sensors":\([0-9]*\).*/\1/p' "$logs/a.log" 
 rate=$(awk '$1 == "timing" && $2 == "world" && $3 == "step" && $4 >= 1 { n++; if (!f) f = $6; l = $6 } END { if (n > 1) printf "%.1f", (n - 1) / ((l - f) / 1e9); else print "n/a" }' "$logs/a.log")
 echo "---- host a (world, allocator, clock): exit $a_rc, $summaries/$episodes summaries, $steps steps, $missing missing actions, $resent sensors sent again, $rate steps/s from episode 1, ${wall_ms} ms from host a's start (start-up included); lockstep ${GSG_LOCKSTEP:-realtime}, copies ${GSG_DDS_COPIES:-auto}, team ${GSG_TEAM:-direct}"
 if [ "${GSG_LOSS_PERCENT:-0}" != 0 ]; then
-  for h in a b c; do
-    echo "---- host $h dropped (${GSG_LOSS_PERCENT}% of UDP in): $(ip netns exec "$h" nft list chain inet loss input | grep -o 'packets [0-9]*')"
+  for h in ${GSG_LOSS_HOSTS:-a b c}; do
+    echo "---- host $h dropped (${GSG_LOSS_PERCENT}% of UDP ${GSG_LOSS_DIRECTION:-in}): $(ip netns exec "$h" nft list chain inet loss loss | grep -o 'packets [0-9]*')"
   done
 fi
 grep -v ' ready (' "$logs/a.log" | tail -n 4

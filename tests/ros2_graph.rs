@@ -135,6 +135,21 @@ fn learned_policy_graph_equals_in_process(name: &str, config: Option<&str>) {
     assert_same_trace(&dds, &sim);
 }
 
+/// With and without the user-traffic multicast group (`--user-multicast`: a reader reached by
+/// multicast or by unicast only) the graph plays exactly the in-process episodes.
+#[test]
+fn the_graph_plays_as_in_process_with_and_without_user_multicast() {
+    if !in_netns("the_graph_plays_as_in_process_with_and_without_user_multicast") {
+        return;
+    }
+    for mode in ["off", "on"] {
+        shipped_graph_equals_in_process("ms-10", "3", "5", "ms-10", &["--user-multicast", mode]);
+    }
+    let o = run_words("launch --host-network --scenario ss-10 --episodes 1 --user-multicast sometimes", &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("--user-multicast") && e.contains("sometimes"), "{e}");
+}
+
 #[test]
 fn launch_equals_in_process_with_random_patrol_two_attackers() {
     if !in_netns("launch_equals_in_process_with_random_patrol_two_attackers") {

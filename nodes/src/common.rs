@@ -6,7 +6,7 @@ use std::task::{Context as TaskContext, Poll, Wake, Waker};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context as _, Result, anyhow};
+use anyhow::{Context as _, Result, anyhow, bail};
 use gsg_core::{Game, Grid};
 use gsg_msgs::ros2_client::{
     Context, ContextOptions, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription,
@@ -43,6 +43,21 @@ pub fn domain_id() -> Result<u16> {
 /// N|auto` sets it for every node (docs/ros2.md, "Loss and partitions").
 pub const DDS_COPIES_VAR: &str = "GSG_DDS_COPIES";
 pub const MAX_DDS_COPIES: u8 = 8;
+
+/// Whether this node's DDS participant joins the user-traffic multicast group (`on`, the
+/// default, the RTPS behaviour) or not (`off`: its readers are sent to by unicast only, and it
+/// receives no multicast user traffic; the vendored RustDDS's `set_user_traffic_multicast`,
+/// docs/ros2.md "Multicast").
+pub const DDS_USER_MULTICAST_VAR: &str = "GSG_DDS_USER_MULTICAST";
+
+/// [`DDS_USER_MULTICAST_VAR`]'s value: unset or empty is `on`.
+pub fn dds_user_multicast(v: Option<&str>) -> Result<bool> {
+    match v.map(str::trim) {
+        None | Some("") | Some("on") => Ok(true),
+        Some("off") => Ok(false),
+        Some(other) => bail!("{DDS_USER_MULTICAST_VAR}={other}: expected on or off"),
+    }
+}
 
 /// How many copies of each fresh per-step sample a node sends.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -134,6 +149,7 @@ pub fn new_context(node: &str) -> Result<Context> {
         }
         Copies::Auto => rustdds::set_best_effort_copies(1),
     }
+    rustdds::set_user_traffic_multicast(dds_user_multicast(std::env::var(DDS_USER_MULTICAST_VAR).ok().as_deref())?);
     let enclave = crate::security::enclave_from_env(node, |k| std::env::var(k).ok(), |p| p.is_file())?;
     match &enclave {
         Some(dir) => log(&format!("DDS Security on: enclave {}", dir.display())),
@@ -476,6 +492,16 @@ pub fn print_published() {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn user_multicast_is_on_or_off_and_anything_else_is_refused_by_name() {
+        assert!(dds_user_multicast(None).unwrap());
+        assert!(dds_user_multicast(Some("")).unwrap());
+        assert!(dds_user_multicast(Some("on")).unwrap());
+        assert!(!dds_user_multicast(Some(" off ")).unwrap());
+        let e = dds_user_multicast(Some("maybe")).unwrap_err().to_string();
+        assert!(e.contains(DDS_USER_MULTICAST_VAR) && e.contains("maybe"), "{e}");
+    }
     use futures::StreamExt as _;
 
     /// A reader whose samples can appear without a wake-up (a lost notification).

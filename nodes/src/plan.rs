@@ -48,6 +48,10 @@ pub struct GraphOptions {
     /// per-step topics), set through [`crate::common::DDS_COPIES_VAR`]; `None`: the nodes inherit
     /// the launcher's environment (unset: `auto`).
     pub copies: Option<crate::common::Copies>,
+    /// Whether every node joins the user-traffic multicast group, set through
+    /// [`crate::common::DDS_USER_MULTICAST_VAR`]; `None`: the nodes inherit the launcher's
+    /// environment.
+    pub user_multicast: Option<bool>,
     /// Where the defenders hear each other: directly, or through the `team_relay` node.
     pub team: crate::agent::TeamMode,
 }
@@ -205,6 +209,11 @@ pub fn graph(game: &Game, o: &GraphOptions) -> Vec<PlannedNode> {
             n.env.push((crate::common::DDS_COPIES_VAR.to_string(), c.to_string()));
         }
     }
+    if let Some(on) = o.user_multicast {
+        for n in &mut nodes {
+            n.env.push((crate::common::DDS_USER_MULTICAST_VAR.to_string(), if on { "on" } else { "off" }.to_string()));
+        }
+    }
     nodes
 }
 
@@ -298,6 +307,21 @@ mod tests {
             assert!(nodes.len() > game.agent_ids().len() + 2);
             for n in &nodes {
                 assert_eq!(n.env.iter().filter(|(k, v)| k == var && *v == c.to_string()).count(), 1, "{}", n.name);
+            }
+        }
+    }
+
+    #[test]
+    fn the_user_multicast_choice_reaches_every_node_and_only_when_asked() {
+        let game = gsg_scenario::load("ms-10").unwrap().game;
+        let var = crate::common::DDS_USER_MULTICAST_VAR;
+        let mut o = opts();
+        assert!(graph(&game, &o).iter().all(|n| n.env.iter().all(|(k, _)| k != var)));
+        for (on, v) in [(false, "off"), (true, "on")] {
+            o.user_multicast = Some(on);
+            for n in &graph(&game, &o) {
+                assert_eq!(n.env.iter().filter(|(k, x)| k == var && x == v).count(), 1, "{}", n.name);
+                assert_eq!(crate::common::dds_user_multicast(Some(v)).unwrap(), on);
             }
         }
     }

@@ -121,6 +121,8 @@ def main():
     sends = collections.Counter()
     topic_of = {}
     per_writer = collections.defaultdict(collections.Counter)
+    # User DATA submessages sent to a multicast group, per writer.
+    multicast_data = collections.Counter()
     total = [0]
 
     def capture():
@@ -164,6 +166,8 @@ def main():
                     builtin = int(ek, 16) & 0xC0 == 0xC0
                     data_by_writer_kind["builtin" if builtin else "user"] += 1
                     if not builtin:
+                        if mc:
+                            multicast_data[w] += 1
                         dests_per_sample[(w, s)].add((dst, dport))
                         sends[(w, s, dst, dport)] += 1
 
@@ -190,6 +194,9 @@ def main():
     copies = collections.defaultdict(collections.Counter)
     for (w, _s, _d, _p), n in sends.items():
         copies[topic_of.get(w) or ("user? " + w[-8:])][str(n)] += 1
+    mc_topics = collections.Counter()
+    for w, n in multicast_data.items():
+        mc_topics[topic_of.get(w) or ("user? " + w[-8:])] += n
     print(json.dumps({
         "datagrams": total[0],
         "by_destination": dict(by_dest),
@@ -200,6 +207,7 @@ def main():
                                         sorted(by_topic.items(), key=lambda x: -sum(x[1].values()))},
         "user_samples_by_destination_count": {str(k): v for k, v in sorted(fan.items())},
         "data_sends_per_sample_and_destination_by_topic": {t: dict(c) for t, c in sorted(copies.items())},
+        "multicast_user_data_by_topic": {t: n for t, n in sorted(mc_topics.items())},
         "capture_drops": drops,
         "exit": proc.returncode,
     }, indent=1))

@@ -61,6 +61,13 @@ pub struct Args {
     /// "Loss and partitions".
     #[arg(long, value_name = "N|auto")]
     copies: Option<gsg_nodes::common::Copies>,
+    /// Whether every node's DDS participant joins the user-traffic multicast group: `off`, its
+    /// readers are sent to by unicast only and it receives no multicast user traffic (on one host
+    /// each multicast datagram reaches every node, reader or not); `on`, the RTPS behaviour. Sets
+    /// GSG_DDS_USER_MULTICAST for every node; without the flag the nodes inherit the launcher's
+    /// (unset: the default, docs/ros2.md "Multicast").
+    #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
+    user_multicast: Option<bool>,
     /// Where the defenders hear each other: `direct` (every defender reads every teammate's
     /// /gsg/team/state, n(n-1) deliveries a step) or `relay` (a `team_relay` node gathers them
     /// and sends one /gsg/team/states sample a step, 2n deliveries; docs/ros2.md, "The team relay").
@@ -268,6 +275,7 @@ pub fn run(mut a: Args) -> Result<()> {
         },
         resend_ms: a.resend_ms,
         copies: a.copies,
+        user_multicast: a.user_multicast,
         secure: a.secure.clone(),
         team: a.team,
     };
@@ -372,4 +380,9 @@ fn reexec_in_netns(exe: &std::path::Path) -> Result<()> {
         std::thread::sleep(Duration::from_millis(20));
     };
     if st.success() { Ok(()) } else { bail!("the launcher in the network namespace failed ({st})") }
+}
+
+/// `on` or `off` (`--user-multicast`).
+fn parse_on_off(v: &str) -> Result<bool, String> {
+    gsg_nodes::common::dds_user_multicast(Some(v)).map_err(|e| e.to_string())
 }

@@ -10,7 +10,9 @@
 # and the clock node: each team-state sample must reach each best-effort reader twice, each world
 # state the clock's reliable reader once, and without it (the first run) each team state once.
 # (Until 2026-12-24 the reliable readers checked were the agents' of drones/signal and notify,
-# which are best effort since.)
+# which are best effort since.) The first run is also launched with `--user-multicast off`
+# (third_party/patches/rustdds-0.15.1-user-traffic-multicast.diff): no user DATA may go to a
+# multicast group.
 #
 # Usage: tests/peers/heartbeat_census.sh [SECONDS]   (default 8); GSG_BIN=path to skip the build.
 set -euo pipefail
@@ -41,7 +43,7 @@ k = sum(d.get(t, {}).get(want, 0) for t in topics)
 print(f"{k / n:.3f} {n}" if n else "0 0")
 ' "$1" "${@:2}"
 }
-census 1 --no-clock >"$out.1"
+census 1 --no-clock --user-multicast off >"$out.1"
 python3 -c '
 import json, sys
 d = json.load(sys.stdin)
@@ -55,6 +57,11 @@ if data < 500:
 # 5 writers x (4 teammates + the own reader): one heartbeat on each match, a few spare.
 if periodic > 60:
     sys.exit(f"heartbeat_census: {periodic} periodic heartbeats to best-effort readers (at most 60 expected)")
+# --user-multicast off: no user reader advertises a multicast locator, so no user DATA goes to a group.
+mc = d.get("multicast_user_data_by_topic", {})
+print(f"heartbeat_census: user DATA sent to a multicast group with --user-multicast off: {sum(mc.values())}", mc)
+if mc:
+    sys.exit("heartbeat_census: user DATA went to a multicast group although no participant joined it")
 print("heartbeat_census: ok")
 ' <"$out.1"
 capture_note() { # FILE: the capture's own losses, and the writers whose topic it never learnt

@@ -65,7 +65,7 @@ pub struct Args {
     /// readers are sent to by unicast only and it receives no multicast user traffic (on one host
     /// each multicast datagram reaches every node, reader or not); `on`, the RTPS behaviour. Sets
     /// GSG_DDS_USER_MULTICAST for every node; without the flag the nodes inherit the launcher's
-    /// (unset: the default, docs/ros2.md "Multicast").
+    /// (unset: on; docs/ros2.md "Multicast").
     #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
     user_multicast: Option<bool>,
     /// Where the defenders hear each other: `direct` (every defender reads every teammate's

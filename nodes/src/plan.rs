@@ -294,35 +294,26 @@ mod tests {
     }
 
     #[test]
-    fn copies_reach_every_node_and_only_when_asked() {
+    fn copies_and_user_multicast_reach_every_node_and_only_when_asked() {
         let game = gsg_scenario::load("ms-10").unwrap().game;
-        let var = crate::common::DDS_COPIES_VAR;
+        let (copies, multicast) = (crate::common::DDS_COPIES_VAR, crate::common::DDS_USER_MULTICAST_VAR);
         let mut o = opts();
-        assert!(graph(&game, &o).iter().all(|n| n.env.iter().all(|(k, _)| k != var)));
+        assert!(graph(&game, &o).iter().all(|n| n.env.iter().all(|(k, _)| k != copies && k != multicast)));
         o.record = Some("bag".into());
+        // Every node has `var` set to `v`, once.
+        let set_everywhere = |nodes: &[PlannedNode], var: &str, v: &str| {
+            nodes.len() > game.agent_ids().len() + 2
+                && nodes.iter().all(|n| n.env.iter().filter(|(k, x)| k == var && x == v).count() == 1)
+        };
         // An explicit 1 is set too: it overrides a GSG_DDS_COPIES in the launcher's environment.
         for c in [Copies::Fixed(3), Copies::Fixed(1), Copies::Auto] {
             o.copies = Some(c);
-            let nodes = graph(&game, &o);
-            assert!(nodes.len() > game.agent_ids().len() + 2);
-            for n in &nodes {
-                assert_eq!(n.env.iter().filter(|(k, v)| k == var && *v == c.to_string()).count(), 1, "{}", n.name);
-            }
+            assert!(set_everywhere(&graph(&game, &o), copies, &c.to_string()), "copies {c}");
         }
-    }
-
-    #[test]
-    fn the_user_multicast_choice_reaches_every_node_and_only_when_asked() {
-        let game = gsg_scenario::load("ms-10").unwrap().game;
-        let var = crate::common::DDS_USER_MULTICAST_VAR;
-        let mut o = opts();
-        assert!(graph(&game, &o).iter().all(|n| n.env.iter().all(|(k, _)| k != var)));
         for (on, v) in [(false, "off"), (true, "on")] {
             o.user_multicast = Some(on);
-            for n in &graph(&game, &o) {
-                assert_eq!(n.env.iter().filter(|(k, x)| k == var && x == v).count(), 1, "{}", n.name);
-                assert_eq!(crate::common::dds_user_multicast(Some(v)).unwrap(), on);
-            }
+            assert!(set_everywhere(&graph(&game, &o), multicast, v), "user multicast {v}");
+            assert_eq!(crate::common::dds_user_multicast(Some(v)).unwrap(), on);
         }
     }
 

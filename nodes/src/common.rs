@@ -493,6 +493,8 @@ pub fn print_published() {
 mod tests {
     use super::*;
 
+    use futures::StreamExt as _;
+
     #[test]
     fn user_multicast_is_on_or_off_and_anything_else_is_refused_by_name() {
         assert!(dds_user_multicast(None).unwrap());
@@ -502,7 +504,6 @@ mod tests {
         let e = dds_user_multicast(Some("maybe")).unwrap_err().to_string();
         assert!(e.contains(DDS_USER_MULTICAST_VAR) && e.contains("maybe"), "{e}");
     }
-    use futures::StreamExt as _;
 
     /// A reader whose samples can appear without a wake-up (a lost notification).
     struct Silent(Arc<std::sync::Mutex<Vec<u32>>>);

@@ -10,7 +10,7 @@
 # and the clock node: each team-state sample must reach each best-effort reader twice, each world
 # state the clock's reliable reader once, and without it (the first run) each team state once.
 # (Until 2026-12-24 the reliable readers checked were the agents' of drones/signal and notify,
-# which are best effort since.) The first run is also launched with `--user-multicast off`
+# which are best effort since.) A third run, the first one's graph with `--user-multicast off`
 # (third_party/patches/rustdds-0.15.1-user-traffic-multicast.diff): no user DATA may go to a
 # multicast group.
 #
@@ -27,7 +27,7 @@ if [ "${GSG_CENSUS_IN_NETNS:-}" != 1 ]; then
 fi
 netns_up heartbeat_census
 out="$(mktemp)"
-trap 'rm -f "$out" "$out.1" "$out.2" "$out.log1" "$out.log2"' EXIT
+trap 'rm -f "$out" "$out.1" "$out.2" "$out.3" "$out.log1" "$out.log2"' EXIT
 census() { # COPIES [FLAG...]: the census JSON of SECONDS of the ms-10 graph launched with --copies COPIES
   python3 "$repo/scripts/probes/rtps_census.py" "$seconds" -- \
     "$GSG_BIN" launch --host-network --scenario ms-10 --episodes 100000 --copies "$1" "${@:2}" >"$out" 2>"$out.log$1" || true
@@ -43,7 +43,7 @@ k = sum(d.get(t, {}).get(want, 0) for t in topics)
 print(f"{k / n:.3f} {n}" if n else "0 0")
 ' "$1" "${@:2}"
 }
-census 1 --no-clock --user-multicast off >"$out.1"
+census 1 --no-clock >"$out.1"
 python3 -c '
 import json, sys
 d = json.load(sys.stdin)
@@ -57,13 +57,20 @@ if data < 500:
 # 5 writers x (4 teammates + the own reader): one heartbeat on each match, a few spare.
 if periodic > 60:
     sys.exit(f"heartbeat_census: {periodic} periodic heartbeats to best-effort readers (at most 60 expected)")
-# --user-multicast off: no user reader advertises a multicast locator, so no user DATA goes to a group.
-mc = d.get("multicast_user_data_by_topic", {})
-print(f"heartbeat_census: user DATA sent to a multicast group with --user-multicast off: {sum(mc.values())}", mc)
-if mc:
-    sys.exit("heartbeat_census: user DATA went to a multicast group although no participant joined it")
 print("heartbeat_census: ok")
 ' <"$out.1"
+# --user-multicast off: no user reader advertises a multicast locator, so no user DATA goes to a group.
+census 1 --no-clock --user-multicast off >"$out.3"
+python3 -c '
+import json, sys
+d = json.load(sys.stdin)
+mc, data = d.get("multicast_user_data_by_topic", {}), d["submessages_by_writer_topic"].get("rt/gsg/team/state", {}).get("DATA", 0)
+print(f"heartbeat_census: --user-multicast off: {data} team-state DATA, {sum(mc.values())} user DATA sent to a multicast group", mc)
+if data < 500:
+    sys.exit(f"heartbeat_census: the --user-multicast off graph played too little to judge ({data} team-state DATA)")
+if mc:
+    sys.exit("heartbeat_census: user DATA went to a multicast group although no participant joined it")
+' <"$out.3"
 capture_note() { # FILE: the capture's own losses, and the writers whose topic it never learnt
   python3 -c '
 import json, sys

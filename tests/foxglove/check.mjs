@@ -226,11 +226,18 @@ async function checkLive(page) {
   const steps = seen.filter((s) => s.logTime !== undefined).map((s) => `${s.fields.episode}/${s.fields.t}`);
   check(steps.length === 3 && new Set(steps).size === 3, `the raw-messages panel updates live (episode/step read 2 s apart: ${JSON.stringify(steps)})`);
   const labelsOf = await plotLabels(page);
-  const stats = await panelPixels(page, labelsOf);
+  // Each summary is one point per episode; the per-step plot has a point per step. The summaries
+  // reach the page only as episodes end after it subscribed, so the plots are read again (up to
+  // 30 s) until each has drawn its minimum; the checks below are the same either way.
+  const minColoured = Object.fromEntries(Object.keys(labelsOf).map((id) => [id, id === "Plot!gsgstep" ? 150 : 10]));
+  let stats = await panelPixels(page, labelsOf);
+  for (let k = 0; k < 15 && !Object.keys(minColoured).every((id) => stats[id]?.coloured >= minColoured[id]); k++) {
+    await sleep(2000);
+    stats = await panelPixels(page, labelsOf);
+  }
   checkMap(stats.park);
   check(stats.park && stats.park.green >= 40, `3D panel draws the rangers' green markers (${stats.park?.green} green px; want >= 40)`);
-  // Each summary is one point per episode; the per-step plot has a point per step.
-  checkPlots(stats, labelsOf, Object.fromEntries(Object.keys(labelsOf).map((id) => [id, id === "Plot!gsgstep" ? 150 : 10])));
+  checkPlots(stats, labelsOf, minColoured);
   // The states shown equal the world's trace: state (episode, t) follows trace step (episode, t - 1).
   // The world writes an episode's lines at its end: wait for them (at most 60 s).
   const shownSteps = seen.filter((s) => s.logTime !== undefined && Number(s.fields.t) >= 1);
